@@ -1,0 +1,295 @@
+"""One interface per device kind, and the rig that bundles them for a run.
+
+Units are the devices' own wherever a task file speaks them, so that numbers
+mean the same in simulation and on the robot:
+
+- hand joint positions and targets: Maestro targets in quarter-microseconds,
+  4200..7950, larger = more open;
+- arm joints: radians, Sawyer joint names ``right_j0``..``right_j6``;
+- fingertip samples: raw 12-bit counts (0..4095) in the device's frame layout;
+- time: seconds on the rig's clock (simulated or wall).
+
+Backends implement these classes; leaves of the tree call them and nothing
+else. Every call is non-blocking: motion is started and then polled.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drivers.clock import Clock
+
+FINGERS: tuple[str, ...] = ("thumb", "index", "ring")
+"""The three fingers graspapp uses, in contact-vector order."""
+
+HAND_JOINTS: tuple[str, ...] = (
+    "thumb_proximal",
+    "thumb_distal",
+    "index_proximal",
+    "index_distal",
+    "ring_proximal",
+    "ring_distal",
+)
+"""The six used AR10 joints, two per finger, in the order of every 6-vector."""
+
+AR10_JOINT_IDS: tuple[int, ...] = (0, 1, 8, 9, 4, 5)
+"""AR10 joint numbers (0..9) of ``HAND_JOINTS``; servo channel = id + 10,
+feedback analog input = id (see shared/spec/protocols.md)."""
+
+FINGER_OF_JOINT: tuple[int, ...] = (0, 0, 1, 1, 2, 2)
+"""Index into ``FINGERS`` of each hand joint."""
+
+ARM_JOINTS: tuple[str, ...] = tuple(f"right_j{i}" for i in range(7))
+
+MAESTRO_MIN = 4200
+MAESTRO_MAX = 7950
+
+# BioTac SP frame: 54 samples, PAC interleaved with every other channel
+# (E1, PAC, E2, PAC, ..., E24, PAC, PDC, PAC, TAC, PAC, TDC, PAC).
+BIOTAC_FRAME_CHANNELS: tuple[str, ...] = tuple(
+    name
+    for ch in [f"E{i}" for i in range(1, 25)] + ["PDC", "TAC", "TDC"]
+    for name in (ch, "PAC")
+)
+BIOTAC_ELECTRODE_SLOTS: tuple[int, ...] = tuple(range(0, 48, 2))
+BIOTAC_PAC_SLOTS: tuple[int, ...] = tuple(range(1, 54, 2))
+BIOTAC_PDC_SLOT, BIOTAC_TAC_SLOT, BIOTAC_TDC_SLOT = 48, 50, 52
+BIOTAC_FRAME_RATE_HZ = 4400.0 / 54.0
+
+WTS_ROWS, WTS_COLS = 8, 4
+"""WTS-FT cell matrix: 4 wide (x) by 8 long (y), row-major, x fastest."""
+WTS_CELLS = WTS_ROWS * WTS_COLS
+
+
+class FingertipKind(str, enum.Enum):
+    BIOTAC_SP = "biotac_sp"
+    WTS_FT = "wts_ft"
+
+
+@dataclass(frozen=True, slots=True)
+class FingertipFrame:
+    """One complete frame from one fingertip, exactly as the device sent it.
+
+    ``values`` are raw 12-bit counts (uint16): for the BioTac SP the 54 words
+    of one acquisition frame in ``BIOTAC_FRAME_CHANNELS`` order, for the
+    WTS-FT the 32 cells row-major. ``device_time_s`` is the device's own
+    timestamp (or the sample time the backend assigned), ``receive_time_s``
+    when the host had it, on the rig's clock.
+    """
+
+    finger: str
+    kind: FingertipKind
+    values: np.ndarray
+    device_time_s: float
+    receive_time_s: float
+
+
+class Fingertip(ABC):
+    """One tactile fingertip on one finger."""
+
+    finger: str
+    kind: FingertipKind
+
+    @abstractmethod
+    def poll(self) -> list[FingertipFrame]:
+        """Frames completed since the previous call, oldest first. Never blocks."""
+
+    @abstractmethod
+    def last_receive_time(self) -> float | None:
+        """Clock time of the newest frame received, or None before the first."""
+
+    def fault(self) -> str | None:
+        """A description of a device fault (port gone, too many bad packets), or None."""
+        return None
+
+    def close(self) -> None:
+        """Stop acquisition and release the device."""
+
+
+class Hand(ABC):
+    """The AR10's six used joints, in Maestro units (``HAND_JOINTS`` order)."""
+
+    @abstractmethod
+    def set_targets(self, targets: np.ndarray) -> None:
+        """Command six targets (quarter-µs). Backends clamp to 4200..7950."""
+
+    @abstractmethod
+    def targets(self) -> np.ndarray:
+        """The six targets last commanded."""
+
+    @abstractmethod
+    def positions(self) -> np.ndarray:
+        """The six measured joint positions in Maestro units (from feedback)."""
+
+    @abstractmethod
+    def set_speed(self, speed: int, acceleration: int) -> None:
+        """Maestro speed (0.25 µs / 10 ms, 0 = unlimited) and acceleration (0..255)."""
+
+    @abstractmethod
+    def is_moving(self) -> bool:
+        """True while any joint is still travelling to its target."""
+
+    def fault(self) -> str | None:
+        """A description of a controller fault (error bits, lost port), or None."""
+        return None
+
+    def close(self) -> None:
+        """Release the device; the hand keeps its last targets."""
+
+
+class MotionState(str, enum.Enum):
+    IDLE = "idle"
+    MOVING = "moving"
+    DONE = "done"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True, slots=True)
+class JointTrajectory:
+    """Arm joint targets sampled on a uniform time grid, starting when sent.
+
+    ``positions`` is (n, 7) in rad, ``dt_s`` the spacing of its rows.
+    """
+
+    positions: np.ndarray
+    dt_s: float
+
+    @property
+    def duration_s(self) -> float:
+        return (len(self.positions) - 1) * self.dt_s
+
+
+class Arm(ABC):
+    """The 7-joint arm in joint space (``ARM_JOINTS`` order, rad)."""
+
+    @abstractmethod
+    def move_to(self, positions: np.ndarray, speed_fraction: float) -> None:
+        """Start a joint move; ``speed_fraction`` scales each joint's max speed."""
+
+    @abstractmethod
+    def follow(self, trajectory: JointTrajectory) -> None:
+        """Start streaming a joint trajectory (the shake)."""
+
+    @abstractmethod
+    def motion_state(self) -> MotionState:
+        """State of the motion started last."""
+
+    @abstractmethod
+    def joint_positions(self) -> np.ndarray:
+        """Measured joint angles (rad)."""
+
+    @abstractmethod
+    def stop(self) -> None:
+        """Stop now and hold position."""
+
+    def fault(self) -> str | None:
+        return None
+
+    def close(self) -> None:
+        """Release the connection; the arm holds position."""
+
+
+@dataclass(frozen=True, slots=True)
+class CameraImage:
+    """A colour image (BGR uint8, HxWx3) with depth aligned to it (metres, HxW
+    float32, 0 = no return) and the pinhole intrinsics (fx, fy, cx, cy) in px."""
+
+    color_bgr: np.ndarray
+    depth_m: np.ndarray
+    intrinsics: tuple[float, float, float, float]
+
+
+class Camera(ABC):
+    """A camera looking down at the table."""
+
+    @abstractmethod
+    def capture(self) -> CameraImage:
+        """One aligned colour + depth frame."""
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """Orientation of the back of the hand: yaw (about vertical) and pitch, rad."""
+
+    time_s: float
+    yaw_rad: float
+    pitch_rad: float
+
+
+class Imu(ABC):
+    @abstractmethod
+    def read(self) -> ImuSample:
+        """The latest sample."""
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True, slots=True)
+class GroundTruth:
+    """What only a simulation knows: where the object is relative to the hand."""
+
+    slip_mm: float
+    """Displacement of the object in the hand frame since the grasp closed (mm)."""
+    dropped: bool
+    """The object left the hand (fell to the table or away)."""
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+class ObjectTracker(ABC):
+    """Ground truth about the grasped object; only simulated rigs have one."""
+
+    @abstractmethod
+    def mark_grasp_closed(self) -> None:
+        """Take the object's current pose in the hand frame as the zero of slip."""
+
+    @abstractmethod
+    def read(self) -> GroundTruth:
+        """Slip since ``mark_grasp_closed`` and whether the object was dropped."""
+
+
+@dataclass
+class Rig:
+    """All drivers of one run, their shared clock, and how time moves on.
+
+    ``advance(dt)`` is called once per tree tick, before the tick: the sim
+    steps physics by ``dt``, hardware sleeps until the next tick is due,
+    stubs move their scripts on.
+    """
+
+    backend: str
+    clock: Clock
+    fingertips: dict[str, Fingertip]
+    hand: Hand
+    arm: Arm
+    camera: Camera | None = None
+    imu: Imu | None = None
+    tracker: ObjectTracker | None = None
+    advance_fn: Callable[[float], None] | None = None
+    close_fn: Callable[[], None] | None = None
+
+    def advance(self, dt_s: float) -> None:
+        if self.advance_fn is not None:
+            self.advance_fn(dt_s)
+
+    def close(self) -> None:
+        """Release every device, each even if another fails to close."""
+        parts: list[Any] = [*self.fingertips.values(), self.hand, self.arm, self.camera, self.imu]
+        for part in parts:
+            if part is not None:
+                try:
+                    part.close()
+                except Exception:  # noqa: BLE001 - closing must reach every device
+                    logging.getLogger(__name__).exception("closing %s failed", part)
+        if self.close_fn is not None:
+            self.close_fn()

@@ -1,0 +1,27 @@
+# yaml-language-server: $schema=../schema/task.schema.json
+# The study's headline case: the can filled to 850 g, held with BioTac SP fingertips.
+include:
+  - library/objects.yaml
+  - library/pre_grasps.yaml
+  - library/fingertips.yaml
+  - library/robot.yaml
+task:
+  name: can_850g
+  object: can
+  mass_g: 850
+  fingertip: biotac_sp
+  pre_grasp: large_diameter
+  gains:
+    kp1: 40     # Maestro units per control tick while closing onto the object
+    kp2: 20     # ... during lift, shake and carry
+  shake:
+    speed_start_rad_s: 0.10
+    speed_peak_rad_s: 0.13
+    amplitude_deg: 10
+    oscillations:
+      - {axis: horizontal, joint: right_j0, count: 2}
+      - {axis: vertical, joint: right_j5, count: 2}
+  success:
+    max_slip_mm: 10
+  backend: sim
+  seed: 1

@@ -1,0 +1,28 @@
+# The robot: Sawyer arm (rad) and AR10 hand (Maestro units).
+robot:
+  arm:
+    joints: [right_j0, right_j1, right_j2, right_j3, right_j4, right_j5, right_j6]
+    # Intera limits and maximum joint speeds (shared/spec/protocols.md).
+    limits_rad:
+      right_j0: [-3.0503, 3.0503]
+      right_j1: [-3.8095, 2.2736]
+      right_j2: [-3.0426, 3.0426]
+      right_j3: [-3.0439, 3.0439]
+      right_j4: [-2.9761, 2.9761]
+      right_j5: [-2.9761, 2.9761]
+      right_j6: [-4.7124, 4.7124]
+    max_speed_rad_s: [1.74, 1.328, 1.957, 1.957, 3.485, 3.485, 4.545]
+    speed_fraction: 0.3
+    move_timeout_s: 30
+  poses:
+    home: [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
+    pick_up: [0.0, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
+    lift: [0.0, -0.55, 0.0, 1.35, 0.0, 0.77, 3.3161]
+    drop_off: [0.6, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
+  hand:
+    open: [7950, 7950, 7950, 7950, 7950, 7950]
+    speed: 20
+    acceleration: 10
+    move_timeout_s: 10
+  control:
+    tick_hz: 100
