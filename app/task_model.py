@@ -24,7 +24,7 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class ShapeClass(str, enum.Enum):
+class ShapeClass(enum.StrEnum):
     SPHERE = "sphere"
     CYLINDER = "cylinder"
     CUBOID = "cuboid"
@@ -100,7 +100,7 @@ class PreGrasp(Strict):
     lift_pose: str
 
 
-class FilterReference(str, enum.Enum):
+class FilterReference(enum.StrEnum):
     ADAPT_OUT_OF_CONTACT = "adapt_out_of_contact"
     LITERAL = "literal"
 
@@ -110,7 +110,7 @@ class BiotacFilter(Strict):
     reference: FilterReference = FilterReference.ADAPT_OUT_OF_CONTACT
 
 
-class FingertipChannel(str, enum.Enum):
+class FingertipChannel(enum.StrEnum):
     ELECTRODES = "electrodes"
     PDC = "pdc"
     PAC = "pac"
@@ -171,7 +171,7 @@ class Gains(Strict):
     kp2: Gain | Annotated[list[Gain], Field(min_length=6, max_length=6)]
 
 
-class ShakeAxis(str, enum.Enum):
+class ShakeAxis(enum.StrEnum):
     HORIZONTAL = "horizontal"
     VERTICAL = "vertical"
 
@@ -193,7 +193,7 @@ class Success(Strict):
     max_slip_mm: Annotated[float, Field(gt=0, le=500)]
 
 
-class Backend(str, enum.Enum):
+class Backend(enum.StrEnum):
     SIM = "sim"
     HARDWARE = "hardware"
 

@@ -68,7 +68,7 @@ WTS_ROWS, WTS_COLS = 8, 4
 WTS_CELLS = WTS_ROWS * WTS_COLS
 
 
-class FingertipKind(str, enum.Enum):
+class FingertipKind(enum.StrEnum):
     BIOTAC_SP = "biotac_sp"
     WTS_FT = "wts_ft"
 
@@ -144,7 +144,7 @@ class Hand(ABC):
         """Release the device; the hand keeps its last targets."""
 
 
-class MotionState(str, enum.Enum):
+class MotionState(enum.StrEnum):
     IDLE = "idle"
     MOVING = "moving"
     DONE = "done"
