@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=../schema/task.schema.json
+# yaml-language-server: $schema=schema/task.schema.json
 # The study's headline case: the can filled to 850 g, held with BioTac SP fingertips.
 include:
   - library/objects.yaml

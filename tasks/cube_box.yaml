@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=../schema/task.schema.json
+# yaml-language-server: $schema=schema/task.schema.json
 # The study's cube box, empty, with BioTac SP fingertips; the camera picks the pre-grasp.
 include:
   - library/objects.yaml

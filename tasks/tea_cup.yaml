@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=../schema/task.schema.json
+# yaml-language-server: $schema=schema/task.schema.json
 # The study's tea cup, empty, with BioTac SP fingertips; the camera picks the pre-grasp.
 include:
   - library/objects.yaml

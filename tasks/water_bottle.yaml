@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=../schema/task.schema.json
+# yaml-language-server: $schema=schema/task.schema.json
 # The study's water bottle, empty, with BioTac SP fingertips; the camera picks the pre-grasp.
 include:
   - library/objects.yaml

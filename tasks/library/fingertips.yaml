@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/task.schema.json
 # Contact detection per fingertip type (shared/spec/grasping-system.md):
 #   Θj = activation_j ≥ zeta (fraction of full_scale_counts);  C[k] = ΣΘj ≥ psi.
 fingertips:
@@ -7,7 +8,7 @@ fingertips:
     channels: [electrodes, pdc, pac, tac, tdc]
     full_scale_counts: 200
     filter:
-      p: 0.9
+      p: 0.98   # time constant ≈ 50 frames ≈ 0.6 s at 81.5 Hz
       # adapt_out_of_contact: the eq. 1 reference follows the signal only while
       # the finger is out of contact, so a steady contact stays detected.
       # literal: eq. 1 and 2 as written (a steady contact fades).

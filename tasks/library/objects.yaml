@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/task.schema.json
 # The study's five objects. Sizes in mm, masses in g (empty, before sugar or
 # water is added). `shape_class` is what the top camera should call it.
 # Shape kinds: cylinder, frustum, elliptic_cylinder, box, tapered_box, sphere, prism.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/task.schema.json
 # The four pre-grasps (adapted from a human grasp database of daily living).
 # Hand vectors are the 6 used AR10 joints in Maestro units (quarter-µs,
 # 4200..7950, larger = more open), in the order

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/task.schema.json
 # The robot: Sawyer arm (rad) and AR10 hand (Maestro units).
 robot:
   arm:

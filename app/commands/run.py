@@ -1,0 +1,65 @@
+"""``graspapp run TASK``: run one task end to end and report the outcome."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from app.progress import PhaseProgress
+from app.runner import RunOptions, RunResult, run_task
+from app.task_loader import load_task
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="run a task (simulated by default)",
+                       description="Run a task file end to end: pick up, grasp, lift, shake, carry, "
+                       "release. Exit 0 when the object was held, 1 when the grasp failed, 2 for bad "
+                       "input, 3 for a safe-stop on a fault.")
+    p.add_argument("task", metavar="TASK", help="task file, e.g. tasks/can_850g.yaml")
+    p.add_argument("--fingertip", choices=["biotac_sp", "wts_ft"], help="override the task's fingertip")
+    p.add_argument("--mass-g", type=float, help="override the object's total mass (g)")
+    p.add_argument("--seed", type=int, help="override the task's seed")
+    p.add_argument("--backend", choices=["sim", "hardware"], help="override the task's backend")
+    p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def task_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """Command-line overrides as task key paths (validated like the file)."""
+    pairs = {"task.fingertip": args.fingertip, "task.mass_g": args.mass_g, "task.seed": args.seed,
+             "task.backend": getattr(args, "backend", None)}
+    return {k: v for k, v in pairs.items() if v is not None}
+
+
+def run(args: argparse.Namespace) -> int:
+    loaded = load_task(args.task, overrides=task_overrides(args))
+    observers = [] if args.quiet or args.json else [PhaseProgress(sys.stderr)]
+    result = run_task(loaded, observers=observers, options=RunOptions(realtime=args.realtime))
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        print(format_summary(result))
+    return result.outcome.exit_code
+
+
+def format_summary(r: RunResult) -> str:
+    lines = [
+        f"task      {r.task}: {r.object} {r.mass_g:g} g, {r.fingertip}, seed {r.seed}, {r.backend}",
+        f"outcome   {r.outcome.value.upper()}" + (f" - {r.reason}" if r.reason else ""),
+        f"slip      {'n/a' if r.max_slip_mm is None else f'{r.max_slip_mm:.1f} mm max'}",
+        f"pre-grasp {r.pre_grasp or '-'}" + (f" (camera saw a {r.shape_class})" if r.shape_class else ""),
+        f"time      {r.sim_time_s:.1f} s task, {r.wall_time_s:.1f} s wall "
+        f"({r.sim_time_s / max(r.wall_time_s, 1e-9):.0f}x)",
+        "phases",
+    ]
+    for p in r.phases:
+        end = p["end_s"] if p["end_s"] is not None else r.sim_time_s
+        lines.append(f"  {p['name']:<10} {p['start_s']:7.2f} s .. {end:7.2f} s  ({end - p['start_s']:.2f} s)")
+    lines.append("contacts")
+    for e in r.contact_events:
+        lines.append(f"  {e['time_s']:7.2f} s  {e['finger']:<6} {'made' if e['made'] else 'lost'}")
+    return "\n".join(lines)

@@ -1,0 +1,209 @@
+"""Run one task: open the rig, tick the tree on the rig's clock, judge the outcome.
+
+Outcomes: ``held`` (carried to drop-off, slip within the task's criterion),
+``slipped`` (carried, but slipped further), ``dropped`` (the object was lost,
+by the simulation's ground truth or the grasp guard), ``aborted`` (a
+safe-stop on a fault: a stale sensor, a device error, a timeout, Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+import py_trees
+from py_trees.common import Status
+
+from app.task_loader import LoadedTask
+from drivers.base import Rig
+from drivers.registry import RigSpec, open_rig
+from trees.builder import CompiledTask, build_tree
+from trees.state import GraspState
+
+log = logging.getLogger(__name__)
+
+# Phases during which the object is supposed to be in the hand.
+_HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
+
+
+class Outcome(enum.StrEnum):
+    HELD = "held"
+    SLIPPED = "slipped"
+    DROPPED = "dropped"
+    ABORTED = "aborted"
+
+    @property
+    def exit_code(self) -> int:
+        return {Outcome.HELD: 0, Outcome.SLIPPED: 1, Outcome.DROPPED: 1, Outcome.ABORTED: 3}[self]
+
+
+@dataclass
+class RunResult:
+    task: str
+    backend: str
+    fingertip: str
+    object: str
+    mass_g: float
+    seed: int
+    outcome: Outcome
+    reason: str | None
+    max_slip_mm: float | None
+    sim_time_s: float
+    wall_time_s: float
+    ticks: int
+    pre_grasp: str | None
+    shape_class: str | None
+    phases: list[dict[str, Any]] = field(default_factory=list)
+    contact_events: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["outcome"] = self.outcome.value
+        return out
+
+
+class RunObserver(Protocol):
+    """Watches a run (recording, live view, progress). Must be cheap per tick."""
+
+    def on_start(self, loaded: LoadedTask, rig: Rig, compiled: CompiledTask) -> None: ...
+
+    def on_tick(self, now_s: float, state: GraspState) -> None: ...
+
+    def on_finish(self, result: RunResult) -> None: ...
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    realtime: bool = False
+    """Pace simulated time to the wall clock (hardware is always paced)."""
+    max_time_s: float = 300.0
+    """Give up (aborted) after this much rig time."""
+    slip_every_ticks: int = 5
+    """How often the ground truth is read for slip (it costs a little)."""
+
+
+def rig_spec(loaded: LoadedTask) -> RigSpec:
+    doc = loaded.document
+    return RigSpec(
+        backend=doc.task.backend.value,
+        fingertip=doc.task.fingertip,
+        seed=doc.task.seed,
+        tick_s=1.0 / doc.robot.control.tick_hz,
+        document=doc.model_dump(mode="json"),
+    )
+
+
+def run_task(
+    loaded: LoadedTask,
+    *,
+    rig: Rig | None = None,
+    observers: Sequence[RunObserver] = (),
+    options: RunOptions = RunOptions(),
+) -> RunResult:
+    """Run ``loaded`` to its end on ``rig`` (opened from the task's backend if not given).
+
+    Raises DriverError when the rig cannot be opened; every later device
+    problem ends the run in a safe-stop instead.
+    """
+    spec = rig_spec(loaded)
+    own_rig = rig is None
+    rig = rig if rig is not None else open_rig(spec)
+    try:
+        return _run(loaded, rig, spec.tick_s, observers, options)
+    finally:
+        if own_rig:
+            rig.close()
+
+
+def _run(
+    loaded: LoadedTask, rig: Rig, tick_s: float, observers: Sequence[RunObserver], options: RunOptions
+) -> RunResult:
+    doc = loaded.document
+    compiled = build_tree(doc, rig, tick_s=tick_s)
+    root, state = compiled.root, compiled.state
+    for observer in observers:
+        observer.on_start(loaded, rig, compiled)
+    wall0, clock0 = time.perf_counter(), rig.clock.now()
+    max_slip: float | None = None
+    dropped = False
+    interrupted = False
+    ticks = 0
+    try:
+        while root.status in (Status.INVALID, Status.RUNNING):
+            now = rig.clock.now()
+            if now - clock0 > options.max_time_s:
+                state.fail(f"time limit: the task did not finish in {options.max_time_s:g} s")
+                _halt(root, rig)
+                break
+            rig.advance(tick_s)
+            root.tick_once()
+            ticks += 1
+            if rig.tracker is not None and state.phase in _HELD_PHASES and ticks % options.slip_every_ticks == 0:
+                truth = rig.tracker.read()
+                max_slip = truth.slip_mm if max_slip is None else max(max_slip, truth.slip_mm)
+                dropped = dropped or truth.dropped
+            for observer in observers:
+                observer.on_tick(rig.clock.now(), state)
+            if options.realtime and rig.backend != "hardware":
+                lag = (rig.clock.now() - clock0) - (time.perf_counter() - wall0)
+                if lag > 0:
+                    time.sleep(lag)
+    except KeyboardInterrupt:
+        interrupted = True
+        state.fail("interrupted (Ctrl-C)")
+        _halt(root, rig)
+    if rig.tracker is not None and state.phase in _HELD_PHASES | {"safe_stop"}:
+        truth = rig.tracker.read()
+        dropped = dropped or truth.dropped
+    state.close_phases(rig.clock.now())
+    outcome = _judge(state, interrupted or root.status is not Status.SUCCESS, dropped, max_slip,
+                     doc.task.success.max_slip_mm)
+    result = RunResult(
+        task=doc.task.name,
+        backend=rig.backend,
+        fingertip=doc.task.fingertip.value,
+        object=doc.task.object,
+        mass_g=doc.task.mass_g,
+        seed=doc.task.seed,
+        outcome=outcome,
+        reason=state.fault if outcome is not Outcome.HELD else None,
+        max_slip_mm=max_slip,
+        sim_time_s=rig.clock.now() - clock0,
+        wall_time_s=time.perf_counter() - wall0,
+        ticks=ticks,
+        pre_grasp=state.pre_grasp,
+        shape_class=state.shape_class,
+        phases=[{"name": p.name, "start_s": p.start_s - clock0,
+                 "end_s": None if p.end_s is None else p.end_s - clock0} for p in state.phases],
+        contact_events=[{"time_s": e.time_s - clock0, "finger": e.finger, "made": e.made}
+                        for e in state.contact_events],
+    )
+    for observer in observers:
+        observer.on_finish(result)
+    return result
+
+
+def _halt(root: py_trees.behaviour.Behaviour, rig: Rig) -> None:
+    """Stop everything now: halting the tree cancels running motions."""
+    root.stop(Status.INVALID)
+    try:
+        rig.arm.stop()
+    except Exception:  # noqa: BLE001 - stopping must not raise over the reason we stop
+        log.exception("stopping the arm failed")
+
+
+def _judge(state: GraspState, stopped: bool, dropped: bool, max_slip: float | None, limit_mm: float) -> Outcome:
+    if dropped or state.object_lost:
+        if state.fault is None:
+            state.fail("the object fell out of the hand")
+        return Outcome.DROPPED
+    if stopped or state.safe_stopped:
+        return Outcome.ABORTED
+    if max_slip is not None and max_slip > limit_mm:
+        state.fail(f"slipped {max_slip:.1f} mm (criterion {limit_mm:g} mm)")
+        return Outcome.SLIPPED
+    return Outcome.HELD

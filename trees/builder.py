@@ -1,0 +1,175 @@
+"""Compile a validated task into the study's behaviour tree.
+
+    graspapp                              Selector (memory)
+    ├── supervised task                   Parallel, succeeds with [task]
+    │   ├── sense fingertips              RUNNING; FAILURE on a stale/faulty fingertip
+    │   ├── device health                 RUNNING; FAILURE on a hand/arm fault
+    │   └── task                          Sequence (memory)
+    │       ├── idle                      wait for the request
+    │       ├── detect object             only with pre_grasp: auto
+    │       ├── pick up                   Parallel [move arm, pre-shape hand]
+    │       ├── grasp                     close with Kp1 until all in contact or at limit
+    │       ├── manipulate                Parallel, succeeds with [carry]
+    │       │   ├── adaptive grasp guard  Kp2; FAILURE when the object is lost
+    │       │   └── carry                 Sequence: lift, shake, drop-off
+    │       ├── release                   open the hand
+    │       └── home
+    └── safe stop                         stop the arm, hold the hand, report why
+
+Guard placement: the adaptive grasp is a *Parallel* sibling of the carry
+sequence, not an ``EternalGuard`` condition. The guard acts (it commands the
+hand every tick) and a py_trees guard condition should not; and in a
+Parallel the guard's FAILURE fails the parallel on that very tick, which
+halts the carry branch (its leaves cancel the arm motion in ``terminate``),
+whereas an EternalGuard only re-checks its condition on the next tick. The
+guard is ticked before carry so the hand reacts before the arm moves on.
+The same reasoning places the fingertip and device supervision as
+Parallel siblings of the whole task: a stale stream stops every phase.
+
+The root selector has memory: once the supervised task has failed it stays
+on the safe-stop instead of retrying the task on the next tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import py_trees
+from py_trees.common import ParallelPolicy
+
+from app.task_model import Document, FilterReference, PreGrasp, ShapeClass
+from drivers.base import HAND_JOINTS, Rig
+from trees.leaves.arm import FollowTrajectory, MoveArm
+from trees.leaves.hand import AdaptiveGraspGuard, CloseGrasp, GraspLimits, MoveHand
+from trees.leaves.sensing import DeviceHealth, SenseFingertips
+from trees.leaves.task import DetectObject, EnterPhase, SafeStop, WaitForRequest
+from trees.numerics.detector import ContactDetector
+from trees.numerics.shake import OscillationPlan, shake_trajectory
+from trees.state import GraspState
+
+
+@dataclass
+class CompiledTask:
+    root: py_trees.behaviour.Behaviour
+    state: GraspState
+    detector: ContactDetector
+
+
+def detector_for(document: Document) -> ContactDetector:
+    """The contact detector a task's fingertip profile asks for."""
+    profile = document.fingertip
+    return ContactDetector(
+        document.task.fingertip,
+        zeta=profile.zeta,
+        psi=profile.psi,
+        channels=[c.value for c in profile.channels],
+        full_scale_counts=profile.full_scale_counts,
+        filter_p=profile.filter.p if profile.filter else None,
+        adapt_out_of_contact=profile.filter is None
+        or profile.filter.reference is FilterReference.ADAPT_OUT_OF_CONTACT,
+    )
+
+
+def _per_joint(gain: float | list[float]) -> np.ndarray:
+    return np.full(len(HAND_JOINTS), float(gain)) if isinstance(gain, int | float) else np.asarray(gain, float)
+
+
+def build_tree(
+    document: Document,
+    rig: Rig,
+    *,
+    requested: Callable[[], bool] = lambda: True,
+    tick_s: float | None = None,
+) -> CompiledTask:
+    """Build the tree for ``document`` on ``rig``. Nothing moves until it is ticked."""
+    task, robot = document.task, document.robot
+    clock, state = rig.clock, GraspState()
+    tick_s = tick_s if tick_s is not None else 1.0 / robot.control.tick_hz
+    detector = detector_for(document)
+    if task.pre_grasp != "auto":
+        state.pre_grasp = task.pre_grasp
+
+    def grasp() -> PreGrasp:
+        assert state.pre_grasp is not None, "the pre-grasp is chosen before the pick-up"
+        return document.pre_grasps[state.pre_grasp]
+
+    def limits() -> GraspLimits:
+        g = grasp()
+        return GraspLimits(np.asarray(g.pre_shape, float), np.asarray(g.s_min, float), np.asarray(g.s_max, float))
+
+    def pose(name: str | Callable[[], str]) -> Callable[[], np.ndarray]:
+        return lambda: np.asarray(robot.poses[name() if callable(name) else name], float)
+
+    def shake_plan(start: np.ndarray):
+        s = task.shake
+        plans = [OscillationPlan(o.joint, o.count) for o in s.oscillations]
+        return shake_trajectory(
+            start, plans, np.radians(s.amplitude_deg), s.speed_start_rad_s, s.speed_peak_rad_s, tick_s
+        )
+
+    shared = {"clock": clock, "state": state}
+    arm_kw = {"arm": rig.arm, "speed_fraction": robot.arm.speed_fraction, "timeout_s": robot.arm.move_timeout_s}
+
+    def phase(name: str, *children: py_trees.behaviour.Behaviour) -> py_trees.composites.Sequence:
+        return py_trees.composites.Sequence(
+            name=name, memory=True, children=[EnterPhase(f"enter {name}", phase=name, **shared), *children]
+        )
+
+    steps: list[py_trees.behaviour.Behaviour] = [
+        phase("idle", WaitForRequest("wait for request", requested=requested))
+    ]
+    if task.pre_grasp == "auto":
+        steps.append(phase("detect", DetectObject(
+            "detect object", camera=rig.camera, state=state,
+            choose=lambda cls: document.pre_grasp_for(ShapeClass(cls)),
+        )))
+    steps += [
+        phase("pick_up", py_trees.composites.Parallel(
+            name="reach with pre-grasp", policy=ParallelPolicy.SuccessOnAll(synchronise=True), children=[
+                MoveArm("move to pick-up", pose=pose(lambda: grasp().approach_pose), **arm_kw, **shared),
+                MoveHand("pre-shape hand", hand=rig.hand, targets=lambda: limits().pre_shape,
+                         timeout_s=robot.hand.move_timeout_s, **shared),
+            ])),
+        phase("grasp", CloseGrasp(
+            "close with Kp1", hand=rig.hand, limits=limits, kp=_per_joint(task.gains.kp1),
+            timeout_s=robot.hand.move_timeout_s, on_closed=_mark_closed(rig), **shared)),
+    ]
+    carry = py_trees.composites.Sequence(name="carry", memory=True, children=[
+        phase("lift", MoveArm("lift", pose=pose(lambda: grasp().lift_pose), **arm_kw, **shared)),
+        phase("shake", FollowTrajectory("shake", arm=rig.arm, plan=shake_plan, timeout_s=None, **shared)),
+        phase("drop_off", MoveArm("carry to drop-off", pose=pose("drop_off"), **arm_kw, **shared)),
+    ])
+    guard = AdaptiveGraspGuard(
+        "adaptive grasp guard", hand=rig.hand, limits=limits, kp=_per_joint(task.gains.kp2),
+        timeout_s=None, **shared,
+    )
+    steps += [
+        py_trees.composites.Parallel(
+            name="manipulate", policy=ParallelPolicy.SuccessOnSelected([carry], synchronise=False),
+            children=[guard, carry]),
+        phase("release", MoveHand("open hand", hand=rig.hand, targets=lambda: np.asarray(robot.hand.open, float),
+                                  timeout_s=robot.hand.move_timeout_s, **shared)),
+        phase("home", MoveArm("move home", pose=pose("home"), **arm_kw, **shared)),
+    ]
+    task_seq = py_trees.composites.Sequence(name="task", memory=True, children=steps)
+    supervised = py_trees.composites.Parallel(
+        name="supervised task",
+        policy=ParallelPolicy.SuccessOnSelected([task_seq], synchronise=False),
+        children=[
+            SenseFingertips("sense fingertips", fingertips=rig.fingertips, detector=detector,
+                            stale_after_s=document.fingertip.stale_after_s, **shared),
+            DeviceHealth("device health", hand=rig.hand, arm=rig.arm, state=state),
+            task_seq,
+        ],
+    )
+    root = py_trees.composites.Selector(name="graspapp", memory=True, children=[
+        supervised, SafeStop("safe stop", arm=rig.arm, hand=rig.hand, **shared),
+    ])
+    return CompiledTask(root=root, state=state, detector=detector)
+
+
+def _mark_closed(rig: Rig) -> Callable[[], None] | None:
+    tracker = rig.tracker
+    return tracker.mark_grasp_closed if tracker is not None else None

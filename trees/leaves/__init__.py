@@ -1,0 +1,1 @@
+"""The tree's leaves: thin wrappers that start device work, poll it, cancel it."""

@@ -1,0 +1,94 @@
+"""Task-level leaves: phases, the grasp request, object detection, safe-stop."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import py_trees
+from py_trees.common import Status
+
+from drivers.base import Arm, Camera, Hand
+from drivers.clock import Clock
+from drivers.errors import DriverError
+from trees.state import GraspState
+
+
+class EnterPhase(py_trees.behaviour.Behaviour):
+    """Mark the start of one of the study's phases (for reports and recordings)."""
+
+    def __init__(self, name: str, *, phase: str, clock: Clock, state: GraspState) -> None:
+        super().__init__(name=name)
+        self.phase, self.clock, self.state = phase, clock, state
+
+    def update(self) -> Status:
+        self.state.enter_phase(self.phase, self.clock.now())
+        return Status.SUCCESS
+
+
+class WaitForRequest(py_trees.behaviour.Behaviour):
+    """Idle until a grasp is requested (``requested()`` becomes true)."""
+
+    def __init__(self, name: str, *, requested: Callable[[], bool]) -> None:
+        super().__init__(name=name)
+        self.requested = requested
+
+    def update(self) -> Status:
+        return Status.SUCCESS if self.requested() else Status.RUNNING
+
+
+class DetectObject(py_trees.behaviour.Behaviour):
+    """Classify the object's shape from the top camera and choose the pre-grasp."""
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        camera: Camera | None,
+        choose: Callable[[str], str],
+        state: GraspState,
+    ) -> None:
+        super().__init__(name=name)
+        self.camera, self.choose, self.state = camera, choose, state
+
+    def update(self) -> Status:
+        from trees.numerics.shape_classifier import classify_shape  # OpenCV loads only when needed
+
+        if self.camera is None:
+            self.state.fail(f"{self.name}: pre_grasp is 'auto' but this rig has no camera")
+            return Status.FAILURE
+        try:
+            result = classify_shape(self.camera.capture())
+            self.state.shape_class = result.shape_class
+            self.state.pre_grasp = self.choose(result.shape_class)
+        except (DriverError, ValueError) as exc:
+            self.state.fail(f"{self.name}: {exc}")
+            return Status.FAILURE
+        self.feedback_message = f"{result.shape_class} -> {self.state.pre_grasp}"
+        return Status.SUCCESS
+
+
+class SafeStop(py_trees.behaviour.Behaviour):
+    """Stop the arm, hold the hand where it is, and keep the reason.
+
+    Succeeds once done: the run is over, its outcome says why.
+    """
+
+    def __init__(self, name: str, *, arm: Arm, hand: Hand, clock: Clock, state: GraspState) -> None:
+        super().__init__(name=name)
+        self.arm, self.hand, self.clock, self.state = arm, hand, clock, state
+
+    def update(self) -> Status:
+        self.state.enter_phase("safe_stop", self.clock.now())
+        self.state.fail("the task failed without a reason (a bug: please report it)")
+        for label, stop in (("arm", self.arm.stop), ("hand", self._hold_hand)):
+            try:
+                stop()
+            except DriverError as exc:
+                self.logger.error(f"safe-stop: stopping the {label} failed: {exc}")
+        self.state.safe_stopped = True
+        self.feedback_message = self.state.fault or ""
+        return Status.SUCCESS
+
+    def _hold_hand(self) -> None:
+        if self.state.targets is not None:
+            self.hand.set_targets(self.state.targets)

@@ -1,0 +1,82 @@
+"""The adaptive grasp: a proportional closing rule per joint.
+
+    P_out = Kp · e(t) + p0
+
+Per joint i of finger k, with the closing direction towards ``s_min``
+(smaller Maestro values flex the finger):
+
+- no contact: ``S_out = P_out`` clamped to ``[s_min, s_max]``; reaching
+  ``s_min`` without contact sets that finger's min-detector;
+- contact: ``S_out = S_a``, the actual position, latched when contact began
+  so that feedback noise does not walk the held target about.
+
+The grasp is complete when every finger is in contact or at its limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.base import FINGER_OF_JOINT
+
+_FINGER = np.asarray(FINGER_OF_JOINT)
+
+
+def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One closing step as the original code took it.
+
+    If ``actual − Kp ≥ min_position`` then ``actual − Kp``, else
+    ``min_position`` with the min-detector set. Returns (new, detector).
+    """
+    stepped = actual - kp
+    hit = stepped < min_position
+    return np.where(hit, min_position, stepped), hit
+
+
+@dataclass(frozen=True, slots=True)
+class GraspCommand:
+    """Controller state after one step (all Maestro units)."""
+
+    targets: np.ndarray
+    """The six joint targets to send."""
+    hold: np.ndarray
+    """Latched actual position per joint while its finger is in contact, NaN otherwise."""
+    min_detector: np.ndarray
+    """Per finger: reached ``s_min`` without contact."""
+
+    @property
+    def complete(self) -> bool:
+        """Every finger holds the object or has closed to its limit."""
+        holding = ~np.isnan(self.hold)
+        finger_holding = np.array([holding[k == _FINGER].all() for k in range(3)])
+        return bool(np.all(finger_holding | self.min_detector))
+
+
+def control_step(
+    previous: GraspCommand,
+    actual: np.ndarray,
+    contact: np.ndarray,
+    kp: np.ndarray,
+    s_min: np.ndarray,
+    s_max: np.ndarray,
+) -> GraspCommand:
+    """One step of the per-joint rule for all six joints (see module docstring)."""
+    in_contact = np.asarray(contact, dtype=bool)[_FINGER]
+    was_holding = ~np.isnan(previous.hold)
+    hold = np.where(in_contact, np.where(was_holding, previous.hold, np.clip(actual, s_min, s_max)), np.nan)
+    closing, hit = min_detector_step(previous.targets, kp, s_min)
+    closing = np.minimum(closing, s_max)
+    targets = np.where(in_contact, hold, closing)
+    finger_hit = np.array([bool((hit & ~in_contact)[k == _FINGER].all()) for k in range(3)])
+    # A finger that has touched again is no longer at its limit.
+    finger_contact = np.asarray(contact, dtype=bool)
+    min_detector = np.where(finger_contact, False, previous.min_detector | finger_hit)
+    return GraspCommand(targets=targets, hold=hold, min_detector=min_detector)
+
+
+def initial_command(targets: np.ndarray) -> GraspCommand:
+    """Controller state before closing: the pre-shape targets, nothing held."""
+    targets = np.asarray(targets, dtype=np.float64)
+    return GraspCommand(targets=targets.copy(), hold=np.full(6, np.nan), min_detector=np.zeros(3, dtype=bool))

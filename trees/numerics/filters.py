@@ -1,0 +1,86 @@
+"""The BioTac's low-pass filter (eq. 1) and activation (eq. 2), and the frame
+layouts that turn raw device words into the sensors that count for contact.
+
+    A(t) = P · A(t−1) + (1 − P) · r(t)        (eq. 1)
+    Ā(t) = | A(t) − r(t) |                     (eq. 2)
+
+Taken literally a steady contact fades as A catches up with r. With the
+``adapt_out_of_contact`` reference, A follows r only while the finger is out
+of contact, so A stays the no-contact baseline and a steady press keeps its
+activation for as long as it lasts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.base import (
+    BIOTAC_ELECTRODE_SLOTS,
+    BIOTAC_PAC_SLOTS,
+    BIOTAC_PDC_SLOT,
+    BIOTAC_TAC_SLOT,
+    BIOTAC_TDC_SLOT,
+)
+
+_BIOTAC_SLOTS: dict[str, tuple[int, ...]] = {
+    "electrodes": BIOTAC_ELECTRODE_SLOTS,
+    "pdc": (BIOTAC_PDC_SLOT,),
+    # One PAC value per frame, the last of its 27 samples: eq. 2 then measures
+    # how far the vibration has taken it from its own low-passed level.
+    "pac": (BIOTAC_PAC_SLOTS[-1],),
+    "tac": (BIOTAC_TAC_SLOT,),
+    "tdc": (BIOTAC_TDC_SLOT,),
+}
+
+
+def biotac_slots(channels: list[str]) -> np.ndarray:
+    """Indices into a 54-word BioTac frame of the sensors named by ``channels``."""
+    return np.array([slot for ch in channels for slot in _BIOTAC_SLOTS[ch]], dtype=np.intp)
+
+
+def lowpass(reference: np.ndarray, raw: np.ndarray, p: float) -> np.ndarray:
+    """Run eq. 1 over a batch of samples.
+
+    ``reference`` is A(t−1), shape (n,); ``raw`` is r over m samples, (m, n).
+    Returns A for each sample, (m, n). Vectorised over samples: A_k =
+    p^k A_0 + (1 − p) Σ_j p^(k−j) r_j, in blocks so the weights stay small.
+    """
+    raw = np.asarray(raw, dtype=np.float64)
+    out = np.empty_like(raw)
+    a0 = np.asarray(reference, dtype=np.float64)
+    block = 32
+    k = np.arange(1, block + 1)
+    lag = k[:, None] - k[None, :]
+    weights_full = np.where(lag >= 0, (1.0 - p) * p ** np.clip(lag, 0, None), 0.0)
+    decay_full = p**k
+    for start in range(0, len(raw), block):
+        chunk = raw[start : start + block]
+        m = len(chunk)
+        out[start : start + m] = decay_full[:m, None] * a0 + weights_full[:m, :m] @ chunk
+        a0 = out[start + m - 1]
+    return out
+
+
+class BiotacActivation:
+    """Per-finger eq. 1/eq. 2 state for the BioTac's counted sensors.
+
+    ``update`` takes the frames that arrived since the last call and whether
+    the finger was in contact, and returns the activation of the newest frame
+    in raw counts.
+    """
+
+    def __init__(self, p: float, adapt_out_of_contact: bool) -> None:
+        self.p = p
+        self.adapt_out_of_contact = adapt_out_of_contact
+        self.reference: np.ndarray | None = None
+
+    def update(self, raw: np.ndarray, in_contact: bool) -> np.ndarray:
+        """``raw``: (m, n) counted-sensor samples, m ≥ 1. Returns Ā for the last, (n,)."""
+        raw = np.asarray(raw, dtype=np.float64)
+        if self.reference is None:
+            self.reference = raw[0].copy()
+        if in_contact and self.adapt_out_of_contact:
+            return np.abs(self.reference - raw[-1])
+        filtered = lowpass(self.reference, raw, self.p)
+        self.reference = filtered[-1]
+        return np.abs(filtered[-1] - raw[-1])
