@@ -194,7 +194,9 @@ def _data_loc(loc: tuple[Any, ...], data: Any) -> KeyPath:
     when it names a missing or extra key."""
     out: list[Any] = []
     for i, part in enumerate(loc):
-        if isinstance(data, dict) and part in data or isinstance(data, list) and isinstance(part, int) and 0 <= part < len(data):
+        in_dict = isinstance(data, dict) and part in data
+        in_list = isinstance(data, list) and isinstance(part, int) and 0 <= part < len(data)
+        if in_dict or in_list:
             data = data[part]
         elif i == len(loc) - 1 and isinstance(data, dict):
             out.append(part)  # a missing key
