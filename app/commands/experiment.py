@@ -1,0 +1,166 @@
+"""``graspapp experiment perturbation|touch|slip``: the study's evaluation protocols.
+
+Each writes ``trials.csv``, ``summary.md``, ``summary.json`` and PNG figures
+into ``--out`` (default ``results/<experiment>-<UTC time>/``). Ctrl-C stops
+the run and still writes what was measured, marked partial (exit 130).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from app.experiments import report
+
+EXIT_INTERRUPTED = 130
+FINGERTIPS = ("biotac_sp", "wts_ft")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiment", help="run one of the study's evaluation protocols",
+                       description="Run an evaluation protocol of the study (perturbation, touch sensitivity, "
+                       "slip resistance) and write a trials CSV, a summary table, figures and summary.json.")
+    protocols = p.add_subparsers(dest="protocol", metavar="PROTOCOL", required=True)
+
+    pert = protocols.add_parser(
+        "perturbation", help="heaviest mass held while shaken, per object and fingertip",
+        description="For each object and fingertip, find the heaviest mass lifted and held without slipping "
+        "while shaken. Each mass is tried --reps times with seeded placement; it fails when the object is "
+        "not held in at least half of them. Simulation: coarse-to-fine search with a monotonicity check; "
+        "hardware: 10 g steps, the operator adds the weight when prompted.")
+    pert.add_argument("tasks", nargs="*", metavar="TASK", help="task files (default: tasks/<object>.yaml)")
+    pert.add_argument("--objects", nargs="+", metavar="OBJECT",
+                      help="study objects (default: plastic_cup tea_cup can water_bottle cube_box)")
+    pert.add_argument("--reps", type=int, default=10, help="repetitions per mass (default 10)")
+    pert.add_argument("--step-g", type=float, default=10.0, help="mass resolution in g (default 10)")
+    pert.add_argument("--max-g", type=float, default=1500.0, help="heaviest mass tried, g (default 1500)")
+    pert.add_argument("--coarse-steps", type=int, default=16,
+                      help="resolution steps per coarse step of the search (default 16)")
+    pert.add_argument("--linear", action="store_true", help="test every step from empty (the study's way, slow)")
+    pert.add_argument("--shake-scale", type=float, default=1.0,
+                      help="multiply the shake's amplitude and speeds (default 1)")
+    pert.add_argument("--oscillations", type=int, help="oscillations per axis instead of the task's")
+    _common(pert, reps=False)
+    pert.set_defaults(func=perturbation)
+
+    touch = protocols.add_parser(
+        "touch", help="sponge deformation at which a fingertip first detects contact",
+        description="Push a compliant sponge against one fingertip until the contact detector (the tree's own) "
+        "registers contact; report the sponge's deformation at first detection (mm), mean and spread.")
+    touch.add_argument("--task", default="tasks/tea_cup.yaml",
+                       help="task file whose fingertip profiles are used (default tasks/tea_cup.yaml)")
+    touch.add_argument("--reps", type=int, default=10, help="pushes per fingertip (default 10)")
+    touch.add_argument("--speed-mm-s", type=float, default=5.0, help="push speed, mm/s (default 5)")
+    touch.add_argument("--stiffness-n-mm", type=float, default=None,
+                       help="sponge stiffness, N/mm (default: the scene's documented sponge)")
+    _common(touch, reps=True)
+    touch.set_defaults(func=touch_cmd)
+
+    slip = protocols.add_parser(
+        "slip", help="slip distance against pull force, water bottle",
+        description="Grasp the water bottle, then pull it out of the grasp with a rising force applied to the "
+        "object; record slip distance against force and fit a 2nd-degree polynomial per fingertip.")
+    slip.add_argument("--task", default="tasks/water_bottle.yaml", help="task file (default tasks/water_bottle.yaml)")
+    slip.add_argument("--forces", type=float, nargs="+", metavar="N",
+                      help="force staircase in N (default 0 0.5 1 ... 10)")
+    slip.add_argument("--reps", type=int, default=3, help="pulls per fingertip (default 3)")
+    slip.add_argument("--hold-s", type=float, default=0.5, help="time at each force level, s (default 0.5)")
+    _common(slip, reps=True)
+    slip.set_defaults(func=slip_cmd)
+
+
+def _common(p: argparse.ArgumentParser, *, reps: bool) -> None:
+    p.add_argument("--fingertips", nargs="+", choices=FINGERTIPS, default=list(FINGERTIPS),
+                   help="fingertip types (default both)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="base seed of every trial's seed (default 0)")
+    p.add_argument("--out", type=Path, help="output directory (default results/<experiment>-<UTC time>/)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _bad(message: str) -> int:
+    print(f"graspapp experiment: {message}", file=sys.stderr)
+    return 2
+
+
+def _finish(out_dir: Path, markdown: str, partial: bool) -> int:
+    print(markdown)
+    if partial:
+        print(f"interrupted: partial results written to {out_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"results written to {out_dir}", file=sys.stderr)
+    return 0
+
+
+def _settings(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
+    skip = {"func", "protocol", "command", "verbose", "quiet", "out"}
+    out = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k not in skip}
+    return {**out, **extra}
+
+
+def perturbation(args: argparse.Namespace) -> int:
+    from app.experiments.perturbation import STUDY_OBJECTS, PerturbationConfig, run_perturbation, task_file_for
+    from app.experiments.perturbation import write_outputs as write
+
+    if args.tasks and args.objects:
+        return _bad("give TASK files or --objects, not both")
+    if args.workers < 1 or args.reps < 1 or args.step_g <= 0:
+        return _bad("--workers and --reps must be at least 1 and --step-g positive")
+    if args.objects:
+        unknown = [o for o in args.objects if o not in STUDY_OBJECTS]
+        if unknown:
+            return _bad(f"unknown object(s) {', '.join(unknown)}; study objects: {', '.join(STUDY_OBJECTS)}")
+    tasks = [Path(t) for t in args.tasks] or [task_file_for(o) for o in (args.objects or STUDY_OBJECTS)]
+    missing = [str(t) for t in tasks if not t.is_file()]
+    if missing:
+        return _bad(f"task file not found: {', '.join(missing)}")
+    config = PerturbationConfig(
+        tasks=tasks, fingertips=args.fingertips, reps=args.reps, step_g=args.step_g, max_g=args.max_g,
+        coarse_steps=args.coarse_steps, linear=args.linear, base_seed=args.seed, workers=args.workers,
+        shake_scale=args.shake_scale, oscillations=args.oscillations)
+    try:
+        result = run_perturbation(config, progress=not args.quiet)
+    except ValueError as exc:
+        return _bad(str(exc))
+    out_dir = args.out or report.default_out_dir("perturbation")
+    write(out_dir, result, _settings(args, tasks=[str(t) for t in tasks]))
+    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+
+
+def touch_cmd(args: argparse.Namespace) -> int:
+    from app.experiments.touch import TouchConfig, run_touch
+    from app.experiments.touch import write_outputs as write
+
+    if args.workers < 1 or args.reps < 1 or args.speed_mm_s <= 0:
+        return _bad("--workers and --reps must be at least 1 and --speed-mm-s positive")
+    config = TouchConfig(task=Path(args.task), fingertips=args.fingertips, reps=args.reps, base_seed=args.seed,
+                         workers=args.workers, speed_mm_s=args.speed_mm_s, stiffness_n_mm=args.stiffness_n_mm)
+    try:
+        result = run_touch(config, progress=not args.quiet)
+    except ValueError as exc:
+        return _bad(str(exc))
+    out_dir = args.out or report.default_out_dir("touch")
+    write(out_dir, result, _settings(args))
+    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+
+
+def slip_cmd(args: argparse.Namespace) -> int:
+    from app.experiments.slip import DEFAULT_FORCES_N, SlipConfig, run_slip
+    from app.experiments.slip import write_outputs as write
+
+    forces = args.forces or list(DEFAULT_FORCES_N)
+    if args.workers < 1 or args.reps < 1 or args.hold_s <= 0:
+        return _bad("--workers and --reps must be at least 1 and --hold-s positive")
+    if any(f < 0 for f in forces) or sorted(forces) != list(forces):
+        return _bad("--forces must be non-negative and rising")
+    config = SlipConfig(task=Path(args.task), fingertips=args.fingertips, forces_n=tuple(forces), reps=args.reps,
+                        base_seed=args.seed, workers=args.workers, hold_s=args.hold_s)
+    try:
+        result = run_slip(config, progress=not args.quiet)
+    except ValueError as exc:
+        return _bad(str(exc))
+    out_dir = args.out or report.default_out_dir("slip")
+    write(out_dir, result, _settings(args, forces=forces))
+    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)

@@ -1,0 +1,308 @@
+"""The perturbation test: the heaviest mass each fingertip holds while shaken.
+
+Per object × fingertip, a mass is grasped, lifted and shaken ``reps`` times,
+each repetition with its own seed (placement varies with it in the sim). A
+mass fails when the object is not held — dropped, slipped past the task's
+criterion, or the run aborted — in at least half the repetitions
+(``search.fails``). The search over masses is ``search.MassSearch``:
+coarse-to-fine in simulation, 10 g by 10 g from the empty object on hardware
+(where an operator adds the weight and can only add, never remove).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from app.experiments import report
+from app.experiments.progress import TrialProgress
+from app.experiments.search import MassSearch, SearchResult, fails
+from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
+from app.task_loader import LoadedTask, load_task
+
+log = logging.getLogger(__name__)
+
+STUDY_OBJECTS: tuple[str, ...] = ("plastic_cup", "tea_cup", "can", "water_bottle", "cube_box")
+TASK_FILE_OF_OBJECT = {"can": "can_850g.yaml"}
+"""Task files whose name is not ``<object>.yaml``."""
+
+NOT_HELD = frozenset({"dropped", "slipped", "aborted"})
+
+
+def task_file_for(object_name: str, tasks_dir: Path = Path("tasks")) -> Path:
+    """``tasks/<object>.yaml`` (the can's is tasks/can_850g.yaml)."""
+    return tasks_dir / TASK_FILE_OF_OBJECT.get(object_name, f"{object_name}.yaml")
+
+
+@dataclass(frozen=True)
+class PerturbationConfig:
+    tasks: Sequence[Path]
+    """One task file per object."""
+    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    reps: int = 10
+    step_g: float = 10.0
+    max_g: float = 1500.0
+    coarse_steps: int = 16
+    """Grid steps per coarse step (16 × 10 g = 160 g)."""
+    linear: bool = False
+    """Test every step from the empty object (the study's protocol, slow)."""
+    base_seed: int = 0
+    workers: int = 1
+    shake_scale: float = 1.0
+    """Multiplies the shake's amplitude and speeds (a stronger or gentler perturbation)."""
+    oscillations: int | None = None
+    """Oscillations per axis instead of the task's (short shakes for quick runs)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    trial_fn: str = "app.experiments.perturbation:run_trial"
+
+
+@dataclass
+class Combo:
+    object: str
+    fingertip: str
+    task_path: str
+    empty_g: float
+    search: MassSearch
+    verdicts: dict[float, tuple[int, int]] = field(default_factory=dict)
+    """mass → (not held, reps)."""
+
+
+@dataclass
+class PerturbationResult:
+    combos: list[Combo]
+    records: list[TrialRecord]
+    partial: bool
+    backend: str
+
+    def results(self) -> list[tuple[Combo, SearchResult]]:
+        return [(c, c.search.result()) for c in self.combos]
+
+
+def run_trial(trial: Trial) -> TrialRecord:
+    """One grasp-lift-shake run at ``trial.level`` grams (the worker's job)."""
+    from app.runner import run_task
+
+    overrides = dict(trial.overrides)
+    overrides.update({"task.mass_g": trial.level, "task.seed": trial.seed, "task.fingertip": trial.fingertip})
+    result = run_task(load_task(trial.task_path, overrides=overrides))
+    return TrialRecord(
+        experiment=trial.experiment, object=trial.object, fingertip=trial.fingertip, level=trial.level,
+        rep=trial.rep, seed=trial.seed, outcome=result.outcome.value, max_slip_mm=result.max_slip_mm,
+        reason=result.reason, sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s,
+        extra={"ticks": result.ticks, "pre_grasp": result.pre_grasp},
+    )
+
+
+def shake_overrides(loaded: LoadedTask, scale: float, oscillations: int | None) -> dict[str, Any]:
+    """Task overrides for a scaled shake and/or a different oscillation count."""
+    if scale <= 0:
+        raise ValueError("--shake-scale must be positive")
+    shake = loaded.document.task.shake
+    out: dict[str, Any] = {}
+    if scale != 1.0:
+        out["task.shake.amplitude_deg"] = shake.amplitude_deg * scale
+        out["task.shake.speed_start_rad_s"] = shake.speed_start_rad_s * scale
+        out["task.shake.speed_peak_rad_s"] = shake.speed_peak_rad_s * scale
+    if oscillations is not None:
+        out["task.shake.oscillations"] = [
+            {"axis": o.axis.value, "joint": o.joint, "count": oscillations} for o in shake.oscillations]
+    return out
+
+
+def _prepare(config: PerturbationConfig) -> tuple[list[Combo], dict[str, dict[str, Any]], str]:
+    """Load every task once (bad input fails here, before any trial) and build the searches."""
+    combos: list[Combo] = []
+    overrides_of: dict[str, dict[str, Any]] = {}
+    backends: set[str] = set()
+    for path in config.tasks:
+        base = load_task(path, overrides=config.overrides)
+        overrides = {**config.overrides, **shake_overrides(base, config.shake_scale, config.oscillations)}
+        loaded = load_task(path, overrides=overrides)  # validates the scaled shake too
+        doc = loaded.document
+        backends.add(doc.task.backend.value)
+        overrides_of[str(path)] = overrides
+        for tip in config.fingertips:
+            load_task(path, overrides={**overrides, "task.fingertip": tip})  # the fingertip profile exists
+            search = MassSearch(doc.object.empty_mass_g, config.step_g, max(config.max_g, doc.object.empty_mass_g),
+                                coarse_steps=config.coarse_steps,
+                                linear=config.linear or doc.task.backend.value == "hardware")
+            combos.append(Combo(doc.task.object, tip, str(path), doc.object.empty_mass_g, search))
+    if len(backends) > 1:
+        raise ValueError(f"the tasks mix backends {sorted(backends)}; run one backend at a time")
+    return combos, overrides_of, backends.pop() if backends else "sim"
+
+
+def _trials_for(config: PerturbationConfig, combo: Combo, mass_g: float, overrides: dict[str, Any]) -> list[Trial]:
+    frozen = tuple(sorted(overrides.items()))
+    return [Trial("perturbation", combo.task_path, combo.object, combo.fingertip, mass_g, rep,
+                  trial_seed(config.base_seed, combo.object, combo.fingertip, mass_g, rep), frozen)
+            for rep in range(config.reps)]
+
+
+def run_perturbation(config: PerturbationConfig, *, progress: bool = True,
+                     input_fn: Callable[[str], str] = input) -> PerturbationResult:
+    """Run every object × fingertip search; Ctrl-C returns what was measured (partial)."""
+    if config.reps < 1:
+        raise ValueError("--reps must be at least 1")
+    combos, overrides_of, backend = _prepare(config)
+    if backend == "hardware":
+        return _run_on_hardware(config, combos, overrides_of, input_fn, progress)
+    records: list[TrialRecord] = []
+    buckets: dict[tuple[int, float], list[TrialRecord]] = {}
+    partial = False
+    estimate = sum(c.search.estimate_remaining() for c in combos) * config.reps
+    with TrialProgress("perturbation", estimate, enabled=progress) as bar, \
+            TrialExecutor(config.trial_fn, config.workers) as pool:
+        index_of = {(c.object, c.fingertip): i for i, c in enumerate(combos)}
+        try:
+            for combo in combos:
+                pool.submit(_trials_for(config, combo, combo.search.request(), overrides_of[combo.task_path]))
+            while pool.outstanding:
+                record = pool.next_done()
+                records.append(record)
+                bar.advance()
+                i = index_of[(record.object, record.fingertip)]
+                bucket = buckets.setdefault((i, record.level), [])
+                bucket.append(record)
+                if len(bucket) == config.reps:
+                    combo = combos[i]
+                    not_held = sum(r.outcome in NOT_HELD for r in bucket)
+                    combo.verdicts[record.level] = (not_held, config.reps)
+                    combo.search.feed(record.level, fails(not_held, config.reps))
+                    nxt = combo.search.request()
+                    if nxt is not None:
+                        pool.submit(_trials_for(config, combo, nxt, overrides_of[combo.task_path]))
+                left = sum(c.search.estimate_remaining() for c in combos) * config.reps
+                bar.set_total(bar.done + max(pool.outstanding, left))
+        except TrialInterrupted:
+            partial = True
+    return PerturbationResult(combos, records, partial, backend)
+
+
+def filling_of(object_name: str) -> str:
+    """What the study added to raise the mass: water in the bottle, sugar elsewhere."""
+    return "water" if object_name == "water_bottle" else "sugar"
+
+
+def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_of: dict[str, dict[str, Any]],
+                     input_fn: Callable[[str], str], progress: bool) -> PerturbationResult:
+    """The study's own protocol with an operator: a real object's mass changes
+    only when someone adds to it, so every step asks for it (and waits)."""
+    records: list[TrialRecord] = []
+    partial = False
+    with TrialProgress("perturbation (hardware)", len(combos) * config.reps, enabled=progress) as bar, \
+            TrialExecutor(config.trial_fn, 1) as pool:
+        try:
+            for combo in combos:
+                input_fn(f"mount the {combo.fingertip} fingertips and put the empty {combo.object} "
+                         f"({combo.empty_g:g} g) in the grasp region, press Enter")
+                current = combo.empty_g
+                while (mass := combo.search.request()) is not None:
+                    if mass > current:
+                        input_fn(f"add {mass - current:g} g of {filling_of(combo.object)} "
+                                 f"(total {mass:g} g), press Enter")
+                        current = mass
+                    outcomes = []
+                    for trial in _trials_for(config, combo, mass, overrides_of[combo.task_path]):
+                        if trial.rep > 0:
+                            input_fn(f"place the {combo.object} in the grasp region "
+                                     f"(rep {trial.rep + 1}/{config.reps}), press Enter")
+                        pool.submit([trial])
+                        record = pool.next_done()
+                        records.append(record)
+                        outcomes.append(record.outcome)
+                        bar.advance()
+                    not_held = sum(o in NOT_HELD for o in outcomes)
+                    combo.verdicts[mass] = (not_held, config.reps)
+                    combo.search.feed(mass, fails(not_held, config.reps))
+                    bar.set_total(bar.done + sum(c.search.estimate_remaining() for c in combos) * config.reps)
+        except (TrialInterrupted, KeyboardInterrupt, EOFError):
+            partial = True
+    return PerturbationResult(combos, records, partial, "hardware")
+
+
+# --- report -------------------------------------------------------------------
+
+
+def summarise(result: PerturbationResult) -> dict[str, Any]:
+    rows = []
+    for combo, found in result.results():
+        published = report.PUBLISHED_PERTURBATION_G.get((combo.object, combo.fingertip))
+        rows.append({
+            "object": combo.object, "fingertip": combo.fingertip, "empty_g": combo.empty_g,
+            "held_g": found.held_g, "first_fail_g": found.first_fail_g, "best_held_g": found.best_held_g,
+            "reached_max": found.reached_max, "monotonic": found.monotonic, "violations": found.violations,
+            "complete": found.complete, "published_g": published,
+            "ratio": report.ratio(found.held_g, published), "description": found.describe(),
+            "verdicts": [{"mass_g": m, "not_held": n, "reps": r, "failed": fails(n, r)}
+                         for m, (n, r) in sorted(combo.verdicts.items())],
+        })
+    return {"results": rows, "trials": len(result.records), "backend": result.backend}
+
+
+def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str, Any]) -> dict[str, Any]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = summarise(result)
+    report.write_trials_csv(out_dir / "trials.csv", result.records)
+    table = report.markdown_table(
+        ["object", "fingertip", "held (g)", "first fail (g)", "published (g)", "measured/published",
+         "monotonic", "verdicts"],
+        [[r["object"], r["fingertip"], r["held_g"], r["first_fail_g"], r["published_g"], _ratio(r["ratio"]),
+          r["monotonic"], len(r["verdicts"])] for r in data["results"]],
+    )
+    notes = [f"- {r['object']} / {r['fingertip']}: {r['description']}" for r in data["results"]]
+    detail = []
+    for r in data["results"]:
+        cells = ", ".join(f"{v['mass_g']:g} g {v['not_held']}/{v['reps']}{' FAIL' if v['failed'] else ''}"
+                          for v in r["verdicts"])
+        detail.append(f"- {r['object']} / {r['fingertip']}: {cells or 'nothing tested'}")
+    body = (
+        "Heaviest mass held without slipping while shaken (a mass fails when the object is not held in at "
+        "least half the repetitions; aborted runs count as not held).\n\n"
+        f"{table}\n\n## Per object and fingertip\n\n" + "\n".join(notes)
+        + "\n\n## Masses tested (not held / reps)\n\n" + "\n".join(detail)
+        + "\n\n![held mass](perturbation.png)\n"
+    )
+    report.write_summary(out_dir, experiment="perturbation", partial=result.partial, markdown_body=body,
+                         data=data, settings=settings)
+    plot(out_dir / "perturbation.png", data["results"])
+    return data
+
+
+def _ratio(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def plot(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Grouped bars: measured held mass per object and fingertip, published values as outlined bars."""
+    plt = report.pyplot()
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    tips = list(dict.fromkeys(r["fingertip"] for r in rows))
+    width = 0.8 / max(len(tips), 1)
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.6 * len(objects)), 4.0))
+    published_labelled = False
+    for j, tip in enumerate(tips):
+        colour = report.FINGERTIP_COLOURS.get(tip, None)
+        for i, obj in enumerate(objects):
+            row = next((r for r in rows if r["object"] == obj and r["fingertip"] == tip), None)
+            if row is None:
+                continue
+            x = i + (j - (len(tips) - 1) / 2) * width
+            held = row["held_g"] or 0.0
+            ax.bar(x, held, width * 0.9, color=colour, label=f"{tip} measured" if i == 0 else None)
+            if row["published_g"] is not None:
+                ax.bar(x, row["published_g"], width * 0.9, fill=False, edgecolor="black", linestyle="--",
+                       label=None if published_labelled else "published")
+                published_labelled = True
+            if row["reached_max"]:
+                ax.annotate("≥", (x, held), ha="center", va="bottom")
+    ax.set_xticks(range(len(objects)), objects)
+    ax.set_ylabel("heaviest mass held while shaken (g)")
+    ax.set_title("Perturbation test")
+    ax.legend(loc="upper left", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

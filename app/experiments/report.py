@@ -1,0 +1,111 @@
+"""Writing an experiment's results: trials CSV, Markdown summary, summary.json, figures.
+
+Every experiment writes the same set of files into its output directory:
+
+- ``trials.csv``: one row per trial (what it was, its seed, what it measured);
+- ``summary.md``: the result table, measured beside published where the
+  study publishes a value, with their ratio;
+- ``summary.json``: the same, machine-readable, with the settings used;
+- ``*.png``: the figures (matplotlib, Agg backend: no display needed).
+
+A run stopped by Ctrl-C still writes all of them from what was measured,
+marked ``partial`` in the summary's title and JSON.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import json
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from app.experiments.trials import TrialRecord
+
+PUBLISHED_TOUCH_MM: dict[str, float] = {"biotac_sp": 5.0, "wts_ft": 30.0}
+"""Smallest sponge deformation detected (mm), shared/spec/grasping-system.md."""
+
+PUBLISHED_PERTURBATION_G: dict[tuple[str, str], float] = {
+    ("can", "biotac_sp"): 850.0, ("can", "wts_ft"): 300.0,
+    ("tea_cup", "biotac_sp"): 500.0, ("tea_cup", "wts_ft"): 400.0,
+}
+"""Heaviest mass held while shaken (g), shared/spec/grasping-system.md."""
+
+
+def default_out_dir(experiment: str, now: dt.datetime | None = None) -> Path:
+    """``results/<experiment>-<UTC time>/`` (e.g. results/touch-20261213T051200Z)."""
+    now = now or dt.datetime.now(dt.UTC)
+    return Path("results") / f"{experiment}-{now.strftime('%Y%m%dT%H%M%SZ')}"
+
+
+def ratio(measured: float | None, published: float | None) -> float | None:
+    """measured / published, None when either is missing."""
+    if measured is None or published is None or published == 0:
+        return None
+    return measured / published
+
+
+def fmt(value: Any, digits: int = 1) -> str:
+    """A table cell: '-' for missing, numbers rounded, the rest as text."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(fmt(c) if not isinstance(c, str) else c for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def write_trials_csv(path: Path, records: Sequence[TrialRecord]) -> None:
+    """Every trial, one row, in a stable order (object, fingertip, level, rep)."""
+    rows = [r.row() for r in sorted(records, key=lambda r: r.key)]
+    fields: list[str] = []
+    for row in rows:
+        fields += [k for k in row if k not in fields]
+    if not fields:
+        fields = ["experiment", "object", "fingertip", "level", "rep", "seed", "outcome", "max_slip_mm"]
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def write_summary(out_dir: Path, *, experiment: str, partial: bool, markdown_body: str,
+                  data: dict[str, Any], settings: dict[str, Any]) -> None:
+    """summary.md and summary.json; ``partial`` marks a run stopped early."""
+    title = f"# {experiment} experiment" + (" (PARTIAL: stopped before the end)" if partial else "")
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+    settings_md = "\n".join(f"- {k}: {v}" for k, v in settings.items())
+    text = f"{title}\n\nWritten {stamp}.\n\n{markdown_body.strip()}\n\n## Settings\n\n{settings_md}\n"
+    (out_dir / "summary.md").write_text(text)
+    payload = {"experiment": experiment, "partial": partial, "written_utc": stamp, "settings": settings, **data}
+    (out_dir / "summary.json").write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (files only, no display)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+FINGERTIP_COLOURS = {"biotac_sp": "#c0392b", "wts_ft": "#2471a3"}

@@ -1,0 +1,218 @@
+"""Trials: what one repetition of a protocol is, its seed, and running many of them.
+
+A *trial* is one self-contained run (a grasp at one mass, one sponge push,
+one pull): it carries everything needed to reproduce it, including its seed.
+The seed is a hash of what the trial *is* (base seed, object, fingertip,
+level, repetition) and never of the process that ran it, so the results are
+identical for any number of workers.
+
+Trials run in this process (``workers=1``) or on a pool of spawned worker
+processes. The pool uses the ``spawn`` start method: MuJoCo and rich are not
+fork-safe, and spawn behaves the same on every platform. Workers ignore
+Ctrl-C; the parent stops the pool and keeps what was measured.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import multiprocessing
+import queue
+import signal
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+TrialFn = Callable[["Trial"], "TrialRecord"]
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One repetition of a protocol. ``level`` is the swept quantity: a mass
+    (g) for the perturbation test, a pull force (N) for the slip test, the
+    repetition's sponge for the touch test (unused, 0)."""
+
+    experiment: str
+    task_path: str
+    object: str
+    fingertip: str
+    level: float
+    rep: int
+    seed: int
+    overrides: tuple[tuple[str, Any], ...] = ()
+    params: tuple[tuple[str, Any], ...] = ()
+    """Protocol-specific settings (e.g. the slip test's force staircase)."""
+
+    @property
+    def key(self) -> tuple[str, str, float, int]:
+        return (self.object, self.fingertip, self.level, self.rep)
+
+    def param(self, name: str, default: Any = None) -> Any:
+        return dict(self.params).get(name, default)
+
+
+@dataclass
+class TrialRecord:
+    """What one trial measured. ``outcome`` is the runner's (held, slipped,
+    dropped, aborted) or a protocol's own (``detected``, ``missed``)."""
+
+    experiment: str
+    object: str
+    fingertip: str
+    level: float
+    rep: int
+    seed: int
+    outcome: str
+    max_slip_mm: float | None = None
+    reason: str | None = None
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Protocol-specific measurements (kept JSON-serialisable)."""
+
+    @property
+    def key(self) -> tuple[str, str, float, int]:
+        return (self.object, self.fingertip, self.level, self.rep)
+
+    def row(self) -> dict[str, Any]:
+        """A flat CSV row: the fixed fields, then each ``extra`` scalar."""
+        out = {k: v for k, v in asdict(self).items() if k != "extra"}
+        for k, v in self.extra.items():
+            if isinstance(v, str | int | float | bool) or v is None:
+                out[k] = v
+        return out
+
+
+def trial_seed(base_seed: int, object_name: str, fingertip: str, level: float, rep: int) -> int:
+    """A stable 31-bit seed for one trial (same inputs → same seed, on any machine)."""
+    text = f"{base_seed}|{object_name}|{fingertip}|{level:.6g}|{rep}"
+    digest = hashlib.blake2b(text.encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little") % (2**31 - 1)
+
+
+def resolve(fn: str | TrialFn) -> TrialFn:
+    """A trial function given as ``"module:function"`` (picklable by name for workers)."""
+    if callable(fn):
+        return fn
+    module, _, attr = fn.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+class TrialInterrupted(Exception):
+    """Ctrl-C arrived while trials were running; what finished is kept."""
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _call(fn_name: str, trial: Trial) -> TrialRecord:
+    return resolve(fn_name)(trial)
+
+
+class TrialExecutor:
+    """Runs trials and hands back each record as it finishes.
+
+    ``submit`` queues trials; ``next_done`` blocks until one finishes and
+    returns its record. Completion order depends on timing with several
+    workers: callers must make their decisions per trial key, never on order.
+    """
+
+    def __init__(self, fn: str | TrialFn, workers: int = 1) -> None:
+        if workers < 1:
+            raise ValueError("workers must be at least 1")
+        self.workers = workers
+        self._fn = fn
+        self._queue: list[Trial] = []
+        self._done: queue.Queue[tuple[Trial, TrialRecord | BaseException]] = queue.Queue()
+        self._outstanding = 0
+        self._pool: Any = None
+        self._stop = threading.Event()
+        if workers > 1:
+            if not isinstance(fn, str):
+                raise ValueError("with several workers the trial function must be named 'module:function'")
+            ctx = multiprocessing.get_context("spawn")
+            self._pool = ctx.Pool(workers, initializer=_ignore_sigint)
+
+    @property
+    def outstanding(self) -> int:
+        """Trials submitted and not yet returned by ``next_done``."""
+        return self._outstanding
+
+    def submit(self, trials: Iterable[Trial]) -> None:
+        for trial in trials:
+            self._outstanding += 1
+            if self._pool is None:
+                self._queue.append(trial)
+            else:
+                self._pool.apply_async(
+                    _call, (self._fn, trial),
+                    callback=lambda rec, t=trial: self._done.put((t, rec)),
+                    error_callback=lambda exc, t=trial: self._done.put((t, exc)),
+                )
+
+    def next_done(self) -> TrialRecord:
+        """The next finished trial's record. Raises TrialInterrupted on Ctrl-C
+        and re-raises a trial's own exception (a bug or a bad task file)."""
+        if self._outstanding == 0:
+            raise RuntimeError("no trial is outstanding")
+        if self._pool is None:
+            trial = self._queue.pop(0)
+            record = self._run_inline(trial)
+        else:
+            while True:
+                try:
+                    trial, got = self._done.get(timeout=0.2)
+                    break
+                except queue.Empty:
+                    continue
+                except KeyboardInterrupt:
+                    raise TrialInterrupted() from None
+            if isinstance(got, BaseException):
+                self._outstanding -= 1
+                raise got
+            record = got
+        self._outstanding -= 1
+        return record
+
+    def _run_inline(self, trial: Trial) -> TrialRecord:
+        # The runner turns Ctrl-C into an 'aborted' outcome; a run cut short by
+        # the user is not a measurement, so the flag set here discards it.
+        interrupted = threading.Event()
+        previous = signal.getsignal(signal.SIGINT)
+        in_main = threading.current_thread() is threading.main_thread()
+
+        def on_sigint(signum: int, frame: Any) -> None:
+            interrupted.set()
+            raise KeyboardInterrupt
+
+        if in_main:
+            signal.signal(signal.SIGINT, on_sigint)
+        try:
+            record = resolve(self._fn)(trial)
+        except KeyboardInterrupt:
+            interrupted.set()
+            record = None
+        finally:
+            if in_main:
+                signal.signal(signal.SIGINT, previous)
+        if interrupted.is_set() or record is None:
+            self._outstanding -= 1
+            raise TrialInterrupted()
+        return record
+
+    def close(self) -> None:
+        """Stop at once: unfinished trials are dropped, workers ended."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+        self._queue.clear()
+        self._outstanding = 0
+
+    def __enter__(self) -> TrialExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
