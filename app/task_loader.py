@@ -48,7 +48,11 @@ def load_task(path: str | Path, overrides: dict[str, Any] | None = None) -> Load
     if merged is None:
         raise TaskFileError(problems)
     for key, value in (overrides or {}).items():
-        _set_path(merged.data, tuple(key.split(".")), value)
+        key_path = tuple(key.split("."))
+        _set_path(merged.data, key_path, value)
+        for stale in [p for p in merged.marks if p[: len(key_path)] == key_path]:
+            del merged.marks[stale]
+        merged.marks[key_path] = Mark(Path("<command line>"), 1, 1)
     include_failed = bool(problems)
     problems.extend(_name_checks(merged))
     try:

@@ -108,10 +108,13 @@ class StubHand(Hand):
         self.position = np.full(6, float(MAESTRO_MAX))
         self._targets = self.position.copy()
         self.commands: list[np.ndarray] = []
+        self.command_ticks: list[int] = []
+        """The world tick at which each of ``commands`` was sent."""
 
     def set_targets(self, targets: np.ndarray) -> None:
         self._targets = np.clip(np.asarray(targets, dtype=np.float64), MAESTRO_MIN, MAESTRO_MAX)
         self.commands.append(self._targets.copy())
+        self.command_ticks.append(self.world.tick)
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()

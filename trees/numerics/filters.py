@@ -46,8 +46,10 @@ def lowpass(reference: np.ndarray, raw: np.ndarray, p: float) -> np.ndarray:
     p^k A_0 + (1 − p) Σ_j p^(k−j) r_j, in blocks so the weights stay small.
     """
     raw = np.asarray(raw, dtype=np.float64)
-    out = np.empty_like(raw)
     a0 = np.asarray(reference, dtype=np.float64)
+    if len(raw) == 1:  # the common case, one frame per tick: skip the block weights
+        return p * a0 + (1.0 - p) * raw
+    out = np.empty_like(raw)
     block = 32
     k = np.arange(1, block + 1)
     lag = k[:, None] - k[None, :]
@@ -59,28 +61,3 @@ def lowpass(reference: np.ndarray, raw: np.ndarray, p: float) -> np.ndarray:
         out[start : start + m] = decay_full[:m, None] * a0 + weights_full[:m, :m] @ chunk
         a0 = out[start + m - 1]
     return out
-
-
-class BiotacActivation:
-    """Per-finger eq. 1/eq. 2 state for the BioTac's counted sensors.
-
-    ``update`` takes the frames that arrived since the last call and whether
-    the finger was in contact, and returns the activation of the newest frame
-    in raw counts.
-    """
-
-    def __init__(self, p: float, adapt_out_of_contact: bool) -> None:
-        self.p = p
-        self.adapt_out_of_contact = adapt_out_of_contact
-        self.reference: np.ndarray | None = None
-
-    def update(self, raw: np.ndarray, in_contact: bool) -> np.ndarray:
-        """``raw``: (m, n) counted-sensor samples, m ≥ 1. Returns Ā for the last, (n,)."""
-        raw = np.asarray(raw, dtype=np.float64)
-        if self.reference is None:
-            self.reference = raw[0].copy()
-        if in_contact and self.adapt_out_of_contact:
-            return np.abs(self.reference - raw[-1])
-        filtered = lowpass(self.reference, raw, self.p)
-        self.reference = filtered[-1]
-        return np.abs(filtered[-1] - raw[-1])
