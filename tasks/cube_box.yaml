@@ -12,8 +12,8 @@ task:
   fingertip: biotac_sp
   pre_grasp: auto
   gains:
-    kp1: 40     # Maestro units per control tick while closing onto the object
-    kp2: 20     # ... during lift, shake and carry
+    kp1: 10     # Maestro units per control tick (100 Hz) while closing onto the object
+    kp2: 5      # ... during lift, shake and carry
   shake:
     speed_start_rad_s: 0.10
     speed_peak_rad_s: 0.13

@@ -72,7 +72,8 @@ def test_grouping_of_frames_does_not_change_the_literal_filter(groups, seed) -> 
     rng = np.random.default_rng(seed)
     one, batched = _detector(adapt=False), _detector(adapt=False)
     for counts in groups:
-        frames = {f: [_frame(f, rng.uniform(1500, 3200, 54)) for _ in range(n)] for f, n in zip(FINGERS, counts)}
+        frames = {f: [_frame(f, rng.uniform(1500, 3200, 54)) for _ in range(n)]
+                  for f, n in zip(FINGERS, counts, strict=True)}
         batched.update(frames)
         for f in FINGERS:
             for frame in frames[f]:
