@@ -1,0 +1,151 @@
+"""The touch-sensitivity test: how deep a sponge is pressed before a fingertip feels it.
+
+The study pushed a sponge against one fingertip until contact registered and
+reported the smallest sponge deformation detected: 5 mm for the BioTac SP,
+30 mm for the WTS-FT. Here each push is one trial in a small MuJoCo scene
+(``app.experiments.sponge``): the fingertip's skin as the simulated world
+builds it, a sponge (a documented linear stiffness, N/mm) driven against it
+at a constant slow speed, the fingertip's sensor frames from the simulated
+world's own signal model, and contact decided by the tree's
+``ContactDetector`` (``trees.builder.detector_for``) with the task's
+fingertip profile. The result of a push is the sponge's compression (mm) at
+the first frame that registers contact. Repetitions vary where the sponge
+meets the fingertip (seeded) and the sensor noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.experiments import report
+from app.experiments.progress import TrialProgress
+from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
+from app.task_loader import load_task
+
+
+@dataclass(frozen=True)
+class TouchConfig:
+    task: Path = Path("tasks/tea_cup.yaml")
+    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    reps: int = 10
+    base_seed: int = 0
+    workers: int = 1
+    speed_mm_s: float = 5.0
+    stiffness_n_mm: float | None = None
+    """None: the scene's documented sponge (``sponge.SPONGE_STIFFNESS_N_PER_MM``)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    trial_fn: str = "app.experiments.sponge:run_trial"
+
+
+@dataclass
+class TouchResult:
+    records: list[TrialRecord]
+    partial: bool
+
+
+def trial_list(config: TouchConfig) -> list[Trial]:
+    params: list[tuple[str, Any]] = [("speed_mm_s", config.speed_mm_s)]
+    if config.stiffness_n_mm is not None:
+        params.append(("stiffness_n_mm", config.stiffness_n_mm))
+    overrides = tuple(sorted(config.overrides.items()))
+    return [Trial("touch", str(config.task), "sponge", tip, 0.0, rep,
+                  trial_seed(config.base_seed, "sponge", tip, 0.0, rep), overrides, tuple(params))
+            for tip in config.fingertips for rep in range(config.reps)]
+
+
+def run_touch(config: TouchConfig, *, progress: bool = True) -> TouchResult:
+    if config.reps < 1:
+        raise ValueError("--reps must be at least 1")
+    if config.stiffness_n_mm is not None and config.stiffness_n_mm <= 0:
+        raise ValueError("--stiffness-n-mm must be positive")
+    for tip in config.fingertips:
+        load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
+    trials = trial_list(config)
+    records: list[TrialRecord] = []
+    partial = False
+    with TrialProgress("touch", len(trials), enabled=progress) as bar, \
+            TrialExecutor(config.trial_fn, config.workers) as pool:
+        try:
+            pool.submit(trials)
+            while pool.outstanding:
+                records.append(pool.next_done())
+                bar.advance()
+        except TrialInterrupted:
+            partial = True
+    return TouchResult(records, partial)
+
+
+def deformation_stats(values_mm: Sequence[float]) -> dict[str, float | None]:
+    """Mean, sample standard deviation, min, median and max of the detection depths (mm)."""
+    v = np.asarray([x for x in values_mm if x is not None], float)
+    if v.size == 0:
+        return {"mean_mm": None, "std_mm": None, "min_mm": None, "median_mm": None, "max_mm": None}
+    return {"mean_mm": float(v.mean()), "std_mm": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "min_mm": float(v.min()), "median_mm": float(np.median(v)), "max_mm": float(v.max())}
+
+
+def summarise(result: TouchResult) -> dict[str, Any]:
+    rows = []
+    for tip in dict.fromkeys(r.fingertip for r in result.records):
+        recs = [r for r in result.records if r.fingertip == tip]
+        detected = [r.extra["deformation_mm"] for r in recs if r.outcome == "detected"]
+        stats = deformation_stats(detected)
+        published = report.PUBLISHED_TOUCH_MM.get(tip)
+        rows.append({"fingertip": tip, "pushes": len(recs), "detected": len(detected), **stats,
+                     "published_mm": published, "ratio": report.ratio(stats["mean_mm"], published),
+                     "force_at_detection_n": deformation_stats(
+                         [r.extra["force_n"] for r in recs if r.outcome == "detected"])["mean_mm"]})
+    return {"results": rows}
+
+
+def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) -> dict[str, Any]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = summarise(result)
+    stiffness = {r.extra.get("stiffness_n_mm") for r in result.records} - {None}
+    report.write_trials_csv(out_dir / "trials.csv", result.records)
+    table = report.markdown_table(
+        ["fingertip", "detected / pushes", "deformation at detection (mm, mean ± sd)", "min (mm)",
+         "published (mm)", "measured/published", "force at detection (N)"],
+        [[r["fingertip"], f"{r['detected']}/{r['pushes']}",
+          "-" if r["mean_mm"] is None else f"{r['mean_mm']:.1f} ± {r['std_mm']:.1f}", r["min_mm"],
+          r["published_mm"], "-" if r["ratio"] is None else f"{r['ratio']:.2f}", r["force_at_detection_n"]]
+         for r in data["results"]])
+    sponge = ", ".join(f"{s:g} N/mm" for s in sorted(stiffness)) or "-"
+    body = (f"Sponge deformation at the first frame the contact detector registers (sponge stiffness {sponge}; "
+            "pushes that reached the sponge's full depth undetected count as missed).\n\n"
+            f"{table}\n\n![deformation at detection](touch.png)\n")
+    report.write_summary(out_dir, experiment="touch", partial=result.partial, markdown_body=body, data=data,
+                         settings=settings)
+    plot(out_dir / "touch.png", result, data)
+    return data
+
+
+def plot(path: Path, result: TouchResult, data: dict[str, Any]) -> None:
+    """Each push's deformation at detection (dots), mean ± sd (bar), published value (dashed)."""
+    plt = report.pyplot()
+    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    for i, row in enumerate(data["results"]):
+        tip = row["fingertip"]
+        colour = report.FINGERTIP_COLOURS.get(tip)
+        values = [r.extra["deformation_mm"] for r in result.records
+                  if r.fingertip == tip and r.outcome == "detected"]
+        if row["mean_mm"] is not None:
+            ax.bar(i, row["mean_mm"], 0.6, yerr=row["std_mm"], color=colour, alpha=0.5, capsize=4,
+                   label="measured mean ± sd" if i == 0 else None)
+        jitter = np.linspace(-0.15, 0.15, len(values)) if values else []
+        ax.scatter(i + np.asarray(jitter), values, s=12, color=colour)
+        if row["published_mm"] is not None:
+            ax.hlines(row["published_mm"], i - 0.35, i + 0.35, colors="black", linestyles="--",
+                      label="published" if i == 0 else None)
+    ax.set_xticks(range(len(data["results"])), [r["fingertip"] for r in data["results"]])
+    ax.set_ylabel("sponge deformation at detection (mm)")
+    ax.set_title("Touch sensitivity")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
