@@ -35,4 +35,4 @@ def test_each_protocol_has_help(capsys) -> None:
             main(["experiment", protocol, "--help"])
         assert exc.value.code == 0
     out = capsys.readouterr().out
-    assert "--shake-scale" in out and "--forces" in out and "--stiffness-n-mm" in out
+    assert "--shake-scale" in out and "--forces" in out and "--modulus-kpa" in out

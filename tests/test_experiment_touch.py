@@ -20,7 +20,7 @@ def fake_push(trial: Trial) -> TrialRecord:
     return TrialRecord("touch", "sponge", trial.fingertip, 0.0, trial.rep, trial.seed,
                        "missed" if missed else "detected",
                        extra={"deformation_mm": None if missed else float(depth), "force_n": 0.1 * depth,
-                              "stiffness_n_mm": 0.1})
+                              "modulus_kpa": 10.0, "patch_stiffness_n_mm": 0.1})
 
 
 def test_stats_are_mean_and_sample_spread() -> None:
@@ -42,5 +42,5 @@ def test_touch_summary_puts_published_beside_measured(tmp_path: Path) -> None:
     for name in ("trials.csv", "summary.md", "summary.json", "touch.png"):
         assert (tmp_path / name).stat().st_size > 0
     md = (tmp_path / "summary.md").read_text()
-    assert "3/4" in md and "0.1 N/mm" in md
+    assert "3/4" in md and "E = 10 kPa" in md
     assert json.loads((tmp_path / "summary.json").read_text())["results"][0]["fingertip"] == "biotac_sp"

@@ -53,8 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="task file whose fingertip profiles are used (default tasks/tea_cup.yaml)")
     touch.add_argument("--reps", type=int, default=10, help="pushes per fingertip (default 10)")
     touch.add_argument("--speed-mm-s", type=float, default=5.0, help="push speed, mm/s (default 5)")
-    touch.add_argument("--stiffness-n-mm", type=float, default=None,
-                       help="sponge stiffness, N/mm (default: the scene's documented sponge)")
+    touch.add_argument("--modulus-kpa", type=float, default=None,
+                       help="sponge Young's modulus, kPa (default 10: a soft kitchen sponge)")
     _common(touch, reps=True)
     touch.set_defaults(func=touch_cmd)
 
@@ -136,7 +136,7 @@ def touch_cmd(args: argparse.Namespace) -> int:
     if args.workers < 1 or args.reps < 1 or args.speed_mm_s <= 0:
         return _bad("--workers and --reps must be at least 1 and --speed-mm-s positive")
     config = TouchConfig(task=Path(args.task), fingertips=args.fingertips, reps=args.reps, base_seed=args.seed,
-                         workers=args.workers, speed_mm_s=args.speed_mm_s, stiffness_n_mm=args.stiffness_n_mm)
+                         workers=args.workers, speed_mm_s=args.speed_mm_s, modulus_kpa=args.modulus_kpa)
     try:
         result = run_touch(config, progress=not args.quiet)
     except ValueError as exc:

@@ -36,8 +36,8 @@ class TouchConfig:
     base_seed: int = 0
     workers: int = 1
     speed_mm_s: float = 5.0
-    stiffness_n_mm: float | None = None
-    """None: the scene's documented sponge (``sponge.SPONGE_STIFFNESS_N_PER_MM``)."""
+    modulus_kpa: float | None = None
+    """Sponge Young's modulus; None: the scene's documented sponge (``sponge.SPONGE_MODULUS_KPA``)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     trial_fn: str = "app.experiments.sponge:run_trial"
 
@@ -50,8 +50,8 @@ class TouchResult:
 
 def trial_list(config: TouchConfig) -> list[Trial]:
     params: list[tuple[str, Any]] = [("speed_mm_s", config.speed_mm_s)]
-    if config.stiffness_n_mm is not None:
-        params.append(("stiffness_n_mm", config.stiffness_n_mm))
+    if config.modulus_kpa is not None:
+        params.append(("modulus_kpa", config.modulus_kpa))
     overrides = tuple(sorted(config.overrides.items()))
     return [Trial("touch", str(config.task), "sponge", tip, 0.0, rep,
                   trial_seed(config.base_seed, "sponge", tip, 0.0, rep), overrides, tuple(params))
@@ -61,8 +61,8 @@ def trial_list(config: TouchConfig) -> list[Trial]:
 def run_touch(config: TouchConfig, *, progress: bool = True) -> TouchResult:
     if config.reps < 1:
         raise ValueError("--reps must be at least 1")
-    if config.stiffness_n_mm is not None and config.stiffness_n_mm <= 0:
-        raise ValueError("--stiffness-n-mm must be positive")
+    if config.modulus_kpa is not None and config.modulus_kpa <= 0:
+        raise ValueError("--modulus-kpa must be positive")
     for tip in config.fingertips:
         load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
     trials = trial_list(config)
@@ -106,7 +106,8 @@ def summarise(result: TouchResult) -> dict[str, Any]:
 def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     data = summarise(result)
-    stiffness = {r.extra.get("stiffness_n_mm") for r in result.records} - {None}
+    sponges = {(r.extra.get("modulus_kpa"), r.extra.get("patch_stiffness_n_mm")) for r in result.records
+               if r.extra.get("modulus_kpa") is not None}
     report.write_trials_csv(out_dir / "trials.csv", result.records)
     table = report.markdown_table(
         ["fingertip", "detected / pushes", "deformation at detection (mm, mean ± sd)", "min (mm)",
@@ -115,9 +116,11 @@ def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) 
           "-" if r["mean_mm"] is None else f"{r['mean_mm']:.1f} ± {r['std_mm']:.1f}", r["min_mm"],
           r["published_mm"], "-" if r["ratio"] is None else f"{r['ratio']:.2f}", r["force_at_detection_n"]]
          for r in data["results"]])
-    sponge = ", ".join(f"{s:g} N/mm" for s in sorted(stiffness)) or "-"
-    body = (f"Sponge deformation at the first frame the contact detector registers (sponge stiffness {sponge}; "
-            "pushes that reached the sponge's full depth undetected count as missed).\n\n"
+    sponge = ", ".join(f"E = {e:g} kPa, {k:.2g} N/mm over 20 × 20 mm" for e, k in sorted(sponges)) or "-"
+    body = (f"Sponge deformation (deepest indentation) at the first frame the contact detector registers "
+            f"(sponge: {sponge}; pushes that reached the sponge's full depth undetected count as missed). "
+            "The study does not state its sponge's stiffness: the deformation scales as 1/E, so read the ratios "
+            "together with the sponge's modulus.\n\n"
             f"{table}\n\n![deformation at detection](touch.png)\n")
     report.write_summary(out_dir, experiment="touch", partial=result.partial, markdown_body=body, data=data,
                          settings=settings)
