@@ -1,0 +1,248 @@
+"""Study-object geometry for MuJoCo, built from the shape entries of tasks/library/objects.yaml.
+
+Every shape is described in millimetres (``diameter_mm``, ``size_mm`` ...) and
+built in metres. The body frame the geoms are added to has its origin at the
+object's **bottom centre**, z up, so an object body placed at table height
+rests on the table. Shapes without a MuJoCo primitive (frustum, elliptic
+cylinder, tapered box, prism) become convex meshes generated here: MuJoCo
+takes their convex hull for collision, which is exact because every one of
+them is convex.
+
+Curved meshes are polygons with ``RING_SEGMENTS`` sides, so their volume is
+about 0.3 % below the ideal solid (the ratio is ``sin(2π/n)·n/2π``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from drivers.errors import DriverError
+
+RING_SEGMENTS = 48
+"""Sides of the polygon that approximates a circle or ellipse in generated meshes."""
+
+SHAPE_KINDS: tuple[str, ...] = (
+    "cylinder",
+    "frustum",
+    "elliptic_cylinder",
+    "box",
+    "tapered_box",
+    "sphere",
+    "prism",
+)
+
+_FIELDS: dict[str, tuple[str, ...]] = {
+    "cylinder": ("diameter_mm", "height_mm"),
+    "frustum": ("top_diameter_mm", "bottom_diameter_mm", "height_mm"),
+    "elliptic_cylinder": ("width_mm", "depth_mm", "height_mm"),
+    "box": ("size_mm",),
+    "tapered_box": ("size_mm", "taper_deg"),
+    "sphere": ("diameter_mm",),
+    "prism": ("side_mm", "height_mm"),
+}
+
+_MM = 1e-3
+
+
+class ShapeError(DriverError, ValueError):
+    """A shape entry is malformed: unknown kind, missing or non-positive field."""
+
+
+def _parse(shape: Mapping[str, Any], where: str) -> tuple[str, dict[str, Any]]:
+    """Check ``shape`` and return its kind and fields (numbers as floats, mm/deg)."""
+    if not isinstance(shape, Mapping):
+        raise ShapeError(f"{where}: shape must be a mapping with a 'kind', got {type(shape).__name__}")
+    kind = shape.get("kind")
+    if kind not in _FIELDS:
+        raise ShapeError(f"{where}: unknown shape kind {kind!r}; allowed: {', '.join(SHAPE_KINDS)}")
+    expected = _FIELDS[kind]
+    unknown = sorted(set(shape) - set(expected) - {"kind"})
+    if unknown:
+        raise ShapeError(
+            f"{where}: {kind} has no field(s) {', '.join(unknown)}; allowed: {', '.join(expected)}"
+        )
+    values: dict[str, Any] = {}
+    for key in expected:
+        if key not in shape:
+            raise ShapeError(f"{where}: {kind} needs field {key!r}")
+        raw = shape[key]
+        if key == "size_mm":
+            try:
+                size = [float(v) for v in raw]
+            except (TypeError, ValueError):
+                raise ShapeError(f"{where}: size_mm must be a list [x, y, z] in mm, got {raw!r}") from None
+            if len(size) != 3 or not all(math.isfinite(v) and v > 0 for v in size):
+                raise ShapeError(f"{where}: size_mm must be 3 positive numbers [x, y, z] in mm, got {raw!r}")
+            values[key] = size
+            continue
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            raise ShapeError(f"{where}: {key} must be a number, got {raw!r}") from None
+        if key == "taper_deg":
+            if not (math.isfinite(value) and 0.0 <= value < 45.0):
+                raise ShapeError(f"{where}: taper_deg must be in [0, 45), got {raw!r}")
+        elif not (math.isfinite(value) and value > 0):
+            raise ShapeError(f"{where}: {key} must be a positive number of mm, got {raw!r}")
+        values[key] = value
+    if kind == "tapered_box":
+        x, y, z = values["size_mm"]
+        inset = z * math.tan(math.radians(values["taper_deg"]))
+        if 2 * inset >= min(x, y):
+            raise ShapeError(
+                f"{where}: taper_deg {values['taper_deg']} closes the box before its top "
+                f"(size_mm {values['size_mm']})"
+            )
+    return kind, values
+
+
+def _ring(rx: float, ry: float, z: float, n: int = RING_SEGMENTS) -> np.ndarray:
+    """``n`` points on the ellipse with semi-axes ``rx`` (x), ``ry`` (y) at height ``z`` (m)."""
+    angle = np.arange(n) * (2.0 * math.pi / n)
+    return np.column_stack([rx * np.cos(angle), ry * np.sin(angle), np.full(n, z)])
+
+
+def _tapered_box_vertices(v: Mapping[str, Any]) -> np.ndarray:
+    """Bottom footprint ``size_mm`` x/y; each side face leans inward by ``taper_deg``."""
+    x, y, z = (s * _MM for s in v["size_mm"])
+    inset = z * math.tan(math.radians(v["taper_deg"]))
+    bottom = [(sx * x / 2, sy * y / 2, 0.0) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    top = [(sx * (x / 2 - inset), sy * (y / 2 - inset), z) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    return np.array(bottom + top)
+
+
+def _prism_vertices(v: Mapping[str, Any]) -> np.ndarray:
+    """Equilateral triangle of side ``side_mm`` centred on its centroid, one corner on +x."""
+    radius = v["side_mm"] * _MM / math.sqrt(3.0)
+    height = v["height_mm"] * _MM
+    return np.vstack([_ring(radius, radius, 0.0, 3), _ring(radius, radius, height, 3)])
+
+
+def shape_vertices(shape: Mapping[str, Any], *, name: str = "shape") -> np.ndarray | None:
+    """The (n, 3) vertices (m, body frame) of a mesh shape, or None for a MuJoCo primitive."""
+    kind, v = _parse(shape, name)
+    if kind == "frustum":
+        h = v["height_mm"] * _MM
+        rb, rt = v["bottom_diameter_mm"] * _MM / 2, v["top_diameter_mm"] * _MM / 2
+        return np.vstack([_ring(rb, rb, 0.0), _ring(rt, rt, h)])
+    if kind == "elliptic_cylinder":
+        h = v["height_mm"] * _MM
+        a, b = v["width_mm"] * _MM / 2, v["depth_mm"] * _MM / 2
+        return np.vstack([_ring(a, b, 0.0), _ring(a, b, h)])
+    if kind == "tapered_box":
+        return _tapered_box_vertices(v)
+    if kind == "prism":
+        return _prism_vertices(v)
+    return None
+
+
+def shape_half_extents(shape: Mapping[str, Any]) -> tuple[float, float, float]:
+    """Half extents in x and y and the full height (hx, hy, h), in m, of the
+    smallest box centred on the body origin that holds the shape (for a prism,
+    whose centroid is not its box centre, hx is the corner's distance)."""
+    kind, v = _parse(shape, "shape")
+    if kind == "cylinder":
+        r = v["diameter_mm"] * _MM / 2
+        return r, r, v["height_mm"] * _MM
+    if kind == "frustum":
+        r = max(v["top_diameter_mm"], v["bottom_diameter_mm"]) * _MM / 2
+        return r, r, v["height_mm"] * _MM
+    if kind == "elliptic_cylinder":
+        return v["width_mm"] * _MM / 2, v["depth_mm"] * _MM / 2, v["height_mm"] * _MM
+    if kind in ("box", "tapered_box"):
+        x, y, z = v["size_mm"]
+        return x * _MM / 2, y * _MM / 2, z * _MM
+    if kind == "sphere":
+        r = v["diameter_mm"] * _MM / 2
+        return r, r, 2 * r
+    # prism
+    return v["side_mm"] * _MM / math.sqrt(3.0), v["side_mm"] * _MM / 2, v["height_mm"] * _MM
+
+
+def shape_volume_m3(shape: Mapping[str, Any]) -> float:
+    """Volume of the ideal solid (m³); the generated meshes are within ~0.3 % of it."""
+    kind, v = _parse(shape, "shape")
+    if kind == "cylinder":
+        r, h = v["diameter_mm"] * _MM / 2, v["height_mm"] * _MM
+        return math.pi * r * r * h
+    if kind == "frustum":
+        rb, rt = v["bottom_diameter_mm"] * _MM / 2, v["top_diameter_mm"] * _MM / 2
+        return math.pi * v["height_mm"] * _MM / 3.0 * (rb * rb + rb * rt + rt * rt)
+    if kind == "elliptic_cylinder":
+        return math.pi * v["width_mm"] * v["depth_mm"] / 4.0 * v["height_mm"] * _MM**3
+    if kind == "box":
+        x, y, z = v["size_mm"]
+        return x * y * z * _MM**3
+    if kind == "tapered_box":
+        # A prismatoid: V = h/6 (A_bottom + 4 A_middle + A_top) is exact.
+        x, y, z = (s * _MM for s in v["size_mm"])
+        inset = z * math.tan(math.radians(v["taper_deg"]))
+        bottom, middle, top = x * y, (x - inset) * (y - inset), (x - 2 * inset) * (y - 2 * inset)
+        return z / 6.0 * (bottom + 4 * middle + top)
+    if kind == "sphere":
+        r = v["diameter_mm"] * _MM / 2
+        return 4.0 / 3.0 * math.pi * r**3
+    s = v["side_mm"] * _MM
+    return math.sqrt(3.0) / 4.0 * s * s * v["height_mm"] * _MM
+
+
+def _apply_attrs(geom: mujoco.MjsGeom, attrs: Mapping[str, Any], where: str) -> None:
+    for key, value in attrs.items():
+        if key.startswith("_") or not hasattr(geom, key):
+            raise ShapeError(f"{where}: MjsGeom has no attribute {key!r}")
+        try:
+            setattr(geom, key, value)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"{where}: cannot set geom {key}={value!r}: {exc}") from None
+
+
+def add_shape(
+    spec: mujoco.MjSpec,
+    body: mujoco.MjsBody,
+    shape: Mapping[str, Any],
+    name: str,
+    **geom_attrs: Any,
+) -> list[mujoco.MjsGeom]:
+    """Add the geoms of one object shape to ``body`` and return them.
+
+    ``name`` names the geoms (``name``) and generated meshes (``name + "_mesh"``)
+    and must be unique in ``spec``. ``geom_attrs`` (rgba, friction, condim,
+    solref, solimp, priority, mass or density, ...) are set on every geom
+    created; an attribute MjsGeom does not have raises ShapeError. Every shape
+    is currently one geom, so ``mass`` is the object's mass.
+    """
+    kind, v = _parse(shape, name)
+    geom = body.add_geom()
+    geom.name = name
+    if kind == "cylinder":
+        r, h = v["diameter_mm"] * _MM / 2, v["height_mm"] * _MM
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = [r, h / 2, 0.0]
+        geom.pos = [0.0, 0.0, h / 2]
+    elif kind == "box":
+        x, y, z = (s * _MM / 2 for s in v["size_mm"])
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = [x, y, z]
+        geom.pos = [0.0, 0.0, z]
+    elif kind == "sphere":
+        r = v["diameter_mm"] * _MM / 2
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [r, 0.0, 0.0]
+        geom.pos = [0.0, 0.0, r]
+    else:
+        vertices = shape_vertices(shape, name=name)
+        assert vertices is not None  # every non-primitive kind has vertices
+        mesh = spec.add_mesh()
+        mesh.name = f"{name}_mesh"
+        mesh.uservert = vertices.ravel().tolist()
+        # The mesh is a closed convex solid: its hull is the shape itself.
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+        geom.type = mujoco.mjtGeom.mjGEOM_MESH
+        geom.meshname = mesh.name
+    _apply_attrs(geom, geom_attrs, name)
+    return [geom]
