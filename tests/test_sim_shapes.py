@@ -160,7 +160,9 @@ def test_unknown_geom_attribute_is_rejected() -> None:
 def test_geom_attributes_reach_every_geom() -> None:
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="o")
-    geoms = add_shape(spec, body, SHAPES["cube_box"], "cube", friction=[0.7, 0.01, 0.001], condim=4, priority=2)
+    geoms = add_shape(
+        spec, body, SHAPES["cube_box"], "cube", friction=[0.7, 0.01, 0.001], condim=4, priority=2
+    )
     model = spec.compile()
     assert len(geoms) == model.ngeom == 1
     assert model.geom_friction[0] == pytest.approx([0.7, 0.01, 0.001])
