@@ -168,3 +168,15 @@ def test_bad_settings_raise(kwargs: dict, message: str) -> None:
     model, data = _scene()
     with pytest.raises(DriverError, match=message):
         _camera(model, data, **kwargs)
+
+
+def test_geom_groups_select_what_the_camera_sees() -> None:
+    model, data = _scene()
+    box = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "box")
+    model.geom_group[box] = 3  # e.g. a collision-only group
+    seen = _camera(model, data).capture()
+    hidden = _camera(model, data, geom_groups=[0, 1, 2]).capture()
+    assert seen.depth_m[120, 160] == pytest.approx(0.72, abs=1e-5)
+    assert hidden.depth_m[120, 160] == pytest.approx(0.8, abs=1e-5)
+    with pytest.raises(DriverError, match="geom_groups"):
+        _camera(model, data, geom_groups=[6])

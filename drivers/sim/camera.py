@@ -2,7 +2,8 @@
 
 One ray per pixel through its centre, cast with ``mujoco.mj_multiRay`` from
 the camera's optical centre against the visible geoms of the current
-``MjData`` (call it after ``mj_step``/``mj_forward``). What the image holds:
+``MjData``: the geom poses as last computed (by ``mj_forward``, or by
+``mj_step``, whose poses are those at the start of the step). What the image holds:
 
 - **depth** is the z-depth along the optical axis in metres (what a RealSense
   reports once aligned), 0 where a ray hits nothing within ``max_range_m``,
@@ -17,6 +18,7 @@ the camera's optical centre against the visible geoms of the current
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -54,6 +56,8 @@ class SimTopCamera(Camera):
     field of view is ``fov_y_deg`` with square pixels, the principal point at
     the image centre. ``exclude_body`` is a body id the rays pass through (e.g.
     the camera's own mount), -1 for none. ``seed`` drives the depth noise.
+    ``geom_groups`` lists the geom groups (0..5) the camera sees, None for all;
+    geoms with alpha 0 are never seen (``mj_multiRay`` skips them).
     """
 
     def __init__(
@@ -70,6 +74,7 @@ class SimTopCamera(Camera):
         exclude_body: int = -1,
         depth_noise_m: float = 0.001,
         max_range_m: float = 10.0,
+        geom_groups: Sequence[int] | None = None,
     ) -> None:
         if width < 1 or height < 1:
             raise DriverError(f"sim camera: image size must be positive, got {width}x{height}")
@@ -81,6 +86,13 @@ class SimTopCamera(Camera):
             raise DriverError(
                 f"sim camera: exclude_body {exclude_body} is not a body id (model has {model.nbody})"
             )
+        self._geomgroup: np.ndarray | None = None
+        if geom_groups is not None:
+            groups = list(geom_groups)
+            if not all(isinstance(g, int) and 0 <= g < 6 for g in groups):
+                raise DriverError(f"sim camera: geom_groups must be integers 0..5, got {groups}")
+            self._geomgroup = np.zeros(6, dtype=np.uint8)
+            self._geomgroup[groups] = 1
         self._model = model
         self._data = data
         self._width, self._height = int(width), int(height)
@@ -125,7 +137,7 @@ class SimTopCamera(Camera):
             data,
             self._position,
             self._rays,
-            None,
+            self._geomgroup,
             True,
             self._exclude_body,
             self._geomid,
