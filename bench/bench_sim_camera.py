@@ -23,9 +23,7 @@ REPEATS = 20
 
 
 def _scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    objects = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())[
-        "objects"
-    ]
+    objects = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
     spec = mujoco.MjSpec()
     table = spec.worldbody.add_geom(name="table")
     table.type = mujoco.mjtGeom.mjGEOM_PLANE

@@ -158,9 +158,7 @@ def test_drawn_colour_images(kind: str, expected: str) -> None:
         assert result.shape_class == expected, result.reason
 
 
-def _depth_image(
-    top: str, rng: np.random.Generator, *, tilt_deg: float = 3.0, holes: float = 0.03
-) -> CameraImage:
+def _depth_image(top: str, rng: np.random.Generator, *, tilt_deg: float = 3.0, holes: float = 0.03) -> CameraImage:
     """Exact depth of a tilted table plane with one round object standing on it.
 
     ``top`` is "dome" (a ball), "flat" (a can) or "dish" (an open cup: the rim
@@ -189,9 +187,7 @@ def _depth_image(
     return CameraImage(colour, depth.astype(np.float32), INTRINSICS)
 
 
-@pytest.mark.parametrize(
-    ("top", "expected"), [("dome", "sphere"), ("flat", "cylinder"), ("dish", "cylinder")]
-)
+@pytest.mark.parametrize(("top", "expected"), [("dome", "sphere"), ("flat", "cylinder"), ("dish", "cylinder")])
 def test_drawn_depth_images_tilted_table(top: str, expected: str) -> None:
     rng = np.random.default_rng(5)
     result = classify_shape(_depth_image(top, rng))

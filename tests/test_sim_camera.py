@@ -76,9 +76,7 @@ def test_objects_appear_where_the_pinhole_model_puts_them() -> None:
     u, v, z = _project(image, camera.rotation, position, np.array([0.15, 0.05, 0.07]))
     # Ball top: world +x is image right, world +y is image up.
     assert u > 159.5 and v < 119.5
-    nearest = np.unravel_index(
-        np.argmin(np.where(image.depth_m[:, 200:] > 0, image.depth_m[:, 200:], 9)), (240, 120)
-    )
+    nearest = np.unravel_index(np.argmin(np.where(image.depth_m[:, 200:] > 0, image.depth_m[:, 200:], 9)), (240, 120))
     assert abs(nearest[1] + 200 - u) <= 2 and abs(nearest[0] - v) <= 2
     assert image.depth_m[int(round(v)), int(round(u))] == pytest.approx(z, abs=1e-3)
 

@@ -92,9 +92,7 @@ def test_volume_formulas_against_hand_computed_values() -> None:
     # A frustum with equal diameters is a cylinder; a zero-taper box is a box.
     frustum = {"kind": "frustum", "top_diameter_mm": 20, "bottom_diameter_mm": 20, "height_mm": 10}
     assert shape_volume_m3(frustum) == pytest.approx(math.pi * 1e-4 * 1e-2)
-    assert shape_volume_m3({"kind": "tapered_box", "size_mm": [10, 20, 30], "taper_deg": 0}) == pytest.approx(
-        6e-6
-    )
+    assert shape_volume_m3({"kind": "tapered_box", "size_mm": [10, 20, 30], "taper_deg": 0}) == pytest.approx(6e-6)
 
 
 def test_tapered_box_opposite_sides_are_not_parallel() -> None:
@@ -160,9 +158,7 @@ def test_unknown_geom_attribute_is_rejected() -> None:
 def test_geom_attributes_reach_every_geom() -> None:
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="o")
-    geoms = add_shape(
-        spec, body, SHAPES["cube_box"], "cube", friction=[0.7, 0.01, 0.001], condim=4, priority=2
-    )
+    geoms = add_shape(spec, body, SHAPES["cube_box"], "cube", friction=[0.7, 0.01, 0.001], condim=4, priority=2)
     model = spec.compile()
     assert len(geoms) == model.ngeom == 1
     assert model.geom_friction[0] == pytest.approx([0.7, 0.01, 0.001])

@@ -83,9 +83,7 @@ class SimTopCamera(Camera):
         if depth_noise_m < 0.0:
             raise DriverError(f"sim camera: depth_noise_m must be >= 0, got {depth_noise_m}")
         if not -1 <= exclude_body < model.nbody:
-            raise DriverError(
-                f"sim camera: exclude_body {exclude_body} is not a body id (model has {model.nbody})"
-            )
+            raise DriverError(f"sim camera: exclude_body {exclude_body} is not a body id (model has {model.nbody})")
         self._geomgroup: np.ndarray | None = None
         if geom_groups is not None:
             groups = list(geom_groups)

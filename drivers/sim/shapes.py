@@ -63,9 +63,7 @@ def _parse(shape: Mapping[str, Any], where: str) -> tuple[str, dict[str, Any]]:
     expected = _FIELDS[kind]
     unknown = sorted(set(shape) - set(expected) - {"kind"})
     if unknown:
-        raise ShapeError(
-            f"{where}: {kind} has no field(s) {', '.join(unknown)}; allowed: {', '.join(expected)}"
-        )
+        raise ShapeError(f"{where}: {kind} has no field(s) {', '.join(unknown)}; allowed: {', '.join(expected)}")
     values: dict[str, Any] = {}
     for key in expected:
         if key not in shape:
@@ -95,8 +93,7 @@ def _parse(shape: Mapping[str, Any], where: str) -> tuple[str, dict[str, Any]]:
         inset = z * math.tan(math.radians(values["taper_deg"]))
         if 2 * inset >= min(x, y):
             raise ShapeError(
-                f"{where}: taper_deg {values['taper_deg']} closes the box before its top "
-                f"(size_mm {values['size_mm']})"
+                f"{where}: taper_deg {values['taper_deg']} closes the box before its top (size_mm {values['size_mm']})"
             )
     return kind, values
 

@@ -126,11 +126,7 @@ def classify_shape(image: CameraImage, *, table_depth_m: float | None = None) ->
     circularity = 4.0 * math.pi * hull_area / hull_perimeter**2 if hull_perimeter > 0 else 0.0
     corners = count_corners(cv2.approxPolyDP(hull, APPROX_EPSILON * hull_perimeter, True), hull_perimeter)
     moments = cv2.moments(contour)
-    centre = (
-        (moments["m10"] / moments["m00"], moments["m01"] / moments["m00"])
-        if moments["m00"]
-        else (math.nan,) * 2
-    )
+    centre = (moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]) if moments["m00"] else (math.nan,) * 2
 
     object_mask = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(object_mask, [contour], -1, 1, thickness=cv2.FILLED)
@@ -161,9 +157,7 @@ def classify_shape(image: CameraImage, *, table_depth_m: float | None = None) ->
         if corners == 4 and triangle_fit <= rectangle_fit:
             return ShapeResult("cuboid", reason=f"{measured}: 4 corners → cuboid ({source})", **common)
         shape_class = "prism" if triangle_fit > rectangle_fit else "cuboid"
-        return ShapeResult(
-            shape_class, reason=f"{measured}, but {filled} → {shape_class} ({source})", **common
-        )
+        return ShapeResult(shape_class, reason=f"{measured}, but {filled} → {shape_class} ({source})", **common)
     if corners >= ROUND_MIN_CORNERS and circularity >= CIRCULAR_MIN:
         return _round(color, object_mask, dome_m, radius_m, f"{measured}: round", common)
     # Five corners, or many but not round: a clipped polygon or a lumpy
@@ -217,9 +211,7 @@ def _height_above_table(
     points = np.stack([(u - cx) / fx * depth, (v - cy) / fy * depth, depth], axis=-1)
     if table_depth_m is not None:
         if not (math.isfinite(table_depth_m) and table_depth_m > 0):
-            raise ValueError(
-                f"shape classifier: table_depth_m must be a positive number of m, got {table_depth_m}"
-            )
+            raise ValueError(f"shape classifier: table_depth_m must be a positive number of m, got {table_depth_m}")
         normal, offset = np.array([0.0, 0.0, -1.0]), float(table_depth_m)
     else:
         normal, offset = _fit_table_plane(points, valid)
@@ -318,9 +310,7 @@ def _clean(mask: np.ndarray) -> np.ndarray:
 def _largest_contour(mask: np.ndarray, source: str) -> np.ndarray:
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
-        raise ValueError(
-            f"no object found on the table: no pixel stands out from the table ({source} segmentation)"
-        )
+        raise ValueError(f"no object found on the table: no pixel stands out from the table ({source} segmentation)")
     contour = max(contours, key=cv2.contourArea)
     area = cv2.contourArea(contour)
     if area < MIN_AREA_PX:
@@ -370,9 +360,8 @@ def _dome(
     rows, cols = np.nonzero(inside)
     centre_y, centre_x = rows.mean(), cols.mean()
     rim_rows, rim_cols = np.nonzero(rim)
-    sector = (
-        (np.arctan2(rim_rows - centre_y, rim_cols - centre_x) + math.pi) / (2 * math.pi) * RIM_SECTORS
-    ).astype(int)
+    angle = np.arctan2(rim_rows - centre_y, rim_cols - centre_x) + math.pi  # 0..2π
+    sector = (angle / (2 * math.pi) * RIM_SECTORS).astype(int)
     rim_heights = height[rim_rows, rim_cols]
     medians = [
         float(np.median(rim_heights[sector % RIM_SECTORS == k]))
@@ -397,9 +386,7 @@ def _round(
         # Both sides of the difference are medians of many pixels, so the
         # per-pixel depth noise hardly moves it: the limit is geometric.
         limit = max(DOME_MIN_M, DOME_MIN_FRACTION * radius_m)
-        what = (
-            f"{measured}; top centre {dome_m * 1e3:.1f} mm above its rim (domed above {limit * 1e3:.1f} mm)"
-        )
+        what = f"{measured}; top centre {dome_m * 1e3:.1f} mm above its rim (domed above {limit * 1e3:.1f} mm)"
         if dome_m > limit:
             return ShapeResult("sphere", reason=f"{what} → sphere", **common)
         return ShapeResult("cylinder", reason=f"{what} → cylinder", **common)
