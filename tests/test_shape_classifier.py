@@ -14,7 +14,7 @@ import yaml
 from drivers.base import CameraImage
 from drivers.sim.camera import SimTopCamera
 from drivers.sim.shapes import add_shape
-from trees.numerics.shape_classifier import ShapeResult, classify_shape, count_corners
+from trees.numerics.shape_classifier import SHAPE_CLASSES, ShapeResult, classify_shape, count_corners
 
 OBJECTS = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
 
@@ -201,6 +201,7 @@ def test_drawn_depth_images_tilted_table(top: str, expected: str) -> None:
 def test_result_fields_describe_the_outline() -> None:
     result = classify_shape(_colour_image("square", np.random.default_rng(1)))
     assert isinstance(result, ShapeResult)
+    assert result.shape_class in SHAPE_CLASSES
     assert result.corners == 4
     assert 0.7 < result.circularity < 0.9  # a square is π/4 ≈ 0.785 ideally
     assert result.contour.ndim == 2 and result.contour.shape[1] == 2

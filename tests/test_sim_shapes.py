@@ -163,3 +163,10 @@ def test_geom_attributes_reach_every_geom() -> None:
     assert len(geoms) == model.ngeom == 1
     assert model.geom_friction[0] == pytest.approx([0.7, 0.01, 0.001])
     assert model.geom_condim[0] == 4 and model.geom_priority[0] == 2
+
+
+def test_helpers_name_the_object_in_errors() -> None:
+    with pytest.raises(ShapeError, match="can:"):
+        shape_volume_m3({"kind": "cylinder", "diameter_mm": 79}, name="can")
+    with pytest.raises(ShapeError, match="can:"):
+        shape_half_extents({"kind": "cylinder", "height_mm": 79}, name="can")

@@ -138,11 +138,11 @@ def shape_vertices(shape: Mapping[str, Any], *, name: str = "shape") -> np.ndarr
     return None
 
 
-def shape_half_extents(shape: Mapping[str, Any]) -> tuple[float, float, float]:
+def shape_half_extents(shape: Mapping[str, Any], *, name: str = "shape") -> tuple[float, float, float]:
     """Half extents in x and y and the full height (hx, hy, h), in m, of the
     smallest box centred on the body origin that holds the shape (for a prism,
     whose centroid is not its box centre, hx is the corner's distance)."""
-    kind, v = _parse(shape, "shape")
+    kind, v = _parse(shape, name)
     if kind == "cylinder":
         r = v["diameter_mm"] * _MM / 2
         return r, r, v["height_mm"] * _MM
@@ -161,9 +161,9 @@ def shape_half_extents(shape: Mapping[str, Any]) -> tuple[float, float, float]:
     return v["side_mm"] * _MM / math.sqrt(3.0), v["side_mm"] * _MM / 2, v["height_mm"] * _MM
 
 
-def shape_volume_m3(shape: Mapping[str, Any]) -> float:
+def shape_volume_m3(shape: Mapping[str, Any], *, name: str = "shape") -> float:
     """Volume of the ideal solid (m³); the generated meshes are within ~0.3 % of it."""
-    kind, v = _parse(shape, "shape")
+    kind, v = _parse(shape, name)
     if kind == "cylinder":
         r, h = v["diameter_mm"] * _MM / 2, v["height_mm"] * _MM
         return math.pi * r * r * h
