@@ -158,11 +158,28 @@ def test_unknown_geom_attribute_is_rejected() -> None:
 def test_geom_attributes_reach_every_geom() -> None:
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="o")
-    geoms = add_shape(spec, body, SHAPES["cube_box"], "cube", friction=[0.7, 0.01, 0.001], condim=4, priority=2)
+    geoms = add_shape(
+        spec,
+        body,
+        SHAPES["cube_box"],
+        "cube",
+        friction=[0.7, 0.01, 0.001],
+        condim=4,
+        priority=2,
+        contype=2,
+        conaffinity=3,
+        solref=[0.004, 1.0],
+        solimp=[0.9, 0.95, 0.001, 0.5, 2.0],
+        mass=0.14,
+    )
     model = spec.compile()
     assert len(geoms) == model.ngeom == 1
     assert model.geom_friction[0] == pytest.approx([0.7, 0.01, 0.001])
     assert model.geom_condim[0] == 4 and model.geom_priority[0] == 2
+    assert (model.geom_contype[0], model.geom_conaffinity[0]) == (2, 3)
+    assert model.geom_solref[0] == pytest.approx([0.004, 1.0])
+    assert model.geom_solimp[0] == pytest.approx([0.9, 0.95, 0.001, 0.5, 2.0])
+    assert model.body_mass[1] == pytest.approx(0.14)
 
 
 def test_helpers_name_the_object_in_errors() -> None:
