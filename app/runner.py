@@ -84,6 +84,9 @@ class RunOptions:
     """Give up (aborted) after this much rig time."""
     slip_every_ticks: int = 5
     """How often the ground truth is read for slip (it costs a little)."""
+    end_after_phase: str | None = None
+    """End the run when this phase is over and the next one begins, judged on what happened so far
+    (the perturbation test stops after ``shake``: it needs grasp, lift and shake only)."""
 
 
 def rig_spec(loaded: LoadedTask) -> RigSpec:
@@ -131,6 +134,8 @@ def _run(
     max_slip: float | None = None
     dropped = False
     interrupted = False
+    ended_early = False
+    in_end_phase = False
     ticks = 0
     try:
         while root.status in (Status.INVALID, Status.RUNNING):
@@ -148,6 +153,13 @@ def _run(
                 dropped = dropped or truth.dropped
             for observer in observers:
                 observer.on_tick(rig.clock.now(), state)
+            if options.end_after_phase is not None:
+                if state.phase == options.end_after_phase:
+                    in_end_phase = True
+                elif in_end_phase and state.fault is None and not state.safe_stopped:
+                    ended_early = True
+                    _halt(root, rig)
+                    break
             if options.realtime and rig.backend != "hardware":
                 lag = (rig.clock.now() - clock0) - (time.perf_counter() - wall0)
                 if lag > 0:
@@ -160,8 +172,8 @@ def _run(
         truth = rig.tracker.read()
         dropped = dropped or truth.dropped
     state.close_phases(rig.clock.now())
-    outcome = _judge(state, interrupted or root.status is not Status.SUCCESS, dropped, max_slip,
-                     doc.task.success.max_slip_mm)
+    stopped = interrupted or (root.status is not Status.SUCCESS and not ended_early)
+    outcome = _judge(state, stopped, dropped, max_slip, doc.task.success.max_slip_mm)
     result = RunResult(
         task=doc.task.name,
         backend=rig.backend,

@@ -61,20 +61,31 @@ def test_search_runs_per_fingertip_and_feeds_verdicts_by_the_fail_rule() -> None
     by_tip = {c.fingertip: (c, r) for c, r in result.results()}
     for tip, (combo, found) in by_tip.items():
         assert found.complete
-        for mass, (not_held, reps) in combo.verdicts.items():
-            recs = [r for r in result.records if r.fingertip == tip and r.level == mass]
-            assert len(recs) == reps == 4
+        for mass, (not_held, ran) in combo.verdicts.items():
+            recs = sorted((r for r in result.records if r.fingertip == tip and r.level == mass), key=lambda r: r.rep)
+            assert [r.rep for r in recs] == list(range(ran))  # a prefix of the repetitions
             assert not_held == sum(r.outcome != "held" for r in recs)
-            assert found.tested[mass] == (2 * not_held >= reps)
+            # the settled verdict is the fail rule's answer over all 4 repetitions
+            everything = [fake_trial(Trial("perturbation", "", combo.object, tip, mass, rep,
+                                           trial_seed(0, combo.object, tip, mass, rep))) for rep in range(4)]
+            assert found.tested[mass] == (2 * sum(r.outcome != "held" for r in everything) >= 4)
     # the stronger fake fingertip holds more
     assert by_tip["biotac_sp"][1].held_g > by_tip["wts_ft"][1].held_g
     # and near its capacity (within the logistic's spread and the grid)
     assert abs(by_tip["biotac_sp"][1].held_g - 420) <= 80
 
 
+def test_all_reps_runs_every_repetition_and_reaches_the_same_verdicts() -> None:
+    quick = run_perturbation(config(reps=6), progress=False)
+    full = run_perturbation(config(reps=6, all_reps=True), progress=False)
+    assert [r.tested for _, r in quick.results()] == [r.tested for _, r in full.results()]
+    assert all(ran == 6 for c, _ in full.results() for _, ran in c.verdicts.values())
+    assert len(quick.records) < len(full.records)
+
+
 def test_results_are_identical_with_one_or_two_workers() -> None:
-    one = run_perturbation(config(workers=1), progress=False)
-    two = run_perturbation(config(workers=2), progress=False)
+    one = run_perturbation(config(workers=1, reps=6), progress=False)
+    two = run_perturbation(config(workers=2, reps=6), progress=False)
     rows = lambda res: sorted((r.key, r.seed, r.outcome, r.max_slip_mm) for r in res.records)  # noqa: E731
     assert rows(one) == rows(two)
     assert [(c.object, c.fingertip, r.held_g, r.first_fail_g) for c, r in one.results()] == \
@@ -129,7 +140,9 @@ def test_hardware_asks_the_operator_to_add_each_step(monkeypatch) -> None:
     masses = sorted(combo.verdicts)
     assert len(adds) == len(masses) - 1  # the empty object needs no addition
     assert found.first_fail_g == masses[-1] or found.reached_max
-    assert sum(p.startswith("place the can") for p in prompts) == len(masses) * (2 - 1)
+    ran = [r for _, r in combo.verdicts.values()]
+    assert sum(p.startswith("place the can") for p in prompts) == sum(r - 1 for r in ran)
+    assert len(result.records) == sum(ran)
 
 
 def test_shake_overrides_scale_and_shorten_the_shake() -> None:

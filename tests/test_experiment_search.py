@@ -110,3 +110,26 @@ def test_a_stopped_search_is_partial() -> None:
     search.feed(search.request(), False)
     res = search.result()
     assert not res.complete and "partial" in res.describe()
+
+
+def test_verdict_settles_at_five_not_held_or_six_held() -> None:
+    from app.experiments.search import decided
+
+    assert decided({0: True, 1: True, 2: True, 3: True, 4: True}, 10) == (5, 5, True)
+    assert decided({i: False for i in range(6)}, 10) == (6, 0, False)
+    assert decided({i: False for i in range(5)}, 10) is None  # 5 held: the other 5 could still fail it
+    # 4 not held then 6 held: passes only at the tenth
+    outcomes = {i: i < 4 for i in range(10)}
+    assert decided(outcomes, 10) == (10, 4, False)
+    assert decided({i: i < 4 for i in range(9)}, 10) is None
+
+
+def test_verdict_counts_only_the_prefix_in_rep_order() -> None:
+    from app.experiments.search import decided
+
+    # rep 1 missing: nothing after it counts yet, however many have finished
+    assert decided({0: True, 2: True, 3: True, 4: True, 5: True, 6: True}, 10) is None
+    # the same outcomes, arriving in any order, give the same verdict from the same reps
+    full = {0: False, 1: True, 2: True, 3: False, 4: True, 5: True, 6: True, 7: False, 8: False, 9: False}
+    assert decided(full, 10) == (7, 5, True)
+    assert decided(dict(reversed(list(full.items()))), 10) == (7, 5, True)

@@ -42,6 +42,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     pert.add_argument("--shake-scale", type=float, default=1.0,
                       help="multiply the shake's amplitude and speeds (default 1)")
     pert.add_argument("--oscillations", type=int, help="oscillations per axis instead of the task's")
+    pert.add_argument("--all-reps", action="store_true",
+                      help="run every repetition even once a mass's verdict is settled (same verdicts, slower)")
+    pert.add_argument("--full-task", action="store_true",
+                      help="run the whole task (carry, release, home), not just grasp, lift and shake")
     _common(pert, reps=False)
     pert.set_defaults(func=perturbation)
 
@@ -119,7 +123,8 @@ def perturbation(args: argparse.Namespace) -> int:
     config = PerturbationConfig(
         tasks=tasks, fingertips=args.fingertips, reps=args.reps, step_g=args.step_g, max_g=args.max_g,
         coarse_steps=args.coarse_steps, linear=args.linear, base_seed=args.seed, workers=args.workers,
-        shake_scale=args.shake_scale, oscillations=args.oscillations)
+        shake_scale=args.shake_scale, oscillations=args.oscillations, all_reps=args.all_reps,
+        full_task=args.full_task)
     try:
         result = run_perturbation(config, progress=not args.quiet)
     except ValueError as exc:

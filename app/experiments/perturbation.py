@@ -19,7 +19,7 @@ from typing import Any
 
 from app.experiments import report
 from app.experiments.progress import TrialProgress
-from app.experiments.search import MassSearch, SearchResult, fails
+from app.experiments.search import MassSearch, SearchResult, decided, fails
 from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
 from app.task_loader import LoadedTask, load_task
 
@@ -55,6 +55,10 @@ class PerturbationConfig:
     """Multiplies the shake's amplitude and speeds (a stronger or gentler perturbation)."""
     oscillations: int | None = None
     """Oscillations per axis instead of the task's (short shakes for quick runs)."""
+    all_reps: bool = False
+    """Run every repetition of a mass even when its verdict is already settled."""
+    full_task: bool = False
+    """Run the whole task (carry, release, home) instead of stopping after the shake."""
     overrides: dict[str, Any] = field(default_factory=dict)
     trial_fn: str = "app.experiments.perturbation:run_trial"
 
@@ -67,7 +71,7 @@ class Combo:
     empty_g: float
     search: MassSearch
     verdicts: dict[float, tuple[int, int]] = field(default_factory=dict)
-    """mass → (not held, reps)."""
+    """mass → (not held, repetitions run) of each settled mass."""
 
 
 @dataclass
@@ -83,11 +87,12 @@ class PerturbationResult:
 
 def run_trial(trial: Trial) -> TrialRecord:
     """One grasp-lift-shake run at ``trial.level`` grams (the worker's job)."""
-    from app.runner import run_task
+    from app.runner import RunOptions, run_task
 
     overrides = dict(trial.overrides)
     overrides.update({"task.mass_g": trial.level, "task.seed": trial.seed, "task.fingertip": trial.fingertip})
-    result = run_task(load_task(trial.task_path, overrides=overrides))
+    options = RunOptions(end_after_phase=None if trial.param("full_task", False) else "shake")
+    result = run_task(load_task(trial.task_path, overrides=overrides), options=options)
     return TrialRecord(
         experiment=trial.experiment, object=trial.object, fingertip=trial.fingertip, level=trial.level,
         rep=trial.rep, seed=trial.seed, outcome=result.outcome.value, max_slip_mm=result.max_slip_mm,
@@ -137,49 +142,75 @@ def _prepare(config: PerturbationConfig) -> tuple[list[Combo], dict[str, dict[st
 
 def _trials_for(config: PerturbationConfig, combo: Combo, mass_g: float, overrides: dict[str, Any]) -> list[Trial]:
     frozen = tuple(sorted(overrides.items()))
+    params = (("full_task", config.full_task),)
     return [Trial("perturbation", combo.task_path, combo.object, combo.fingertip, mass_g, rep,
-                  trial_seed(config.base_seed, combo.object, combo.fingertip, mass_g, rep), frozen)
+                  trial_seed(config.base_seed, combo.object, combo.fingertip, mass_g, rep), frozen, params)
             for rep in range(config.reps)]
 
 
 def run_perturbation(config: PerturbationConfig, *, progress: bool = True,
                      input_fn: Callable[[str], str] = input) -> PerturbationResult:
-    """Run every object × fingertip search; Ctrl-C returns what was measured (partial)."""
+    """Run every object × fingertip search; Ctrl-C returns what was measured (partial).
+
+    A mass's repetitions are queued in order; once the first n of them settle
+    the verdict (``search.decided``) the rest are cancelled (unless
+    ``all_reps``) and only those n trials are its record, whatever else
+    finished meanwhile — so the results do not depend on the worker count.
+    """
     if config.reps < 1:
         raise ValueError("--reps must be at least 1")
     combos, overrides_of, backend = _prepare(config)
     if backend == "hardware":
         return _run_on_hardware(config, combos, overrides_of, input_fn, progress)
     records: list[TrialRecord] = []
-    buckets: dict[tuple[int, float], list[TrialRecord]] = {}
+    buckets: dict[tuple[int, float], dict[int, TrialRecord]] = {}
     partial = False
     estimate = sum(c.search.estimate_remaining() for c in combos) * config.reps
+    index_of = {(c.object, c.fingertip): i for i, c in enumerate(combos)}
     with TrialProgress("perturbation", estimate, enabled=progress) as bar, \
             TrialExecutor(config.trial_fn, config.workers) as pool:
-        index_of = {(c.object, c.fingertip): i for i, c in enumerate(combos)}
         try:
             for combo in combos:
                 pool.submit(_trials_for(config, combo, combo.search.request(), overrides_of[combo.task_path]))
             while pool.outstanding:
                 record = pool.next_done()
-                records.append(record)
                 bar.advance()
                 i = index_of[(record.object, record.fingertip)]
-                bucket = buckets.setdefault((i, record.level), [])
-                bucket.append(record)
-                if len(bucket) == config.reps:
-                    combo = combos[i]
-                    not_held = sum(r.outcome in NOT_HELD for r in bucket)
-                    combo.verdicts[record.level] = (not_held, config.reps)
-                    combo.search.feed(record.level, fails(not_held, config.reps))
-                    nxt = combo.search.request()
-                    if nxt is not None:
-                        pool.submit(_trials_for(config, combo, nxt, overrides_of[combo.task_path]))
-                left = sum(c.search.estimate_remaining() for c in combos) * config.reps
-                bar.set_total(bar.done + max(pool.outstanding, left))
+                combo = combos[i]
+                if record.level in combo.verdicts or combo.search.request() != record.level:
+                    continue  # finished after its mass was settled: not part of the verdict
+                bucket = buckets.setdefault((i, record.level), {})
+                bucket[record.rep] = record
+                verdict = _settle(bucket, config)
+                if verdict is None:
+                    continue
+                used, not_held, failed = verdict
+                records.extend(bucket[rep] for rep in range(used))
+                del buckets[(i, record.level)]
+                combo.verdicts[record.level] = (not_held, used)
+                pool.cancel(lambda t, c=combo, m=record.level: (t.object, t.fingertip, t.level) ==
+                            (c.object, c.fingertip, m))
+                combo.search.feed(record.level, failed)
+                nxt = combo.search.request()
+                if nxt is not None:
+                    pool.submit(_trials_for(config, combo, nxt, overrides_of[combo.task_path]))
+                left = sum(c.search.estimate_remaining() for c in combos) * config.reps * 0.7
+                bar.set_total(bar.done + max(pool.outstanding, int(left)))
         except TrialInterrupted:
             partial = True
+            for bucket in buckets.values():  # unsettled masses: keep what was measured
+                records.extend(bucket[rep] for rep in sorted(bucket))
     return PerturbationResult(combos, records, partial, backend)
+
+
+def _settle(bucket: dict[int, TrialRecord], config: PerturbationConfig) -> tuple[int, int, bool] | None:
+    not_held = {rep: r.outcome in NOT_HELD for rep, r in bucket.items()}
+    if config.all_reps:
+        if len(not_held) < config.reps:
+            return None
+        n = sum(not_held.values())
+        return config.reps, n, fails(n, config.reps)
+    return decided(not_held, config.reps)
 
 
 def filling_of(object_name: str) -> str:
@@ -205,19 +236,23 @@ def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_
                         input_fn(f"add {mass - current:g} g of {filling_of(combo.object)} "
                                  f"(total {mass:g} g), press Enter")
                         current = mass
-                    outcomes = []
+                    bucket: dict[int, TrialRecord] = {}
+                    verdict = None
                     for trial in _trials_for(config, combo, mass, overrides_of[combo.task_path]):
                         if trial.rep > 0:
                             input_fn(f"place the {combo.object} in the grasp region "
                                      f"(rep {trial.rep + 1}/{config.reps}), press Enter")
                         pool.submit([trial])
-                        record = pool.next_done()
+                        bucket[trial.rep] = record = pool.next_done()
                         records.append(record)
-                        outcomes.append(record.outcome)
                         bar.advance()
-                    not_held = sum(o in NOT_HELD for o in outcomes)
-                    combo.verdicts[mass] = (not_held, config.reps)
-                    combo.search.feed(mass, fails(not_held, config.reps))
+                        verdict = _settle(bucket, config)
+                        if verdict is not None:
+                            break
+                    assert verdict is not None
+                    used, not_held, failed = verdict
+                    combo.verdicts[mass] = (not_held, used)
+                    combo.search.feed(mass, failed)
                     bar.set_total(bar.done + sum(c.search.estimate_remaining() for c in combos) * config.reps)
         except (TrialInterrupted, KeyboardInterrupt, EOFError):
             partial = True
@@ -237,7 +272,7 @@ def summarise(result: PerturbationResult) -> dict[str, Any]:
             "reached_max": found.reached_max, "monotonic": found.monotonic, "violations": found.violations,
             "complete": found.complete, "published_g": published,
             "ratio": report.ratio(found.held_g, published), "description": found.describe(),
-            "verdicts": [{"mass_g": m, "not_held": n, "reps": r, "failed": fails(n, r)}
+            "verdicts": [{"mass_g": m, "not_held": n, "reps": r, "failed": found.tested[m]}
                          for m, (n, r) in sorted(combo.verdicts.items())],
         })
     return {"results": rows, "trials": len(result.records), "backend": result.backend}
@@ -261,7 +296,9 @@ def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str,
         detail.append(f"- {r['object']} / {r['fingertip']}: {cells or 'nothing tested'}")
     body = (
         "Heaviest mass held without slipping while shaken (a mass fails when the object is not held in at "
-        "least half the repetitions; aborted runs count as not held).\n\n"
+        "least half the repetitions; aborted runs count as not held). A mass's repetitions stop as soon as "
+        "the verdict for all of them is settled (5 not held, or 6 held, of 10), so 'not held / reps' below "
+        "counts the repetitions run.\n\n"
         f"{table}\n\n## Per object and fingertip\n\n" + "\n".join(notes)
         + "\n\n## Masses tested (not held / reps)\n\n" + "\n".join(detail)
         + "\n\n![held mass](perturbation.png)\n"

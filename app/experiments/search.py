@@ -42,6 +42,30 @@ def fails(not_held: int, reps: int) -> bool:
     return 2 * not_held >= reps
 
 
+def decided(not_held_by_rep: dict[int, bool], reps: int) -> tuple[int, int, bool] | None:
+    """The verdict from the shortest run of repetitions 0, 1, 2, … that settles it.
+
+    Returns (repetitions used, not held among them, failed) once the fail
+    rule's answer for all ``reps`` can no longer change — 5 not held of 10
+    fail it, 6 held of 10 pass it — else None. Counting only a prefix in
+    repetition order makes the verdict, and which trials it rests on,
+    independent of the order in which parallel trials finish.
+    """
+    not_held = held = 0
+    for rep in range(reps):
+        if rep not in not_held_by_rep:
+            return None
+        if not_held_by_rep[rep]:
+            not_held += 1
+        else:
+            held += 1
+        if fails(not_held, reps):
+            return rep + 1, not_held, True
+        if not fails(reps - held, reps):
+            return rep + 1, not_held, False
+    return reps, not_held, fails(not_held, reps)
+
+
 @dataclass
 class SearchResult:
     """What the search found, in grams. ``held_g`` is the last mass before the

@@ -115,8 +115,11 @@ class TrialExecutor:
     """Runs trials and hands back each record as it finishes.
 
     ``submit`` queues trials; ``next_done`` blocks until one finishes and
-    returns its record. Completion order depends on timing with several
-    workers: callers must make their decisions per trial key, never on order.
+    returns its record; ``cancel`` drops queued trials that have not started.
+    Only ``2 × workers`` trials are handed to the pool at a time, so that a
+    cancelled trial costs nothing. Completion order depends on timing with
+    several workers: callers must make their decisions per trial key, never
+    on order.
     """
 
     def __init__(self, fn: str | TrialFn, workers: int = 1) -> None:
@@ -126,9 +129,8 @@ class TrialExecutor:
         self._fn = fn
         self._queue: list[Trial] = []
         self._done: queue.Queue[tuple[Trial, TrialRecord | BaseException]] = queue.Queue()
-        self._outstanding = 0
+        self._in_flight = 0
         self._pool: Any = None
-        self._stop = threading.Event()
         if workers > 1:
             if not isinstance(fn, str):
                 raise ValueError("with several workers the trial function must be named 'module:function'")
@@ -137,44 +139,51 @@ class TrialExecutor:
 
     @property
     def outstanding(self) -> int:
-        """Trials submitted and not yet returned by ``next_done``."""
-        return self._outstanding
+        """Trials submitted, not cancelled, and not yet returned by ``next_done``."""
+        return len(self._queue) + self._in_flight
 
     def submit(self, trials: Iterable[Trial]) -> None:
-        for trial in trials:
-            self._outstanding += 1
-            if self._pool is None:
-                self._queue.append(trial)
-            else:
-                self._pool.apply_async(
-                    _call, (self._fn, trial),
-                    callback=lambda rec, t=trial: self._done.put((t, rec)),
-                    error_callback=lambda exc, t=trial: self._done.put((t, exc)),
-                )
+        self._queue.extend(trials)
+        self._pump()
+
+    def cancel(self, predicate: Callable[[Trial], bool]) -> int:
+        """Drop queued (not started) trials for which ``predicate`` is true; returns how many."""
+        before = len(self._queue)
+        self._queue = [t for t in self._queue if not predicate(t)]
+        return before - len(self._queue)
+
+    def _pump(self) -> None:
+        if self._pool is None:
+            return
+        while self._queue and self._in_flight < 2 * self.workers:
+            trial = self._queue.pop(0)
+            self._in_flight += 1
+            self._pool.apply_async(
+                _call, (self._fn, trial),
+                callback=lambda rec, t=trial: self._done.put((t, rec)),
+                error_callback=lambda exc, t=trial: self._done.put((t, exc)),
+            )
 
     def next_done(self) -> TrialRecord:
         """The next finished trial's record. Raises TrialInterrupted on Ctrl-C
         and re-raises a trial's own exception (a bug or a bad task file)."""
-        if self._outstanding == 0:
+        if self.outstanding == 0:
             raise RuntimeError("no trial is outstanding")
         if self._pool is None:
-            trial = self._queue.pop(0)
-            record = self._run_inline(trial)
-        else:
-            while True:
-                try:
-                    trial, got = self._done.get(timeout=0.2)
-                    break
-                except queue.Empty:
-                    continue
-                except KeyboardInterrupt:
-                    raise TrialInterrupted() from None
-            if isinstance(got, BaseException):
-                self._outstanding -= 1
-                raise got
-            record = got
-        self._outstanding -= 1
-        return record
+            return self._run_inline(self._queue.pop(0))
+        while True:
+            try:
+                _trial, got = self._done.get(timeout=0.2)
+                break
+            except queue.Empty:
+                continue
+            except KeyboardInterrupt:
+                raise TrialInterrupted() from None
+        self._in_flight -= 1
+        self._pump()
+        if isinstance(got, BaseException):
+            raise got
+        return got
 
     def _run_inline(self, trial: Trial) -> TrialRecord:
         # The runner turns Ctrl-C into an 'aborted' outcome; a run cut short by
@@ -198,7 +207,6 @@ class TrialExecutor:
             if in_main:
                 signal.signal(signal.SIGINT, previous)
         if interrupted.is_set() or record is None:
-            self._outstanding -= 1
             raise TrialInterrupted()
         return record
 
@@ -209,7 +217,7 @@ class TrialExecutor:
             self._pool.join()
             self._pool = None
         self._queue.clear()
-        self._outstanding = 0
+        self._in_flight = 0
 
     def __enter__(self) -> TrialExecutor:
         return self
