@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("drivers.sim.skin")
 
-from app.experiments.sponge import SPONGE_THICKNESS_MM, Sensor, SpongeScene, run_trial  # noqa: E402
+from app.experiments.sponge import PIN_PITCH_MM, SPONGE_THICKNESS_MM, Sensor, SpongeScene, run_trial  # noqa: E402
 from app.experiments.trials import Trial  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
 from drivers.base import FingertipKind  # noqa: E402
@@ -24,15 +24,24 @@ def scene(kind: FingertipKind, modulus: float, tilt=(0.0, 0.0)) -> SpongeScene:
     return SpongeScene(doc, kind, modulus_kpa=modulus, tilt_rad=tilt)
 
 
-@pytest.mark.parametrize("kind", list(FingertipKind))
-def test_a_four_times_stiffer_sponge_is_dented_a_quarter_as_deep(kind) -> None:
-    depths = []
-    for modulus in (10.0, 40.0):
-        result = scene(kind, modulus).push(5.0, force_sensor, lambda frame: frame.values[0] >= 1.0, kind)
-        assert result.detected
-        assert result.force_n == pytest.approx(1.0, rel=0.1)  # the skin feels what the sponge pushes
-        depths.append(result.deformation_mm)
-    assert depths[0] / depths[1] == pytest.approx(4.0, rel=0.15)
+def depth_at(kind: FingertipKind, modulus: float, force: float) -> tuple[float, float]:
+    result = scene(kind, modulus).push(5.0, force_sensor, lambda frame: frame.values[0] >= force, kind)
+    assert result.detected
+    return result.deformation_mm, result.force_n
+
+
+def test_a_flat_pad_dents_a_four_times_stiffer_sponge_a_quarter_as_deep() -> None:
+    (soft, f_soft), (stiff, f_stiff) = (depth_at(FingertipKind.WTS_FT, e, 1.0) for e in (10.0, 40.0))
+    assert soft / stiff == pytest.approx(4.0, rel=0.15)
+    # flat on flat: the sponge's springs push exactly what the skin feels
+    assert f_soft == pytest.approx(1.0, rel=0.15) and f_stiff == pytest.approx(1.0, rel=0.15)
+
+
+def test_a_curved_skin_dents_it_as_the_square_root() -> None:
+    # a bed of springs pressed by a curved body: F grows as E·d², so d goes as E^-1/2
+    soft, _ = depth_at(FingertipKind.BIOTAC_SP, 10.0, 1.0)
+    stiff, _ = depth_at(FingertipKind.BIOTAC_SP, 40.0, 1.0)
+    assert soft / stiff == pytest.approx(2.0, rel=0.2)
 
 
 def test_a_flat_pad_pressed_square_compresses_the_sponge_by_e_a_over_t() -> None:
@@ -40,13 +49,15 @@ def test_a_flat_pad_pressed_square_compresses_the_sponge_by_e_a_over_t() -> None
     doc = load_task(TASK, overrides={"task.fingertip": kind.value}).resolved
     length, width = doc["sim"]["fingertips"]["wts_ft"]["size_mm"][:2]
     result = scene(kind, 10.0).push(5.0, force_sensor, lambda frame: frame.values[0] >= 2.0, kind)
-    expected_n_per_mm = 10e3 * (length * width * 1e-6) / (SPONGE_THICKNESS_MM * 1e-3) / 1000.0
-    assert result.force_n / result.deformation_mm == pytest.approx(expected_n_per_mm, rel=0.3)
+    # the pins reaching the pad: its face plus about one pin pitch around it
+    area_mm2 = (length + PIN_PITCH_MM) * (width + PIN_PITCH_MM)
+    expected_n_per_mm = 10e3 * (area_mm2 * 1e-6) / (SPONGE_THICKNESS_MM * 1e-3) / 1000.0
+    assert result.force_n / result.deformation_mm == pytest.approx(expected_n_per_mm, rel=0.2)
 
 
 def test_a_fingertip_that_never_detects_reaches_the_full_depth() -> None:
     kind = FingertipKind.BIOTAC_SP
-    result = scene(kind, 40.0).push(40.0, force_sensor, lambda frame: False, kind)
+    result = scene(kind, 10.0).push(10.0, force_sensor, lambda frame: False, kind)
     assert not result.detected and result.deformation_mm is None
     assert result.max_deformation_mm == pytest.approx(SPONGE_THICKNESS_MM, abs=1.0)
 

@@ -98,10 +98,19 @@ class SlipResult:
         return fs, ss
 
 
+def known_pre_grasp(config: SlipConfig) -> dict[str, Any]:
+    """With ``pre_grasp: auto``, the pre-grasp of the object's known shape class: this test is about
+    slip, not vision, so it does not depend on the camera."""
+    doc = load_task(config.task, overrides=config.overrides).document
+    if doc.task.pre_grasp != "auto" or "task.pre_grasp" in config.overrides:
+        return dict(config.overrides)
+    return {**config.overrides, "task.pre_grasp": doc.pre_grasp_for(doc.object.shape_class)}
+
+
 def trial_list(config: SlipConfig) -> list[Trial]:
     params = (("forces_n", tuple(config.forces_n)), ("hold_s", config.hold_s), ("ramp_s", config.ramp_s))
     obj = load_task(config.task, overrides=config.overrides).document.task.object
-    overrides = tuple(sorted(config.overrides.items()))
+    overrides = tuple(sorted(known_pre_grasp(config).items()))
     return [Trial("slip", str(config.task), obj, tip, max(config.forces_n), rep,
                   trial_seed(config.base_seed, obj, tip, 0.0, rep), overrides, params)
             for tip in config.fingertips for rep in range(config.reps)]

@@ -160,7 +160,7 @@ class SpongeScene:
 
         m, d = self.model, self.data
         dt = m.opt.timestep
-        travel_m = (START_GAP_MM + SPONGE_THICKNESS_MM + 5.0) / 1e3
+        travel_m = (START_GAP_MM + SPONGE_THICKNESS_MM + 10.0) / 1e3
         steps = int(travel_m / (speed_mm_s / 1e3) / dt) + 1
         peak = 0.0
         next_frame = sensor.period_s
