@@ -148,7 +148,10 @@ def plot(path: Path, result: TouchResult, data: dict[str, Any]) -> None:
     ax.set_xticks(range(len(data["results"])), [r["fingertip"] for r in data["results"]])
     ax.set_ylabel("sponge deformation at detection (mm)")
     ax.set_title("Touch sensitivity")
-    ax.legend(fontsize="small")
+    top = max([r["max_mm"] or 0.0 for r in data["results"]] + [r["published_mm"] or 0.0 for r in data["results"]]
+              + [1.0])
+    ax.set_ylim(0, top * 1.3)
+    ax.legend(loc="upper left", fontsize="small", ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
