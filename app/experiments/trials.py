@@ -14,13 +14,14 @@ Ctrl-C; the parent stops the pool and keeps what was measured.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import multiprocessing
 import queue
 import signal
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -107,6 +108,19 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _sigint_sets(flag: threading.Event) -> Iterator[None]:
+    """While inside, Ctrl-C sets ``flag`` instead of raising (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _call(fn_name: str, trial: Trial) -> TrialRecord:
     return resolve(fn_name)(trial)
 
@@ -171,14 +185,18 @@ class TrialExecutor:
             raise RuntimeError("no trial is outstanding")
         if self._pool is None:
             return self._run_inline(self._queue.pop(0))
-        while True:
-            try:
-                _trial, got = self._done.get(timeout=0.2)
-                break
-            except queue.Empty:
-                continue
-            except KeyboardInterrupt:
-                raise TrialInterrupted() from None
+        # Ctrl-C only sets a flag here: a KeyboardInterrupt raised inside the queue's lock would leave
+        # it held and deadlock the pool's result thread (and so pool.terminate()).
+        interrupted = threading.Event()
+        with _sigint_sets(interrupted):
+            while True:
+                if interrupted.is_set():
+                    raise TrialInterrupted()
+                try:
+                    _trial, got = self._done.get(timeout=0.1)
+                    break
+                except queue.Empty:
+                    continue
         self._in_flight -= 1
         self._pump()
         if isinstance(got, BaseException):
