@@ -1,0 +1,302 @@
+"""A minimal rosbridge v2 server standing in for a Sawyer's ROS machine, for tests.
+
+It speaks the rosbridge JSON protocol over WebSocket (RFC 6455, served by the
+``websockets`` library) on 127.0.0.1 at a free port, so the real ``roslibpy``
+client (autobahn/twisted) talks to it exactly as to ``rosbridge_server``:
+
+- ops ``advertise``, ``unadvertise``, ``publish``, ``subscribe``,
+  ``unsubscribe``; anything else is recorded in ``errors``;
+- ``/robot/set_super_enable`` (std_msgs/Bool) enables the arm,
+  ``/robot/set_super_stop`` (std_msgs/Empty) disables it;
+- ``/robot/limb/right/joint_command`` (intera_core_msgs/JointCommand, mode 1)
+  sets position targets; every command is recorded. Like Intera, the arm
+  only moves while commands keep arriving: a target older than the command
+  timeout (0.2 s) is dropped and the arm holds where it is;
+- the arm moves toward its target at up to each joint's max speed and
+  ``/robot/joint_states`` (sensor_msgs/JointState, with ``head_pan`` as on
+  the real robot) is published at ``rate_hz``; ``sensor_msgs/Imu`` goes out
+  on ``imu_topic`` with an orientation from ``imu_orientation(t)``.
+
+Threads are bounded: everything stops on ``stop()``, on leaving the context
+manager, or by itself after ``max_lifetime_s``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import socket
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.server import Server, ServerConnection, serve
+
+from drivers.base import ARM_JOINTS
+
+LOG = logging.getLogger(__name__)
+
+JOINT_STATES_TOPIC = "/robot/joint_states"
+JOINT_COMMAND_TOPIC = "/robot/limb/right/joint_command"
+ENABLE_TOPIC = "/robot/set_super_enable"
+STOP_TOPIC = "/robot/set_super_stop"
+
+SAWYER_NEUTRAL = (0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161)
+SAWYER_MAX_SPEED = (1.74, 1.328, 1.957, 1.957, 3.485, 3.485, 4.545)
+
+TOPIC_TYPES = {
+    JOINT_STATES_TOPIC: "sensor_msgs/JointState",
+    JOINT_COMMAND_TOPIC: "intera_core_msgs/JointCommand",
+    ENABLE_TOPIC: "std_msgs/Bool",
+    STOP_TOPIC: "std_msgs/Empty",
+}
+
+Quaternion = tuple[float, float, float, float]
+
+
+def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> Quaternion:
+    """(x, y, z, w) of a rotation by ``yaw`` about z then ``pitch`` about the new y (rad)."""
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    return (-sy * sp, cy * sp, sy * cp, cy * cp)
+
+
+@dataclass
+class _Client:
+    conn: ServerConnection
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    subscriptions: set[str] = field(default_factory=set)
+    advertised: set[str] = field(default_factory=set)
+
+    def send(self, message: dict[str, Any]) -> bool:
+        try:
+            with self.lock:
+                self.conn.send(json.dumps(message))
+            return True
+        except (ConnectionClosed, OSError, RuntimeError):
+            return False
+
+
+class RosbridgeEmulator:
+    """A fake Sawyer behind rosbridge; ``start()`` it, connect to ``port``, ``stop()`` it."""
+
+    def __init__(
+        self,
+        *,
+        initial_positions: Sequence[float] = SAWYER_NEUTRAL,
+        max_speed_rad_s: Sequence[float] = SAWYER_MAX_SPEED,
+        rate_hz: float = 100.0,
+        command_timeout_s: float = 0.2,
+        imu_topic: str = "/imu",
+        imu_orientation: Callable[[float], Quaternion] | None = None,
+        max_lifetime_s: float = 60.0,
+    ) -> None:
+        self._positions = np.array(initial_positions, dtype=float)
+        self._max_speed = np.array(max_speed_rad_s, dtype=float)
+        self._rate_hz = rate_hz
+        self._command_timeout_s = command_timeout_s
+        self.imu_topic = imu_topic
+        self._imu_orientation = imu_orientation or (lambda t: quaternion_from_yaw_pitch(0.0, 0.0))
+        self._max_lifetime_s = max_lifetime_s
+        self._lock = threading.Lock()
+        self._clients: list[_Client] = []
+        self._stop = threading.Event()
+        self._server: Server | None = None
+        self._threads: list[threading.Thread] = []
+        self._target: np.ndarray | None = None
+        self._target_time = -math.inf
+        self._t0 = time.monotonic()
+        self._seq = 0
+        self.port = 0
+        self.enabled = False
+        self.joint_states_frozen = False
+        # Records for tests.
+        self.joint_commands: list[tuple[float, dict[str, Any]]] = []
+        self.enable_messages: list[dict[str, Any]] = []
+        self.stop_messages: list[dict[str, Any]] = []
+        self.ops: list[str] = []
+        self.errors: list[str] = []
+        self.connections_seen = 0
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def start(self) -> RosbridgeEmulator:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(("127.0.0.1", 0))
+        sock.listen(8)
+        self.port = sock.getsockname()[1]
+        self._server = serve(self._handle, sock=sock, ping_interval=None, close_timeout=1, compression=None)
+        self._t0 = time.monotonic()
+        for target, name in ((self._server.serve_forever, "serve"), (self._simulate, "sim")):
+            t = threading.Thread(target=target, name=f"rosbridge-emulator-{name}", daemon=True)
+            t.start()
+            self._threads.append(t)
+        return self
+
+    def __enter__(self) -> RosbridgeEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        """Close every connection, stop listening and join the threads."""
+        self._stop.set()
+        self.drop_connections()
+        for t in self._threads:
+            if t is not threading.current_thread():
+                t.join(timeout=3.0)
+
+    def drop_connections(self) -> None:
+        """The ROS machine vanishes: close all connections and refuse new ones."""
+        if self._server is not None:
+            self._server.shutdown()
+        with self._lock:
+            clients = list(self._clients)
+            self._clients.clear()
+        for c in clients:
+            with contextlib.suppress(ConnectionClosed, OSError, RuntimeError):
+                c.conn.close()
+
+    # -- state for tests ---------------------------------------------------------------------------
+    def positions(self) -> np.ndarray:
+        with self._lock:
+            return self._positions.copy()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    # -- protocol ----------------------------------------------------------------------------------
+    def _handle(self, conn: ServerConnection) -> None:
+        client = _Client(conn)
+        with self._lock:
+            self._clients.append(client)
+            self.connections_seen += 1
+        try:
+            for raw in conn:
+                if self._stop.is_set():
+                    break
+                self._dispatch(client, raw)
+        except ConnectionClosed:
+            pass
+        finally:
+            with self._lock:
+                if client in self._clients:
+                    self._clients.remove(client)
+
+    def _dispatch(self, client: _Client, raw: str | bytes) -> None:
+        try:
+            message = json.loads(raw)
+            op = message["op"]
+        except (ValueError, TypeError, KeyError):
+            self.errors.append(f"not a rosbridge message: {raw!r:.80}")
+            return
+        self.ops.append(op)
+        topic = message.get("topic")
+        expected_type = TOPIC_TYPES.get(topic)
+        if op in ("advertise", "subscribe"):
+            if not isinstance(topic, str):
+                self.errors.append(f"{op} without a topic")
+                return
+            given = message.get("type")
+            if expected_type is not None and given not in (None, expected_type):
+                self.errors.append(f"{op} {topic} as {given}, expected {expected_type}")
+                return
+            (client.advertised if op == "advertise" else client.subscriptions).add(topic)
+        elif op == "unadvertise":
+            client.advertised.discard(topic)
+        elif op == "unsubscribe":
+            client.subscriptions.discard(topic)
+        elif op == "publish":
+            if topic not in client.advertised:
+                self.errors.append(f"publish on {topic} before advertise")
+            self._on_publish(topic, message.get("msg", {}))
+        else:
+            self.errors.append(f"unsupported op {op!r}")
+
+    def _on_publish(self, topic: str, msg: dict[str, Any]) -> None:
+        with self._lock:
+            if topic == ENABLE_TOPIC:
+                self.enable_messages.append(msg)
+                self.enabled = bool(msg.get("data", False))
+            elif topic == STOP_TOPIC:
+                self.stop_messages.append(msg)
+                self.enabled = False
+                self._target = None
+            elif topic == JOINT_COMMAND_TOPIC:
+                self.joint_commands.append((self.now(), msg))
+                self._on_joint_command(msg)
+
+    def _on_joint_command(self, msg: dict[str, Any]) -> None:
+        names, position = msg.get("names"), msg.get("position")
+        if msg.get("mode") != 1 or not isinstance(names, list) or not isinstance(position, list):
+            self.errors.append(f"joint command is not a mode-1 position command: {msg!r:.120}")
+            return
+        if len(names) != len(position) or any(n not in ARM_JOINTS for n in names):
+            self.errors.append(f"joint command names/positions do not match: {names}")
+            return
+        if not self.enabled:
+            return  # a disabled Sawyer ignores commands
+        target = self._positions.copy() if self._target is None else self._target.copy()
+        for n, p in zip(names, position, strict=True):
+            target[ARM_JOINTS.index(n)] = float(p)
+        self._target = target
+        self._target_time = self.now()
+
+    # -- simulation --------------------------------------------------------------------------------
+    def _simulate(self) -> None:
+        period = 1.0 / self._rate_hz
+        last = time.monotonic()
+        while not self._stop.wait(period):
+            now_m = time.monotonic()
+            if now_m - self._t0 > self._max_lifetime_s:
+                LOG.warning("rosbridge emulator reached its %.0f s lifetime; stopping", self._max_lifetime_s)
+                threading.Thread(target=self.stop, daemon=True).start()
+                return
+            dt, last = now_m - last, now_m
+            with self._lock:
+                fresh = self.now() - self._target_time <= self._command_timeout_s
+                if self.enabled and self._target is not None and fresh:
+                    step = np.clip(
+                        self._target - self._positions, -self._max_speed * dt, self._max_speed * dt
+                    )
+                    self._positions += step
+                positions = self._positions.tolist()
+                clients = list(self._clients)
+            t = self.now()
+            header = self._header(t)
+            if not self.joint_states_frozen:
+                js = {
+                    "header": header,
+                    "name": ["head_pan", *ARM_JOINTS],
+                    "position": [0.0, *positions],
+                    "velocity": [0.0] * 8,
+                    "effort": [0.0] * 8,
+                }
+                self._publish(clients, JOINT_STATES_TOPIC, js)
+            x, y, z, w = self._imu_orientation(t)
+            imu = {
+                "header": header,
+                "orientation": {"x": x, "y": y, "z": z, "w": w},
+                "orientation_covariance": [0.0] * 9,
+                "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "angular_velocity_covariance": [0.0] * 9,
+                "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
+                "linear_acceleration_covariance": [0.0] * 9,
+            }
+            self._publish(clients, self.imu_topic, imu)
+
+    def _header(self, t: float) -> dict[str, Any]:
+        self._seq += 1
+        return {"seq": self._seq, "stamp": {"secs": int(t), "nsecs": int((t % 1) * 1e9)}, "frame_id": ""}
+
+    def _publish(self, clients: list[_Client], topic: str, msg: dict[str, Any]) -> None:
+        for c in clients:
+            if topic in c.subscriptions:
+                c.send({"op": "publish", "topic": topic, "msg": msg})

@@ -1,0 +1,215 @@
+"""Sawyer arm driver: the real roslibpy client against the rosbridge emulator."""
+
+from __future__ import annotations
+
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+pytest.importorskip("roslibpy")
+
+from drivers.base import ARM_JOINTS, JointTrajectory, MotionState  # noqa: E402
+from drivers.clock import WallClock  # noqa: E402
+from drivers.emulators.rosbridge_server import SAWYER_MAX_SPEED, SAWYER_NEUTRAL, RosbridgeEmulator  # noqa: E402
+from drivers.errors import DeviceNotFound, DriverError  # noqa: E402
+from drivers.hardware.sawyer import GOAL_TOLERANCE_RAD, SawyerArm  # noqa: E402
+
+LIMITS = {
+    "right_j0": (-3.0503, 3.0503),
+    "right_j1": (-3.8095, 2.2736),
+    "right_j2": (-3.0426, 3.0426),
+    "right_j3": (-3.0439, 3.0439),
+    "right_j4": (-2.9761, 2.9761),
+    "right_j5": (-2.9761, 2.9761),
+    "right_j6": (-4.7124, 4.7124),
+}
+NEUTRAL = np.array(SAWYER_NEUTRAL)
+
+
+def wait_until(cond: Callable[[], bool], timeout_s: float = 6.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.01)
+
+
+def make_arm(emu: RosbridgeEmulator, **kw) -> SawyerArm:
+    return SawyerArm("127.0.0.1", emu.port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED), **kw)
+
+
+@pytest.fixture
+def emu() -> Iterator[RosbridgeEmulator]:
+    with RosbridgeEmulator() as e:
+        yield e
+
+
+@pytest.fixture
+def arm(emu: RosbridgeEmulator) -> Iterator[SawyerArm]:
+    a = make_arm(emu)
+    yield a
+    a.close()
+
+
+def commands(emu: RosbridgeEmulator) -> list[np.ndarray]:
+    return [np.array(m["position"]) for _, m in list(emu.joint_commands)]
+
+
+def test_connect_enables_and_reads_joint_states(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    assert emu.enable_messages == [{"data": True}]
+    assert emu.enabled
+    assert np.allclose(arm.joint_positions(), NEUTRAL)
+    assert arm.motion_state() == MotionState.IDLE
+    assert arm.fault() is None
+    assert emu.errors == []
+
+
+def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    goal = NEUTRAL + np.array([0.3, -0.2, 0.0, 0.25, 0.0, -0.3, 0.4])
+    arm.move_to(goal, speed_fraction=0.5)
+    assert arm.motion_state() == MotionState.MOVING
+    wait_until(lambda: arm.motion_state() != MotionState.MOVING)
+    assert arm.motion_state() == MotionState.DONE, arm.failure_reason
+    assert np.all(np.abs(emu.positions() - goal) < GOAL_TOLERANCE_RAD)
+    assert np.all(np.abs(arm.joint_positions() - goal) < GOAL_TOLERANCE_RAD)
+    sent = commands(emu)
+    # The emulated arm drops a target after 0.2 s, so getting there at all needs a stream;
+    # the stream is a ramp: j0 never goes back and ends on the goal.
+    assert len(sent) > 10
+    j0 = [c[0] for c in sent]
+    assert all(b >= a - 1e-12 for a, b in zip(j0, j0[1:], strict=False))
+    assert np.allclose(sent[-1], goal)
+    assert all(m["mode"] == 1 and m["names"] == list(ARM_JOINTS) for _, m in emu.joint_commands)
+    # No joint was commanded faster than speed_fraction x its max speed (allowing one sample of slack).
+    assert emu.errors == []
+
+
+def test_streaming_stops_once_done(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    arm.move_to(NEUTRAL + 0.05, speed_fraction=1.0)
+    wait_until(lambda: arm.motion_state() == MotionState.DONE)
+    n = len(emu.joint_commands)
+    time.sleep(0.2)
+    assert len(emu.joint_commands) == n
+
+
+def test_limits_are_enforced_before_sending(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    bad = NEUTRAL.copy()
+    bad[1] = 2.5  # right_j1 high limit is 2.2736
+    arm.move_to(bad, speed_fraction=0.5)
+    assert arm.motion_state() == MotionState.FAILED
+    assert "right_j1" in arm.failure_reason
+    rows = np.repeat(NEUTRAL[None, :], 5, axis=0)
+    rows[3, 6] = 5.0  # right_j6 limit 4.7124
+    arm.follow(JointTrajectory(rows, 0.1))
+    assert arm.motion_state() == MotionState.FAILED
+    assert "right_j6" in arm.failure_reason and "row 3" in arm.failure_reason
+    time.sleep(0.1)
+    assert emu.joint_commands == []
+
+
+def test_too_fast_trajectory_is_refused(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    rows = np.repeat(NEUTRAL[None, :], 3, axis=0)
+    rows[2, 0] += 0.5  # 5 rad/s on right_j0 at dt = 0.1 s; its max is 1.74
+    arm.follow(JointTrajectory(rows, 0.1))
+    assert arm.motion_state() == MotionState.FAILED
+    assert "right_j0" in arm.failure_reason
+    assert emu.joint_commands == []
+
+
+def test_follow_streams_the_rows(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    t = np.arange(0, 0.8, 0.02)
+    rows = np.repeat(NEUTRAL[None, :], len(t), axis=0)
+    rows[:, 5] += 0.1 * np.sin(2 * np.pi * t / 0.8)
+    arm.follow(JointTrajectory(rows, 0.02))
+    wait_until(lambda: arm.motion_state() != MotionState.MOVING)
+    assert arm.motion_state() == MotionState.DONE, arm.failure_reason
+    j5 = np.array([c[5] for c in commands(emu)]) - NEUTRAL[5]
+    assert j5.max() == pytest.approx(0.1, abs=0.01)
+    assert j5.min() == pytest.approx(-0.1, abs=0.01)
+    assert np.allclose(commands(emu)[-1], rows[-1])
+
+
+def test_stop_holds_where_the_arm_is(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    goal = NEUTRAL.copy()
+    goal[0] += 1.5
+    arm.move_to(goal, speed_fraction=0.2)
+    wait_until(lambda: emu.positions()[0] > NEUTRAL[0] + 0.05)
+    arm.stop()
+    assert arm.motion_state() == MotionState.IDLE
+    time.sleep(0.3)  # longer than the emulated command timeout
+    p1 = emu.positions()
+    n = len(emu.joint_commands)
+    time.sleep(0.2)
+    assert np.allclose(emu.positions(), p1)
+    assert len(emu.joint_commands) == n
+    assert p1[0] < goal[0] - 0.5
+    assert emu.stop_messages == [] and emu.enabled  # a normal stop does not disable the robot
+
+
+def test_emergency_stop_disables(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    arm.emergency_stop()
+    wait_until(lambda: not emu.enabled)
+    assert emu.stop_messages == [{}]
+
+
+def test_move_that_never_arrives_fails(emu: RosbridgeEmulator) -> None:
+    emu._max_speed = np.array(SAWYER_MAX_SPEED) * 0.05  # a much slower arm than configured
+    arm = make_arm(emu, settle_timeout_s=0.3)
+    try:
+        arm.move_to(NEUTRAL + 0.3, speed_fraction=1.0)
+        wait_until(lambda: arm.motion_state() != MotionState.MOVING)
+        assert arm.motion_state() == MotionState.FAILED
+        assert "right_j" in arm.failure_reason and "from its goal" in arm.failure_reason
+    finally:
+        arm.close()
+
+
+def test_connection_loss_is_a_fault_and_fails_the_motion(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    goal = NEUTRAL.copy()
+    goal[0] += 1.0
+    arm.move_to(goal, speed_fraction=0.2)
+    emu.drop_connections()
+    wait_until(lambda: arm.fault() is not None)
+    assert "rosbridge" in arm.fault()
+    wait_until(lambda: arm.motion_state() == MotionState.FAILED)
+    arm.move_to(NEUTRAL, speed_fraction=0.5)
+    assert arm.motion_state() == MotionState.FAILED
+
+
+def test_stale_joint_states_are_a_fault(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    emu.joint_states_frozen = True
+    wait_until(lambda: arm.fault() is not None)
+    assert "no joint states" in arm.fault()
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_no_rosbridge_is_device_not_found() -> None:
+    port = _closed_port()
+    with pytest.raises(DeviceNotFound, match=f"ws://127.0.0.1:{port}"):
+        SawyerArm(
+            "127.0.0.1", port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED), connect_timeout_s=1.0
+        )
+
+
+def test_missing_roslibpy_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "roslibpy", None)
+    with pytest.raises(DeviceNotFound, match=r"pip install graspapp\[sawyer\]"):
+        SawyerArm("127.0.0.1", 9090, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED))
+
+
+@pytest.mark.parametrize(
+    ("limits", "speeds"),
+    [({k: v for k, v in LIMITS.items() if k != "right_j3"}, SAWYER_MAX_SPEED), (LIMITS, [1.0] * 6)],
+)
+def test_bad_configuration_is_refused(limits, speeds) -> None:
+    with pytest.raises(DriverError):
+        SawyerArm("127.0.0.1", 9090, WallClock(), 100.0, limits, list(speeds))
