@@ -42,6 +42,17 @@ MAX_FAILED_SHIFTS = 3
 """Consecutive failed batch shifts after which the adapter counts as gone."""
 
 
+def decode_batch(data: bytes, n_tips: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split one shift's bytes into per-tip words and decode them all at once.
+
+    Per sample the shift returns 2 bytes clocked during the command (ignored),
+    then 2 reply bytes per BioTac in select order. Returns (values, status),
+    each (54, n_tips).
+    """
+    samples = np.frombuffer(data, dtype=np.uint8).reshape(len(BIOTAC_FRAME_CHANNELS), 2 + 2 * n_tips)
+    return decode_words(samples[:, 2::2], samples[:, 3::2])
+
+
 class BioTacFingertip(Fingertip):
     """One BioTac SP on the shared Cheetah bus; frames are raw counts in ``BIOTAC_FRAME_CHANNELS`` order."""
 
@@ -212,7 +223,6 @@ class _CheetahBioTacBus:
 
     def _run(self) -> None:
         n_tips = len(self.tips)
-        width = 2 + 2 * n_tips
         failures = 0
         try:
             while not self._stop.is_set():
@@ -234,11 +244,10 @@ class _CheetahBioTacBus:
                     self.short_shifts += 1
                     continue
                 receive_t = self._clock.now()
-                samples = np.frombuffer(data, dtype=np.uint8).reshape(len(BIOTAC_FRAME_CHANNELS), width)
+                values, status = decode_batch(data, n_tips)
                 device_t = t0 + self.batch_duration_s
                 for k, tip in enumerate(self.tips):
-                    values, status = decode_words(samples[:, 2 + 2 * k], samples[:, 3 + 2 * k])
-                    tip._ingest(values, status, device_t, receive_t)
+                    tip._ingest(values[:, k], status[:, k], device_t, receive_t)
         except Exception as exc:  # the reader must report, never vanish silently
             self._fault = f"BioTac reader for Cheetah port {self.port} died: {exc!r}"
             LOG.exception("BioTac reader died")
