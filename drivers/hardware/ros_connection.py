@@ -11,6 +11,8 @@ reconnection off.
 from __future__ import annotations
 
 import logging
+import time
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
@@ -64,6 +66,17 @@ def _new_ros(roslibpy: ModuleType, host: str, port: int) -> Any:
     if reactor.running:
         return threads.blockingCallFromThread(reactor, roslibpy.Ros, host=host, port=port)
     return roslibpy.Ros(host=host, port=port)
+
+
+def wait_for_first(ros: Any, has_arrived: Callable[[], bool], timeout_s: float, missing: str) -> None:
+    """Wait (polling, ≤ ``timeout_s``) until ``has_arrived()``; else close ``ros`` and raise
+    DeviceNotFound with the ``missing`` description."""
+    deadline = time.monotonic() + timeout_s
+    while not has_arrived():
+        if time.monotonic() > deadline:
+            close(ros)
+            raise DeviceNotFound(f"{missing} within {timeout_s:g} s")
+        time.sleep(0.01)
 
 
 def stop_reconnecting(ros: Any) -> None:

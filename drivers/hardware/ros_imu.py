@@ -10,13 +10,11 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 from collections.abc import Mapping
 from typing import Any
 
 from drivers.base import Imu, ImuSample
 from drivers.clock import Clock
-from drivers.errors import DeviceNotFound
 from drivers.hardware import ros_connection
 
 LOG = logging.getLogger(__name__)
@@ -63,15 +61,13 @@ class RosImu(Imu):
         self._ros.on("close", self._on_connection_lost)
         self._topic = roslibpy.Topic(self._ros, topic, "sensor_msgs/Imu")
         self._topic.subscribe(self._on_message)
-        deadline = time.monotonic() + connect_timeout_s
-        while self._sample is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if self._sample is None:
-            ros_connection.close(self._ros)
-            raise DeviceNotFound(
-                f"no sensor_msgs/Imu with an orientation on {topic} from {self._where} "
-                f"within {connect_timeout_s:g} s (is the IMU node running?)"
-            )
+        ros_connection.wait_for_first(
+            self._ros,
+            lambda: self._sample is not None,
+            connect_timeout_s,
+            f"no sensor_msgs/Imu with an orientation on {topic} from {self._where} "
+            "(is the IMU node running?)",
+        )
 
     def _on_message(self, msg: Mapping[str, Any]) -> None:
         try:

@@ -45,7 +45,7 @@ import numpy as np
 
 from drivers.base import ARM_JOINTS, Arm, JointTrajectory, MotionState
 from drivers.clock import Clock
-from drivers.errors import DeviceNotFound, DriverError
+from drivers.errors import DriverError
 from drivers.hardware import ros_connection
 
 LOG = logging.getLogger(__name__)
@@ -124,15 +124,13 @@ class SawyerArm(Arm):
         self._states.subscribe(self._on_joint_state)
         self._command.advertise()
         self._enable.publish(roslibpy.Message({"data": True}))
-        deadline = time.monotonic() + connect_timeout_s
-        while self._positions is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if self._positions is None:
-            ros_connection.close(self._ros)
-            raise DeviceNotFound(
-                f"rosbridge at {self._where} answers but no sensor_msgs/JointState with right_j0..right_j6 "
-                f"arrived on {JOINT_STATES_TOPIC} within {connect_timeout_s:g} s (is the robot up?)"
-            )
+        ros_connection.wait_for_first(
+            self._ros,
+            lambda: self._positions is not None,
+            connect_timeout_s,
+            f"rosbridge at {self._where} answers but no sensor_msgs/JointState with right_j0..right_j6 "
+            f"arrived on {JOINT_STATES_TOPIC} (is the robot up?)",
+        )
         self._thread = threading.Thread(target=self._stream, name="sawyer-command-stream", daemon=True)
         self._thread.start()
 
