@@ -84,7 +84,11 @@ def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: Sawyer
     assert all(b >= a - 1e-12 for a, b in zip(j0, j0[1:], strict=False))
     assert np.allclose(sent[-1], goal)
     assert all(m["mode"] == 1 and m["names"] == list(ARM_JOINTS) for _, m in emu.joint_commands)
-    # No joint was commanded faster than speed_fraction x its max speed (allowing one sample of slack).
+    # The ramp runs at half speed: right_j0's 0.3 rad at 0.5 x 1.74 rad/s takes ≥ 0.34 s
+    # (a lower bound, so a slow machine cannot break it).
+    stamps = [t for t, m in emu.joint_commands]
+    first_at_goal = next(i for i, c in enumerate(sent) if np.allclose(c, goal))
+    assert stamps[first_at_goal] - stamps[0] >= 0.3
     assert emu.errors == []
 
 

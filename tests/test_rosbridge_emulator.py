@@ -1,0 +1,87 @@
+"""The rosbridge emulator itself, driven by a bare WebSocket client (no roslibpy)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from drivers.base import ARM_JOINTS
+from drivers.emulators.rosbridge_server import (
+    ENABLE_TOPIC,
+    JOINT_COMMAND_TOPIC,
+    JOINT_STATES_TOPIC,
+    SAWYER_NEUTRAL,
+    RosbridgeEmulator,
+)
+
+
+def _send(ws, **message) -> None:
+    ws.send(json.dumps(message))
+
+
+def _command(ws, q, mode: int = 1) -> None:
+    _send(
+        ws,
+        op="publish",
+        topic=JOINT_COMMAND_TOPIC,
+        msg={"mode": mode, "names": list(ARM_JOINTS), "position": q},
+    )
+
+
+def _wait(cond, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.01)
+
+
+@pytest.fixture
+def emu():
+    with RosbridgeEmulator() as e:
+        yield e
+
+
+def test_subscribe_gets_joint_states_with_names(emu: RosbridgeEmulator) -> None:
+    with connect(f"ws://127.0.0.1:{emu.port}") as ws:
+        _send(ws, op="subscribe", topic=JOINT_STATES_TOPIC, type="sensor_msgs/JointState", id="s1")
+        msg = json.loads(ws.recv(timeout=2))
+        assert msg["op"] == "publish" and msg["topic"] == JOINT_STATES_TOPIC
+        assert msg["msg"]["name"] == ["head_pan", *ARM_JOINTS]
+        assert msg["msg"]["position"][1:] == pytest.approx(list(SAWYER_NEUTRAL))
+
+
+def test_disabled_arm_ignores_commands_and_a_single_command_times_out(emu: RosbridgeEmulator) -> None:
+    goal = list(np.array(SAWYER_NEUTRAL) + 1.0)
+    with connect(f"ws://127.0.0.1:{emu.port}") as ws:
+        _send(ws, op="advertise", topic=JOINT_COMMAND_TOPIC, type="intera_core_msgs/JointCommand", id="a1")
+        _command(ws, goal)
+        _wait(lambda: len(emu.joint_commands) == 1)
+        time.sleep(0.1)
+        assert np.allclose(emu.positions(), SAWYER_NEUTRAL)  # not enabled
+        _send(ws, op="advertise", topic=ENABLE_TOPIC, type="std_msgs/Bool", id="a2")
+        _send(ws, op="publish", topic=ENABLE_TOPIC, msg={"data": True})
+        _wait(lambda: emu.enabled)
+        _command(ws, goal)  # once only: the arm must give up after the command timeout
+        time.sleep(0.5)
+        p1 = emu.positions()
+        time.sleep(0.2)
+        assert np.allclose(emu.positions(), p1)
+        assert 0 < p1[0] - SAWYER_NEUTRAL[0] < 1.0
+    assert emu.errors == []
+
+
+def test_protocol_mistakes_are_recorded(emu: RosbridgeEmulator) -> None:
+    with connect(f"ws://127.0.0.1:{emu.port}") as ws:
+        _command(ws, list(SAWYER_NEUTRAL))  # published before advertising
+        _send(ws, op="advertise", topic=JOINT_COMMAND_TOPIC, type="std_msgs/String", id="a1")
+        _command(ws, list(SAWYER_NEUTRAL), mode=2)
+        _send(ws, op="call_service", service="/x")
+        ws.send("not json")
+        _wait(lambda: len(emu.errors) >= 5)
+    text = " | ".join(emu.errors)
+    assert "before advertise" in text and "expected intera_core_msgs/JointCommand" in text
+    assert "mode-1" in text and "call_service" in text and "not a rosbridge message" in text
