@@ -130,7 +130,7 @@ def test_adapter_gone_is_a_fault_and_poll_keeps_working() -> None:
     wait_until(lambda: tips["thumb"].last_receive_time() is not None)
     mock.disconnect()
     wait_until(lambda: tips["thumb"].fault() is not None)
-    assert "stopped answering" in tips["thumb"].fault()
+    assert "stopped answering" in tips["thumb"].fault() and "CH_COMMUNICATION_ERROR" in tips["thumb"].fault()
     tips["thumb"].poll()
     tips["thumb"].close()
 
@@ -175,3 +175,16 @@ def test_no_adapter_or_busy_adapter() -> None:
         open_biotacs("", SELECTS, WallClock(), api=MockCheetah(busy_ports=(0,)))
     with pytest.raises(DeviceNotFound, match="port 3"):
         open_biotacs("", SELECTS, WallClock(), api=MockCheetah(), port=3)
+
+
+def test_repeated_short_shifts_are_a_fault() -> None:
+    class ShortShifts(MockCheetah):
+        def ch_spi_batch_shift(self, handle: int, num_bytes: int) -> tuple[int, bytes]:
+            count, data = super().ch_spi_batch_shift(handle, num_bytes)
+            return (count - 2, data[:-2]) if self.shifts > 2 else (count, data)
+
+    tips = _open(ShortShifts(), {"thumb": 0x01})
+    wait_until(lambda: tips["thumb"].fault() is not None)
+    assert "bytes" in tips["thumb"].fault()
+    assert tips["thumb"].counters()["frames"] <= 3
+    tips["thumb"].close()

@@ -228,21 +228,21 @@ class _CheetahBioTacBus:
             while not self._stop.is_set():
                 t0 = self._clock.now()
                 count, data = self._api.ch_spi_batch_shift(self._handle, self.batch_length)
-                if count < 0:
+                short = count >= 0 and (count != self.batch_length or len(data) != self.batch_length)
+                if count < 0 or short:
+                    self.short_shifts += short
                     failures += 1
                     if failures >= MAX_FAILED_SHIFTS:
+                        what = f"{count} of {self.batch_length} bytes" if short else ch.status_name(count)
                         self._fault = (
                             f"Cheetah adapter on port {self.port} stopped answering: "
-                            f"{ch.status_name(count)} on {failures} batch shifts in a row (unplugged?)"
+                            f"{what} on {failures} batch shifts in a row (unplugged?)"
                         )
                         LOG.error(self._fault)
                         return
                     self._stop.wait(0.01)
                     continue
                 failures = 0
-                if count != self.batch_length or len(data) != self.batch_length:
-                    self.short_shifts += 1
-                    continue
                 receive_t = self._clock.now()
                 values, status = decode_batch(data, n_tips)
                 device_t = t0 + self.batch_duration_s
