@@ -41,7 +41,7 @@ class FakeCapture:
 def test_opencv_colour_only_with_estimated_intrinsics() -> None:
     frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     cap = FakeCapture([frame])
-    cam = open_camera({"type": "opencv", "device": 2}, capture_factory=lambda d: cap)
+    cam = open_camera({"kind": "opencv", "device": 2}, capture_factory=lambda d: cap)
     assert isinstance(cam, OpenCvCamera)
     img = cam.capture()
     assert np.array_equal(img.color_bgr, frame)
@@ -60,7 +60,7 @@ def test_opencv_grey_frames_become_bgr_and_intrinsics_come_from_config() -> None
     grey = np.full((4, 6), 77, dtype=np.uint8)
     cap = FakeCapture([grey])
     section = {
-        "type": "opencv",
+        "kind": "opencv",
         "device": "/dev/video0",
         "intrinsics": [500, 501, 3, 2],
         "width": 6,
@@ -75,19 +75,21 @@ def test_opencv_grey_frames_become_bgr_and_intrinsics_come_from_config() -> None
 
 def test_opencv_missing_device_is_not_found() -> None:
     with pytest.raises(DeviceNotFound, match="could not be opened"):
-        open_camera({"type": "opencv", "device": 5}, capture_factory=lambda d: FakeCapture([], opened=False))
+        open_camera({"kind": "opencv", "device": 5}, capture_factory=lambda d: FakeCapture([], opened=False))
 
 
 @pytest.mark.parametrize(
     ("section", "match"),
     [
-        ({"type": "webcam"}, "type must be"),
-        ({"type": "opencv", "devcie": 0}, "unknown key"),
-        ({"type": "realsense", "device": 0}, "unknown key"),
-        ({"type": "opencv", "intrinsics": [1, 2]}, "intrinsics"),
-        ({"type": "opencv", "intrinsics": "500"}, "intrinsics"),
-        ({"type": "opencv", "hfov_deg": "wide"}, "hfov_deg"),
-        ({"type": "realsense", "fps": 0}, "fps"),
+        ({"kind": "webcam"}, "kind must be"),
+        ({"type": "opencv"}, "kind must be"),
+        ({"kind": "realsense", "device": 1.5}, "serial number"),
+        ({"kind": "opencv", "devcie": 0}, "unknown key"),
+        ({"kind": "realsense", "serial": "123"}, "unknown key"),
+        ({"kind": "opencv", "intrinsics": [1, 2]}, "intrinsics"),
+        ({"kind": "opencv", "intrinsics": "500"}, "intrinsics"),
+        ({"kind": "opencv", "hfov_deg": "wide"}, "hfov_deg"),
+        ({"kind": "realsense", "fps": 0}, "fps"),
     ],
 )
 def test_bad_sections_are_refused(section: dict[str, Any], match: str) -> None:
@@ -173,7 +175,7 @@ class FakeRs:
 @pytest.mark.parametrize("scale", [0.001, 0.0001])
 def test_realsense_streams_aligned_depth_in_metres(scale: float) -> None:
     rs = FakeRs(scale=scale)
-    cam = open_camera({"type": "realsense", "serial": 123456}, rs_module=rs)  # type: ignore[arg-type]
+    cam = open_camera({"kind": "realsense", "device": 123456}, rs_module=rs)  # type: ignore[arg-type]
     assert isinstance(cam, RealSenseCamera)
     assert rs.enabled == [("depth", 640, 480, "z16", 30), ("color", 640, 480, "bgr8", 30)]
     assert rs.devices == ["123456"]
@@ -187,10 +189,16 @@ def test_realsense_streams_aligned_depth_in_metres(scale: float) -> None:
     assert rs.stopped
 
 
+def test_realsense_device_zero_means_first_found() -> None:
+    rs = FakeRs()
+    open_camera({"kind": "realsense", "device": 0}, rs_module=rs).close()  # type: ignore[arg-type]
+    assert rs.devices == []
+
+
 def test_realsense_failures() -> None:
     with pytest.raises(DeviceNotFound, match="could not start"):
-        open_camera({"type": "realsense"}, rs_module=FakeRs(start_error=True))  # type: ignore[arg-type]
-    cam = open_camera({"type": "realsense"}, rs_module=FakeRs(frame_error=True))  # type: ignore[arg-type]
+        open_camera({"kind": "realsense"}, rs_module=FakeRs(start_error=True))  # type: ignore[arg-type]
+    cam = open_camera({"kind": "realsense"}, rs_module=FakeRs(frame_error=True))  # type: ignore[arg-type]
     with pytest.raises(DeviceFault, match="no frames"):
         cam.capture()
 
@@ -198,4 +206,4 @@ def test_realsense_failures() -> None:
 def test_missing_pyrealsense2_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)
     with pytest.raises(DeviceNotFound, match=r"pip install graspapp\[realsense\]"):
-        open_camera({"type": "realsense"})
+        open_camera({"kind": "realsense"})

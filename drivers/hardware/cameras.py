@@ -1,6 +1,7 @@
 """Cameras looking down at the table: a RealSense D435 (colour + aligned depth) or a plain USB camera.
 
-``open_camera(section)`` picks the backend from the section's ``type``:
+``open_camera(section)`` picks the backend from the section's ``kind`` (the
+``hardware.camera`` section: ``kind``, ``device``, plus optional tuning keys):
 
 - ``realsense``: ``pyrealsense2`` (optional extra ``realsense``), z16 depth
   and bgr8 colour (640×480 @ 30 by default), depth aligned to colour with
@@ -29,16 +30,16 @@ from drivers.errors import DeviceFault, DeviceNotFound, DriverError
 
 LOG = logging.getLogger(__name__)
 
-OPENCV_KEYS = {"type", "device", "width", "height", "intrinsics", "hfov_deg"}
-REALSENSE_KEYS = {"type", "serial", "width", "height", "fps", "timeout_ms"}
+OPENCV_KEYS = {"kind", "device", "width", "height", "intrinsics", "hfov_deg"}
+REALSENSE_KEYS = {"kind", "device", "width", "height", "fps", "timeout_ms"}
+"""``device`` is the OpenCV index or path, or the RealSense serial number (0 or absent: the first found)."""
 
 
 def _check_keys(section: Mapping[str, Any], allowed: set[str], kind: str) -> None:
     unknown = sorted(set(section) - allowed)
     if unknown:
         raise DriverError(
-            f"camera section ({kind}): unknown key(s) {', '.join(unknown)}; "
-            f"allowed: {', '.join(sorted(allowed))}"
+            f"camera section ({kind}): unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}"
         )
 
 
@@ -141,9 +142,7 @@ class RealSenseCamera(Camera):
         if not depth_frame or not color_frame:
             raise DeviceFault(f"{self._name}: frame set without both depth and colour")
         depth_counts = np.asanyarray(depth_frame.get_data())
-        color = np.array(
-            np.asanyarray(color_frame.get_data()), dtype=np.uint8
-        )  # copy: librealsense reuses it
+        color = np.array(np.asanyarray(color_frame.get_data()), dtype=np.uint8)  # copy: librealsense reuses it
         depth = depth_counts.astype(np.float32) * np.float32(self.depth_scale_m)
         intr = color_frame.profile.as_video_stream_profile().intrinsics
         return CameraImage(
@@ -175,13 +174,13 @@ def open_camera(
     capture_factory: Callable[[int | str], Any] | None = None,
     rs_module: ModuleType | None = None,
 ) -> Camera:
-    """Open the camera a hardware config section describes (``type: realsense | opencv``).
+    """Open the camera a hardware config section describes (``kind: realsense | opencv``).
 
     ``capture_factory`` replaces ``cv2.VideoCapture`` and ``rs_module`` the
     ``pyrealsense2`` module (tests inject fakes). Raises DriverError for a bad
     section, DeviceNotFound when the camera or its package is missing.
     """
-    kind = section.get("type")
+    kind = section.get("kind")
     if kind == "opencv":
         _check_keys(section, OPENCV_KEYS, kind)
         device = section.get("device", 0)
@@ -193,9 +192,7 @@ def open_camera(
                 isinstance(v, int | float) and not isinstance(v, bool) for v in intrinsics
             )
             if not numbers or len(intrinsics) != 4 or not (intrinsics[0] > 0 and intrinsics[1] > 0):
-                raise DriverError(
-                    f"camera section (opencv): intrinsics must be [fx, fy, cx, cy] px, got {intrinsics}"
-                )
+                raise DriverError(f"camera section (opencv): intrinsics must be [fx, fy, cx, cy] px, got {intrinsics}")
             intrinsics = tuple(float(v) for v in intrinsics)
         hfov = section.get("hfov_deg", 60.0)
         if not isinstance(hfov, int | float) or isinstance(hfov, bool) or not 1.0 < hfov < 179.0:
@@ -207,9 +204,7 @@ def open_camera(
         cap = capture_factory(device)
         if not cap.isOpened():
             cap.release()
-            raise DeviceNotFound(
-                f"camera {device!r} could not be opened by OpenCV (not plugged in, or busy?)"
-            )
+            raise DeviceNotFound(f"camera {device!r} could not be opened by OpenCV (not plugged in, or busy?)")
         if "width" in section or "height" in section:
             import cv2
 
@@ -218,7 +213,11 @@ def open_camera(
         return OpenCvCamera(cap, device, intrinsics, hfov)  # type: ignore[arg-type]
     if kind == "realsense":
         _check_keys(section, REALSENSE_KEYS, kind)
-        serial = section.get("serial")
+        serial = section.get("device")
+        if serial in (None, 0, "", "0"):
+            serial = None  # the first RealSense found
+        elif isinstance(serial, bool) or not isinstance(serial, int | str):
+            raise DriverError(f"camera section (realsense): device must be a serial number, got {serial!r}")
         rs = rs_module if rs_module is not None else _import_realsense()
         return RealSenseCamera(
             rs,
@@ -228,4 +227,4 @@ def open_camera(
             fps=_positive_int(section, "fps", 30),
             timeout_ms=_positive_int(section, "timeout_ms", 5000),
         )
-    raise DriverError(f"camera section: type must be 'realsense' or 'opencv', got {kind!r}")
+    raise DriverError(f"camera section: kind must be 'realsense' or 'opencv', got {kind!r}")
