@@ -207,3 +207,9 @@ def test_missing_pyrealsense2_says_what_to_install(monkeypatch: pytest.MonkeyPat
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)
     with pytest.raises(DeviceNotFound, match=r"pip install graspapp\[realsense\]"):
         open_camera({"kind": "realsense"})
+
+
+def test_real_opencv_on_a_missing_device_is_not_found(tmp_path) -> None:
+    missing = str(tmp_path / "video9")
+    with pytest.raises(DeviceNotFound, match="video9"):
+        open_camera({"kind": "opencv", "device": missing})
