@@ -115,6 +115,17 @@ def test_limits_are_enforced_before_sending(emu: RosbridgeEmulator, arm: SawyerA
     assert emu.joint_commands == []
 
 
+def test_garbage_targets_fail_without_raising(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    for target in (["a"] * 7, NEUTRAL[:6], [float("nan")] * 7):
+        arm.move_to(target, speed_fraction=0.5)  # type: ignore[arg-type]
+        assert arm.motion_state() == MotionState.FAILED and "7 finite" in arm.failure_reason
+    arm.move_to(NEUTRAL, speed_fraction=1.5)
+    assert "speed_fraction" in arm.failure_reason
+    arm.follow(JointTrajectory(np.zeros((3, 6)), 0.1))
+    assert arm.motion_state() == MotionState.FAILED
+    assert emu.joint_commands == []
+
+
 def test_too_fast_trajectory_is_refused(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
     rows = np.repeat(NEUTRAL[None, :], 3, axis=0)
     rows[2, 0] += 0.5  # 5 rad/s on right_j0 at dt = 0.1 s; its max is 1.74
@@ -199,9 +210,7 @@ def _closed_port() -> int:
 def test_no_rosbridge_is_device_not_found() -> None:
     port = _closed_port()
     with pytest.raises(DeviceNotFound, match=f"ws://127.0.0.1:{port}"):
-        SawyerArm(
-            "127.0.0.1", port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED), connect_timeout_s=1.0
-        )
+        SawyerArm("127.0.0.1", port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED), connect_timeout_s=1.0)
 
 
 def test_missing_roslibpy_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:

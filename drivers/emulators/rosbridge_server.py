@@ -263,9 +263,7 @@ class RosbridgeEmulator:
             with self._lock:
                 fresh = self.now() - self._target_time <= self._command_timeout_s
                 if self.enabled and self._target is not None and fresh:
-                    step = np.clip(
-                        self._target - self._positions, -self._max_speed * dt, self._max_speed * dt
-                    )
+                    step = np.clip(self._target - self._positions, -self._max_speed * dt, self._max_speed * dt)
                     self._positions += step
                 positions = self._positions.tolist()
                 clients = list(self._clients)

@@ -76,9 +76,7 @@ class BioTacFingertip(Fingertip):
         self.dropped_frames = 0
 
     # Called on the reader thread only.
-    def _ingest(
-        self, values: np.ndarray, status: np.ndarray, device_time_s: float, receive_time_s: float
-    ) -> None:
+    def _ingest(self, values: np.ndarray, status: np.ndarray, device_time_s: float, receive_time_s: float) -> None:
         ok = status == WordStatus.OK
         n_parity = int(np.count_nonzero(status == WordStatus.PARITY))
         n_error = int(np.count_nonzero(status == WordStatus.ERROR_REPLY))
@@ -186,9 +184,7 @@ class _CheetahBioTacBus:
             queued = ch.check(api.ch_spi_queue_delay_ns(h, READ_DELAY_NS), "ch_spi_queue_delay_ns")
             if queued < READ_DELAY_NS:
                 # The adapter rounds delays to its clock; never read early.
-                queued += ch.check(
-                    api.ch_spi_queue_delay_ns(h, READ_DELAY_NS - queued), "ch_spi_queue_delay_ns"
-                )
+                queued += ch.check(api.ch_spi_queue_delay_ns(h, READ_DELAY_NS - queued), "ch_spi_queue_delay_ns")
             for s in selects:
                 ch.check(api.ch_spi_queue_ss(h, s), "ch_spi_queue_ss")
                 ch.check(api.ch_spi_queue_array(h, b"\x00\x00"), "ch_spi_queue_array")
@@ -201,9 +197,7 @@ class _CheetahBioTacBus:
         self.batch_length = ch.check(api.ch_spi_batch_length(h), "ch_spi_batch_length")
         expected = len(BIOTAC_FRAME_CHANNELS) * (2 + 2 * len(selects))
         if self.batch_length != expected:
-            raise DeviceFault(
-                f"Cheetah on port {self.port}: batch is {self.batch_length} bytes, expected {expected}"
-            )
+            raise DeviceFault(f"Cheetah on port {self.port}: batch is {self.batch_length} bytes, expected {expected}")
         self.batch_duration_s = total_ns * 1e-9
 
     def start(self) -> None:
@@ -212,12 +206,7 @@ class _CheetahBioTacBus:
         self._thread.start()
 
     def fault(self) -> str | None:
-        if (
-            self._fault is None
-            and self._thread is not None
-            and not self._thread.is_alive()
-            and not self._stop.is_set()
-        ):
+        if self._fault is None and self._thread is not None and not self._thread.is_alive() and not self._stop.is_set():
             self._fault = f"BioTac reader for Cheetah port {self.port} stopped unexpectedly"
         return self._fault
 
@@ -330,16 +319,12 @@ def open_biotacs(
     """
     order = _validate_selects(selects)
     if bitrate_khz <= 0 or sample_rate_hz <= 0:
-        raise DriverError(
-            f"BioTac: bitrate {bitrate_khz} kHz and sample rate {sample_rate_hz} Hz must be > 0"
-        )
+        raise DriverError(f"BioTac: bitrate {bitrate_khz} kHz and sample rate {sample_rate_hz} Hz must be > 0")
     lib: ch.CheetahApi = api if api is not None else ch.CheetahLibrary(library_path)
     chosen = _pick_port(lib, port)
     handle = lib.ch_open(chosen)
     if handle <= 0:
-        raise DeviceNotFound(
-            f"Cheetah adapter on port {chosen} could not be opened: {ch.status_name(handle)}"
-        )
+        raise DeviceNotFound(f"Cheetah adapter on port {chosen} could not be opened: {ch.status_name(handle)}")
     try:
         ch.check(
             lib.ch_spi_configure(

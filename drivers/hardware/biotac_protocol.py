@@ -115,9 +115,7 @@ def decode_words(b0: np.ndarray, b1: np.ndarray) -> tuple[np.ndarray, np.ndarray
     """
     b0 = np.asarray(b0, dtype=np.uint8)
     b1 = np.asarray(b1, dtype=np.uint8)
-    status = np.where(ODD_PARITY_OK[b0] & ODD_PARITY_OK[b1], WordStatus.OK, WordStatus.PARITY).astype(
-        np.uint8
-    )
+    status = np.where(ODD_PARITY_OK[b0] & ODD_PARITY_OK[b1], WordStatus.OK, WordStatus.PARITY).astype(np.uint8)
     status[b0 == ERROR_REPLY_PREFIX] = WordStatus.ERROR_REPLY
     values = ((b0.astype(np.uint16) >> 1) * 32 + (b1.astype(np.uint16) >> 3)).astype(np.uint16)
     values[status != WordStatus.OK] = 0

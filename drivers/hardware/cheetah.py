@@ -97,9 +97,7 @@ class CheetahApi(Protocol):
 
     def ch_close(self, handle: int) -> int: ...
 
-    def ch_spi_configure(
-        self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int
-    ) -> int: ...
+    def ch_spi_configure(self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int) -> int: ...
 
     def ch_target_power(self, handle: int, power_flag: int) -> int: ...
 
@@ -144,9 +142,7 @@ class CheetahLibrary:
         try:
             self._lib = ctypes.CDLL(path)
         except OSError as exc:
-            raise DeviceNotFound(
-                f"Cheetah library {path!r} could not be loaded ({exc}): {INSTALL_HINT}"
-            ) from exc
+            raise DeviceNotFound(f"Cheetah library {path!r} could not be loaded ({exc}): {INSTALL_HINT}") from exc
         self._bind()
         version = self._lib.ch_c_version()
         software, api_required = version & 0xFFFF, (version >> 16) & 0xFFFF
@@ -197,9 +193,7 @@ class CheetahLibrary:
     def ch_close(self, handle: int) -> int:
         return int(self._lib.c_ch_close(handle))
 
-    def ch_spi_configure(
-        self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int
-    ) -> int:
+    def ch_spi_configure(self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int) -> int:
         return int(self._lib.c_ch_spi_configure(handle, polarity, phase, bitorder, ss_polarity))
 
     def ch_target_power(self, handle: int, power_flag: int) -> int:

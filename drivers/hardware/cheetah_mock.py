@@ -146,8 +146,7 @@ class MockCheetah:
         if self._disconnected:
             return 0, []
         ports = [
-            p | (ch.CH_PORT_NOT_FREE if p in self._busy or p in self._handles.values() else 0)
-            for p in self._ports
+            p | (ch.CH_PORT_NOT_FREE if p in self._busy or p in self._handles.values() else 0) for p in self._ports
         ]
         return len(ports), ports[:num_devices]
 
@@ -166,9 +165,7 @@ class MockCheetah:
         del self._handles[handle]
         return ch.CH_OK
 
-    def ch_spi_configure(
-        self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int
-    ) -> int:
+    def ch_spi_configure(self, handle: int, polarity: int, phase: int, bitorder: int, ss_polarity: int) -> int:
         status = self._valid(handle)
         if status == ch.CH_OK:
             self.configured = (polarity, phase, bitorder, ss_polarity)

@@ -27,8 +27,7 @@ def import_roslibpy() -> ModuleType:
         import roslibpy
     except ImportError as exc:
         raise DeviceNotFound(
-            f"roslibpy is not installed ({exc}); the Sawyer and ROS IMU drivers need it: "
-            "pip install graspapp[sawyer]"
+            f"roslibpy is not installed ({exc}); the Sawyer and ROS IMU drivers need it: pip install graspapp[sawyer]"
         ) from exc
     return roslibpy
 

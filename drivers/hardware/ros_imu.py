@@ -65,8 +65,7 @@ class RosImu(Imu):
             self._ros,
             lambda: self._sample is not None,
             connect_timeout_s,
-            f"no sensor_msgs/Imu with an orientation on {topic} from {self._where} "
-            "(is the IMU node running?)",
+            f"no sensor_msgs/Imu with an orientation on {topic} from {self._where} (is the IMU node running?)",
         )
 
     def _on_message(self, msg: Mapping[str, Any]) -> None:

@@ -96,9 +96,7 @@ class SawyerArm(Arm):
         self._lo, self._hi = self._parse_limits(limits_rad)
         self._vmax = np.asarray(max_speed_rad_s, dtype=float)
         if self._vmax.shape != (7,) or not np.all(self._vmax > 0):
-            raise DriverError(
-                f"Sawyer max_speed_rad_s must be 7 positive speeds, got {list(max_speed_rad_s)}"
-            )
+            raise DriverError(f"Sawyer max_speed_rad_s must be 7 positive speeds, got {list(max_speed_rad_s)}")
         self._stale_after_s = stale_after_s
         self._settle_timeout_s = settle_timeout_s
         self._lock = threading.Lock()
@@ -200,7 +198,10 @@ class SawyerArm(Arm):
             return self._motion.state if self._motion is not None else self._idle_state
 
     def move_to(self, positions: np.ndarray, speed_fraction: float) -> None:
-        goal = np.asarray(positions, dtype=float).reshape(-1)
+        try:
+            goal = np.asarray(positions, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            goal = np.full(0, np.nan)
         if goal.shape != (7,) or not np.all(np.isfinite(goal)):
             self._fail_now(f"move_to needs 7 finite joint angles (rad), got {positions!r}")
             return
@@ -221,8 +222,11 @@ class SawyerArm(Arm):
         self._begin(_Motion(goal=goal, command_at=ramp, duration_s=duration, t0=self._clock.now()))
 
     def follow(self, trajectory: JointTrajectory) -> None:
-        rows = np.asarray(trajectory.positions, dtype=float)
-        dt = float(trajectory.dt_s)
+        try:
+            rows = np.asarray(trajectory.positions, dtype=float)
+            dt = float(trajectory.dt_s)
+        except (TypeError, ValueError):
+            rows, dt = np.full((0, 7), np.nan), 0.0
         if rows.ndim != 2 or rows.shape[1] != 7 or len(rows) == 0 or not np.all(np.isfinite(rows)):
             self._fail_now(f"follow needs an (n, 7) array of finite joint angles, got shape {rows.shape}")
             return
