@@ -62,7 +62,7 @@ def test_perturbation_gives_the_same_trials_on_one_or_two_workers() -> None:
 
 
 def test_touch_end_to_end_detects_through_the_tree_detector(tmp_path: Path) -> None:
-    result = run_touch(TouchConfig(task=TASKS / "tea_cup.yaml", reps=2, speed_mm_s=20.0), progress=False)
+    result = run_touch(TouchConfig(task=TASKS / "tea_cup.yaml", reps=2, speeds_mm_s=(40.0,)), progress=False)
     data = write_touch(tmp_path, result, {})
     for name in ("trials.csv", "summary.md", "summary.json", "touch.png"):
         assert (tmp_path / name).stat().st_size > 0

@@ -63,7 +63,7 @@ def test_a_fingertip_that_never_detects_reaches_the_full_depth() -> None:
 
 
 def test_a_push_through_the_tree_detector_is_reproducible_from_its_seed() -> None:
-    trial = Trial("touch", str(TASK), "sponge", "biotac_sp", 0.0, 0, 1234, (), (("speed_mm_s", 10.0),))
+    trial = Trial("touch", str(TASK), "sponge", "wts_ft", 20.0, 0, 1234)
     a, b = run_trial(trial), run_trial(trial)
     assert a.outcome == "detected"
     assert a.extra == b.extra

@@ -56,7 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     touch.add_argument("--task", default="tasks/tea_cup.yaml",
                        help="task file whose fingertip profiles are used (default tasks/tea_cup.yaml)")
     touch.add_argument("--reps", type=int, default=10, help="pushes per fingertip (default 10)")
-    touch.add_argument("--speed-mm-s", type=float, default=5.0, help="push speed, mm/s (default 5)")
+    touch.add_argument("--speed-mm-s", type=float, nargs="+", default=[20.0],
+                       help="push speed(s), mm/s (default 20: a push by hand)")
     touch.add_argument("--modulus-kpa", type=float, default=None,
                        help="sponge Young's modulus, kPa (default 10: a soft kitchen sponge)")
     _common(touch, reps=True)
@@ -138,10 +139,10 @@ def touch_cmd(args: argparse.Namespace) -> int:
     from app.experiments.touch import TouchConfig, run_touch
     from app.experiments.touch import write_outputs as write
 
-    if args.workers < 1 or args.reps < 1 or args.speed_mm_s <= 0:
+    if args.workers < 1 or args.reps < 1 or any(v <= 0 for v in args.speed_mm_s):
         return _bad("--workers and --reps must be at least 1 and --speed-mm-s positive")
     config = TouchConfig(task=Path(args.task), fingertips=args.fingertips, reps=args.reps, base_seed=args.seed,
-                         workers=args.workers, speed_mm_s=args.speed_mm_s, modulus_kpa=args.modulus_kpa)
+                         workers=args.workers, speeds_mm_s=tuple(args.speed_mm_s), modulus_kpa=args.modulus_kpa)
     try:
         result = run_touch(config, progress=not args.quiet)
     except ValueError as exc:

@@ -193,7 +193,7 @@ def _tilt_matrix(ax: float, ay: float) -> np.ndarray:
 
 
 def run_trial(trial: Trial) -> TrialRecord:
-    """One push of the sponge onto one fingertip (the worker's job)."""
+    """One push of the sponge onto one fingertip at ``trial.level`` mm/s (the worker's job)."""
     from app.task_loader import load_task
     from trees.builder import detector_for
 
@@ -211,10 +211,10 @@ def run_trial(trial: Trial) -> TrialRecord:
         return bool(detector.update({FINGER: [frame]})[k])
 
     sensor = sim_sensor(loaded.resolved, kind, rng)
-    result = scene.push(float(trial.param("speed_mm_s", 5.0)), sensor, detect, kind)
+    result = scene.push(trial.level, sensor, detect, kind)
     return TrialRecord(
-        experiment="touch", object="sponge", fingertip=trial.fingertip, level=0.0, rep=trial.rep, seed=trial.seed,
-        outcome="detected" if result.detected else "missed", sim_time_s=result.time_s,
+        experiment="touch", object="sponge", fingertip=trial.fingertip, level=trial.level, rep=trial.rep,
+        seed=trial.seed, outcome="detected" if result.detected else "missed", sim_time_s=result.time_s,
         extra={"deformation_mm": result.deformation_mm, "force_n": result.force_n, "modulus_kpa": modulus,
                "patch_stiffness_n_mm": patch_stiffness_n_mm(modulus),
                "tilt_x_deg": float(np.rad2deg(tilt[0])), "tilt_y_deg": float(np.rad2deg(tilt[1])),

@@ -35,7 +35,9 @@ class TouchConfig:
     reps: int = 10
     base_seed: int = 0
     workers: int = 1
-    speed_mm_s: float = 5.0
+    speeds_mm_s: Sequence[float] = (20.0,)
+    """Push speeds (mm/s); each is a level of the trials. The BioTac's activation is the eq. 2
+    difference from a low-passed reference, so a slower push reads less (see the summary)."""
     modulus_kpa: float | None = None
     """Sponge Young's modulus; None: the scene's documented sponge (``sponge.SPONGE_MODULUS_KPA``)."""
     overrides: dict[str, Any] = field(default_factory=dict)
@@ -49,13 +51,13 @@ class TouchResult:
 
 
 def trial_list(config: TouchConfig) -> list[Trial]:
-    params: list[tuple[str, Any]] = [("speed_mm_s", config.speed_mm_s)]
+    params: list[tuple[str, Any]] = []
     if config.modulus_kpa is not None:
         params.append(("modulus_kpa", config.modulus_kpa))
     overrides = tuple(sorted(config.overrides.items()))
-    return [Trial("touch", str(config.task), "sponge", tip, 0.0, rep,
-                  trial_seed(config.base_seed, "sponge", tip, 0.0, rep), overrides, tuple(params))
-            for tip in config.fingertips for rep in range(config.reps)]
+    return [Trial("touch", str(config.task), "sponge", tip, float(speed), rep,
+                  trial_seed(config.base_seed, "sponge", tip, float(speed), rep), overrides, tuple(params))
+            for tip in config.fingertips for speed in config.speeds_mm_s for rep in range(config.reps)]
 
 
 def run_touch(config: TouchConfig, *, progress: bool = True) -> TouchResult:
@@ -63,6 +65,8 @@ def run_touch(config: TouchConfig, *, progress: bool = True) -> TouchResult:
         raise ValueError("--reps must be at least 1")
     if config.modulus_kpa is not None and config.modulus_kpa <= 0:
         raise ValueError("--modulus-kpa must be positive")
+    if not config.speeds_mm_s or any(v <= 0 for v in config.speeds_mm_s):
+        raise ValueError("--speed-mm-s must be positive")
     for tip in config.fingertips:
         load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
     trials = trial_list(config)
@@ -91,16 +95,22 @@ def deformation_stats(values_mm: Sequence[float]) -> dict[str, float | None]:
 
 def summarise(result: TouchResult) -> dict[str, Any]:
     rows = []
-    for tip in dict.fromkeys(r.fingertip for r in result.records):
-        recs = [r for r in result.records if r.fingertip == tip]
+    groups = sorted({(r.fingertip, r.level) for r in result.records}, key=lambda g: (_tip_order(g[0]), g[1]))
+    for tip, speed in groups:
+        recs = [r for r in result.records if r.fingertip == tip and r.level == speed]
         detected = [r.extra["deformation_mm"] for r in recs if r.outcome == "detected"]
         stats = deformation_stats(detected)
         published = report.PUBLISHED_TOUCH_MM.get(tip)
-        rows.append({"fingertip": tip, "pushes": len(recs), "detected": len(detected), **stats,
+        rows.append({"fingertip": tip, "speed_mm_s": speed, "pushes": len(recs), "detected": len(detected), **stats,
                      "published_mm": published, "ratio": report.ratio(stats["mean_mm"], published),
                      "force_at_detection_n": deformation_stats(
                          [r.extra["force_n"] for r in recs if r.outcome == "detected"])["mean_mm"]})
     return {"results": rows}
+
+
+def _tip_order(tip: str) -> int:
+    order = list(report.PUBLISHED_TOUCH_MM)
+    return order.index(tip) if tip in order else len(order)
 
 
 def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) -> dict[str, Any]:
@@ -110,17 +120,19 @@ def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) 
                if r.extra.get("modulus_kpa") is not None}
     report.write_trials_csv(out_dir / "trials.csv", result.records)
     table = report.markdown_table(
-        ["fingertip", "detected / pushes", "deformation at detection (mm, mean ± sd)", "min (mm)",
+        ["fingertip", "push (mm/s)", "detected / pushes", "deformation at detection (mm, mean ± sd)", "min (mm)",
          "published (mm)", "measured/published", "force at detection (N)"],
-        [[r["fingertip"], f"{r['detected']}/{r['pushes']}",
+        [[r["fingertip"], f"{r['speed_mm_s']:g}", f"{r['detected']}/{r['pushes']}",
           "-" if r["mean_mm"] is None else f"{r['mean_mm']:.1f} ± {r['std_mm']:.1f}", r["min_mm"],
           r["published_mm"], "-" if r["ratio"] is None else f"{r['ratio']:.2f}", r["force_at_detection_n"]]
          for r in data["results"]])
     sponge = ", ".join(f"E = {e:g} kPa, {k:.2g} N/mm over 20 × 20 mm" for e, k in sorted(sponges)) or "-"
     body = (f"Sponge deformation (deepest indentation) at the first frame the contact detector registers "
             f"(sponge: {sponge}; pushes that reached the sponge's full depth undetected count as missed). "
-            "The study does not state its sponge's stiffness: the deformation scales as 1/E, so read the ratios "
-            "together with the sponge's modulus.\n\n"
+            "The study states neither its sponge's stiffness nor how fast it pushed: the deformation scales as "
+            "1/E (flat pad) to 1/√E (curved skin), and the BioTac SP's activation — the eq. 2 difference from "
+            "its low-passed eq. 1 reference — grows with the push's speed, so read the ratios together with "
+            "both.\n\n"
             f"{table}\n\n![deformation at detection](touch.png)\n")
     report.write_summary(out_dir, experiment="touch", partial=result.partial, markdown_body=body, data=data,
                          settings=settings)
@@ -131,25 +143,30 @@ def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) 
 def plot(path: Path, result: TouchResult, data: dict[str, Any]) -> None:
     """Each push's deformation at detection (dots), mean ± sd (bar), published value (dashed)."""
     plt = report.pyplot()
-    fig, ax = plt.subplots(figsize=(5.0, 4.0))
-    for i, row in enumerate(data["results"]):
-        tip = row["fingertip"]
+    rows = data["results"]
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(rows)), 4.0))
+    labelled: set[str] = set()
+    for i, row in enumerate(rows):
+        tip, speed = row["fingertip"], row["speed_mm_s"]
         colour = report.FINGERTIP_COLOURS.get(tip)
         values = [r.extra["deformation_mm"] for r in result.records
-                  if r.fingertip == tip and r.outcome == "detected"]
+                  if r.fingertip == tip and r.level == speed and r.outcome == "detected"]
         if row["mean_mm"] is not None:
             ax.bar(i, row["mean_mm"], 0.6, yerr=row["std_mm"], color=colour, alpha=0.5, capsize=4,
-                   label="measured mean ± sd" if i == 0 else None)
+                   label=None if "mean" in labelled else "measured mean ± sd")
+            labelled.add("mean")
+        else:
+            ax.annotate("not detected", (i, 0.5), ha="center", fontsize="small")
         jitter = np.linspace(-0.15, 0.15, len(values)) if values else []
         ax.scatter(i + np.asarray(jitter), values, s=12, color=colour)
         if row["published_mm"] is not None:
             ax.hlines(row["published_mm"], i - 0.35, i + 0.35, colors="black", linestyles="--",
-                      label="published" if i == 0 else None)
-    ax.set_xticks(range(len(data["results"])), [r["fingertip"] for r in data["results"]])
+                      label=None if "published" in labelled else "published")
+            labelled.add("published")
+    ax.set_xticks(range(len(rows)), [f"{r['fingertip']}\n{r['speed_mm_s']:g} mm/s" for r in rows])
     ax.set_ylabel("sponge deformation at detection (mm)")
     ax.set_title("Touch sensitivity")
-    top = max([r["max_mm"] or 0.0 for r in data["results"]] + [r["published_mm"] or 0.0 for r in data["results"]]
-              + [1.0])
+    top = max([r["max_mm"] or 0.0 for r in rows] + [r["published_mm"] or 0.0 for r in rows] + [1.0])
     ax.set_ylim(0, top * 1.3)
     ax.legend(loc="upper left", fontsize="small", ncol=2)
     fig.tight_layout()
