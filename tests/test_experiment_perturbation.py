@@ -158,3 +158,17 @@ def test_shake_overrides_scale_and_shorten_the_shake() -> None:
     assert pert.shake_overrides(loaded, 1.0, None) == {}
     with pytest.raises(ValueError):
         pert.shake_overrides(loaded, 0.0, None)
+
+
+def test_known_pre_grasp_replaces_auto_with_the_objects_class(tmp_path: Path) -> None:
+    seen: list[dict] = []
+    cfg = config(tasks=[TASKS / "tea_cup.yaml"], fingertips=["wts_ft"], reps=1, max_g=260, known_pre_grasp=True)
+    combos, overrides_of, _ = pert._prepare(cfg)
+    seen.append(overrides_of[str(TASKS / "tea_cup.yaml")])
+    from app.task_loader import load_task
+
+    doc = load_task(TASKS / "tea_cup.yaml").document
+    assert doc.task.pre_grasp == "auto"
+    assert seen[0]["task.pre_grasp"] == doc.pre_grasp_for(doc.object.shape_class)
+    plain = pert._prepare(config(tasks=[TASKS / "tea_cup.yaml"], fingertips=["wts_ft"], max_g=260))[1]
+    assert "task.pre_grasp" not in plain[str(TASKS / "tea_cup.yaml")]

@@ -44,6 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     pert.add_argument("--oscillations", type=int, help="oscillations per axis instead of the task's")
     pert.add_argument("--all-reps", action="store_true",
                       help="run every repetition even once a mass's verdict is settled (same verdicts, slower)")
+    pert.add_argument("--known-pre-grasp", action="store_true",
+                      help="with pre_grasp: auto, use the object's known shape class instead of the camera")
     pert.add_argument("--full-task", action="store_true",
                       help="run the whole task (carry, release, home), not just grasp, lift and shake")
     _common(pert, reps=False)
@@ -125,7 +127,7 @@ def perturbation(args: argparse.Namespace) -> int:
         tasks=tasks, fingertips=args.fingertips, reps=args.reps, step_g=args.step_g, max_g=args.max_g,
         coarse_steps=args.coarse_steps, linear=args.linear, base_seed=args.seed, workers=args.workers,
         shake_scale=args.shake_scale, oscillations=args.oscillations, all_reps=args.all_reps,
-        full_task=args.full_task)
+        full_task=args.full_task, known_pre_grasp=args.known_pre_grasp)
     try:
         result = run_perturbation(config, progress=not args.quiet)
     except ValueError as exc:

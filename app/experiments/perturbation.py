@@ -59,6 +59,9 @@ class PerturbationConfig:
     """Run every repetition of a mass even when its verdict is already settled."""
     full_task: bool = False
     """Run the whole task (carry, release, home) instead of stopping after the shake."""
+    known_pre_grasp: bool = False
+    """With ``pre_grasp: auto``, use the pre-grasp of the object's known shape class instead of the camera's
+    classification (keeps vision errors out of a fingertip comparison)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     trial_fn: str = "app.experiments.perturbation:run_trial"
 
@@ -125,6 +128,8 @@ def _prepare(config: PerturbationConfig) -> tuple[list[Combo], dict[str, dict[st
     for path in config.tasks:
         base = load_task(path, overrides=config.overrides)
         overrides = {**config.overrides, **shake_overrides(base, config.shake_scale, config.oscillations)}
+        if config.known_pre_grasp and base.document.task.pre_grasp == "auto":
+            overrides["task.pre_grasp"] = base.document.pre_grasp_for(base.document.object.shape_class)
         loaded = load_task(path, overrides=overrides)  # validates the scaled shake too
         doc = loaded.document
         backends.add(doc.task.backend.value)
