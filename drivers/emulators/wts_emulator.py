@@ -1,0 +1,170 @@
+"""A Weiss WTS-FT fingertip on a pseudo-terminal, byte-exact to the protocol spec."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from drivers.base import WTS_CELLS, WTS_COLS, WTS_ROWS
+from drivers.emulators.pty_device import PtyDevice
+from drivers.hardware import wts_protocol as wp
+
+Pattern = Callable[[float], np.ndarray] | np.ndarray
+"""Cell pressures (32 counts, row-major) as an array, or a function of the
+emulator's time in seconds returning one."""
+
+MAX_RATE_HZ = 400.0
+"""The WTS-FT's (unconfirmed) top frame rate; a requested delay of 0 ms runs at it."""
+
+
+class WtsEmulator(PtyDevice):
+    """Answers every command of the WTS-FT table and streams periodic frames.
+
+    - ``pattern``: the cell values to report (see ``Pattern``), settable later
+      with ``set_pattern`` so a test can script contact;
+    - ``streaming_rate_hz``: start already streaming, as a device left running
+      by a previous session;
+    - ``inject_bad_crc(n)`` / ``inject_junk(data)``: corrupt the next frames.
+    """
+
+    def __init__(
+        self,
+        *,
+        pattern: Pattern | None = None,
+        streaming_rate_hz: float | None = None,
+        tag: str = "WTS-FT",
+        sensor_type: str = "WTS0408-34",
+        serial_number: int = 10001,
+        noise_counts: float = 0.0,
+        seed: int = 0,
+        link: str | Path | None = None,
+    ) -> None:
+        super().__init__("wts-ft", link)
+        self._parser = wp.WtsParser()
+        self._pattern: Pattern = np.zeros(WTS_CELLS) if pattern is None else pattern
+        self._tag = tag
+        self._sensor_type = sensor_type
+        self._serial_number = serial_number
+        self._noise = noise_counts
+        self._rng = np.random.default_rng(seed)
+        self._period_s: float | None = None
+        self._rle = False
+        self._next_frame = 0.0
+        self._bad_crc_pending = 0
+        self._junk_pending = b""
+        self.commands: list[int] = []
+        """Ids of every command received, in order (for tests of a driver's handshake)."""
+        self.frames_sent = 0
+        if streaming_rate_hz is not None:
+            self._start_stream(1.0 / streaming_rate_hz, rle=False)
+        self.start()
+
+    # --- scripting -------------------------------------------------------
+    def set_pattern(self, pattern: Pattern) -> None:
+        with self._lock:
+            self._pattern = pattern
+
+    def inject_bad_crc(self, count: int = 1) -> None:
+        """Send the next ``count`` periodic frames with a corrupted CRC."""
+        with self._lock:
+            self._bad_crc_pending += count
+
+    def inject_junk(self, data: bytes) -> None:
+        """Send ``data`` before the next periodic frame."""
+        with self._lock:
+            self._junk_pending += data
+
+    @property
+    def streaming(self) -> bool:
+        return self._period_s is not None
+
+    @property
+    def host_bad_crc(self) -> int:
+        """Packets from the host that failed their CRC."""
+        return self._parser.stats.bad_crc
+
+    # --- device ----------------------------------------------------------
+    def cells(self) -> np.ndarray:
+        """The 32 cell values the device reports now."""
+        with self._lock:
+            pattern = self._pattern
+        values = pattern(self.elapsed()) if callable(pattern) else pattern
+        values = np.asarray(values, dtype=np.float64).reshape(-1)
+        if values.size != WTS_CELLS:
+            raise ValueError(f"a WTS pattern needs {WTS_CELLS} cells, got {values.size}")
+        if self._noise:
+            values = values + self._rng.normal(0.0, self._noise, WTS_CELLS)
+        return np.clip(np.rint(values), 0, wp.CELL_MASK).astype(np.uint16)
+
+    def _timestamp_ms(self) -> int:
+        return int(self.elapsed() * 1000.0) & 0xFFFFFFFF
+
+    def _start_stream(self, period_s: float, rle: bool) -> None:
+        self._period_s = period_s
+        self._rle = rle
+        self._next_frame = self.elapsed() + period_s
+
+    def deadline(self) -> float | None:
+        return self._next_frame if self._period_s is not None else None
+
+    def on_timer(self) -> None:
+        period = self._period_s
+        if period is None:
+            return
+        now = self.elapsed()
+        if now < self._next_frame:
+            return
+        self._next_frame += period
+        if self._next_frame < now:  # fell far behind (a stalled host): skip, don't burst
+            self._next_frame = now + period
+        packet = wp.encode_packet(wp.CMD_FRAME, wp.encode_frame_payload(self._timestamp_ms(), self.cells(),
+                                                                         self._rle))
+        with self._lock:
+            junk, self._junk_pending = self._junk_pending, b""
+            if self._bad_crc_pending:
+                self._bad_crc_pending -= 1
+                packet = packet[:-1] + bytes((packet[-1] ^ 0x5A,))
+        if junk:
+            self.send(junk)
+        if self.send(packet):
+            self.frames_sent += 1
+
+    def on_data(self, data: bytes) -> None:
+        for packet in self._parser.feed(data):
+            self.commands.append(packet.packet_id)
+            status, body = self._answer(packet)
+            self.send(wp.encode_reply(packet.packet_id, status, body))
+
+    def _answer(self, packet: wp.Packet) -> tuple[int, bytes]:
+        cmd, payload = packet.packet_id, packet.payload
+        if cmd == wp.CMD_READ_FRAME:
+            if len(payload) < 1:
+                return wp.STATUS_NOT_ENOUGH_PARAMS, b""
+            rle = bool(payload[0] & wp.FLAG_RLE)
+            return wp.STATUS_SUCCESS, wp.encode_frame_payload(self._timestamp_ms(), self.cells(), rle)
+        if cmd == wp.CMD_START_PERIODIC:
+            if len(payload) < 3:
+                return wp.STATUS_NOT_ENOUGH_PARAMS, b""
+            if self._period_s is not None:
+                return 4, b""  # E_ALREADY_RUNNING
+            flags, delay_ms = struct.unpack_from("<BH", payload)
+            self._start_stream(delay_ms / 1000.0 if delay_ms else 1.0 / MAX_RATE_HZ, bool(flags & wp.FLAG_RLE))
+            return wp.STATUS_SUCCESS, b""
+        if cmd == wp.CMD_STOP_PERIODIC:
+            self._period_s = None
+            return wp.STATUS_SUCCESS, b""
+        if cmd == wp.CMD_MATRIX_INFO:
+            # 3.4 mm cells (in 10 µm units), 12-bit full scale.
+            return wp.STATUS_SUCCESS, struct.pack("<5H", WTS_COLS, WTS_ROWS, 340, 340, wp.CELL_MASK)
+        if cmd == wp.CMD_SENSOR_TYPE:
+            return wp.STATUS_SUCCESS, self._sensor_type.encode("ascii")
+        if cmd == wp.CMD_TEMPERATURE:
+            return wp.STATUS_SUCCESS, struct.pack("<h", 312)  # 31.2 °C
+        if cmd == wp.CMD_SYSTEM_INFO:
+            return wp.STATUS_SUCCESS, struct.pack("<BBHI", 0x10, 2, 0x0103, self._serial_number)
+        if cmd == wp.CMD_DEVICE_TAG:
+            return wp.STATUS_SUCCESS, self._tag.encode("ascii")
+        return wp.STATUS_CMD_UNKNOWN, b""
