@@ -12,6 +12,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from app.hardware_model import HardwareSpec
 from drivers.base import ARM_JOINTS, MAESTRO_MAX, MAESTRO_MIN, FingertipKind
 
 MaestroUnits = Annotated[int, Field(ge=MAESTRO_MIN, le=MAESTRO_MAX)]
@@ -220,6 +221,8 @@ class Document(Strict):
     fingertips: dict[FingertipKind, FingertipProfile]
     robot: RobotSpec
     task: TaskSpec
+    hardware: HardwareSpec | None = None
+    """Where the devices are (only the hardware backend reads it)."""
 
     @property
     def object(self) -> ObjectSpec:

@@ -151,7 +151,8 @@ class WtsEmulator(PtyDevice):
             if self._period_s is not None:
                 return 4, b""  # E_ALREADY_RUNNING
             flags, delay_ms = struct.unpack_from("<BH", payload)
-            self._start_stream(delay_ms / 1000.0 if delay_ms else 1.0 / MAX_RATE_HZ, bool(flags & wp.FLAG_RLE))
+            period = delay_ms / 1000.0 if delay_ms else 1.0 / MAX_RATE_HZ
+            self._start_stream(period, bool(flags & wp.FLAG_RLE))
             return wp.STATUS_SUCCESS, b""
         if cmd == wp.CMD_STOP_PERIODIC:
             self._period_s = None

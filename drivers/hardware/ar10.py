@@ -9,17 +9,16 @@ import numpy as np
 
 from drivers.base import AR10_JOINT_IDS, HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand
 from drivers.errors import DeviceFault, DriverError
+from drivers.hardware import defaults
 from drivers.hardware import maestro_protocol as mp
 from drivers.hardware.ar10_calibration import SERVO_OFFSET, Ar10Calibration
 from drivers.hardware.maestro_link import MaestroLink
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SPEED = 20
-DEFAULT_ACCELERATION = 10
-DEFAULT_ERROR_POLL_S = 0.2
-"""How often *get errors* is sent: it keeps a Maestro serial timeout from firing
-and notices promptly when the Maestro has sent the servos home."""
+DEFAULT_SPEED = defaults.AR10_SPEED
+DEFAULT_ACCELERATION = defaults.AR10_ACCELERATION
+DEFAULT_ERROR_POLL_S = defaults.AR10_ERROR_POLL_S
 
 CHANNELS: tuple[int, ...] = tuple(j + SERVO_OFFSET for j in AR10_JOINT_IDS)
 """Servo channel of each ``HAND_JOINTS`` entry."""
@@ -110,7 +109,9 @@ class Ar10Hand(Hand):
 
     def positions(self) -> np.ndarray:
         if self.calibration is None:
-            raise DriverError(f"{self._what}: no calibration; run `graspapp calibrate ar10 --port {self.port}`")
+            raise DriverError(
+                f"{self._what}: no calibration; run `graspapp calibrate ar10 --port {self.port}`"
+            )
         return self.calibration.to_units(AR10_JOINT_IDS, self.raw_feedback())
 
     def set_speed(self, speed: int, acceleration: int) -> None:

@@ -64,7 +64,8 @@ class Ar10Calibration:
 
     def to_units(self, joint_ids: Sequence[int], raw: Sequence[int]) -> np.ndarray:
         """Maestro units of joints ``joint_ids`` from their raw feedback."""
-        return np.array([self.joints[j].to_units(r) for j, r in zip(joint_ids, raw, strict=True)], dtype=float)
+        fits = [self.joints[j] for j in joint_ids]
+        return np.array([f.to_units(r) for f, r in zip(fits, raw, strict=True)], dtype=float)
 
     def missing(self, joint_ids: Sequence[int] = AR10_JOINT_IDS) -> list[int]:
         return [j for j in joint_ids if j not in self.joints]
@@ -88,10 +89,12 @@ def fit_problem(fit: JointFit) -> str | None:
         return (f"feedback moved only {fit.raw_span:.0f} raw counts over the whole range "
                 f"(expected about 480): dead or disconnected potentiometer")
     if not SLOPE_RANGE[0] <= fit.slope <= SLOPE_RANGE[1]:
-        return (f"slope {fit.slope:.2f} is far from the typical -6.3 (allowed {SLOPE_RANGE[0]}..{SLOPE_RANGE[1]}): "
+        lo, hi = SLOPE_RANGE
+        return (f"slope {fit.slope:.2f} is far from the typical -6.3 (allowed {lo}..{hi}): "
                 "wrong channel, reversed wiring or a slipping linkage")
     if fit.residual > MAX_RESIDUAL:
-        return f"residual {fit.residual:.0f} units exceeds {MAX_RESIDUAL:.0f}: the joint does not follow its target"
+        return (f"residual {fit.residual:.0f} units exceeds {MAX_RESIDUAL:.0f}: "
+                "the joint does not follow its target")
     return None
 
 
@@ -136,7 +139,9 @@ def run_calibration(
         deadline = time.monotonic() + move_timeout_s
         while link.moving():
             if time.monotonic() > deadline:
-                raise DeviceFault(f"{link.what}: joints still moving {move_timeout_s} s after target {target}")
+                raise DeviceFault(
+                    f"{link.what}: joints still moving {move_timeout_s} s after target {target}"
+                )
             sleep(0.02)
         sleep(settle_s)
         for j, value in zip(joints, link.positions(list(joints)), strict=True):

@@ -14,15 +14,15 @@ import serial
 from drivers.base import WTS_COLS, WTS_ROWS, Fingertip, FingertipFrame, FingertipKind
 from drivers.clock import Clock
 from drivers.errors import DeviceFault, DriverError, ProtocolError
+from drivers.hardware import defaults
 from drivers.hardware import wts_protocol as wp
 from drivers.hardware.serial_port import open_serial
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RATE_HZ = 200.0
-"""Frames per second asked of each fingertip (the device allows up to about 400)."""
-MAX_RATE_HZ = 400.0
 Mode = Literal["stream", "poll"]
+DEFAULT_RATE_HZ = defaults.WTS_RATE_HZ
+MAX_RATE_HZ = defaults.WTS_MAX_RATE_HZ
 DEFAULT_MODE: Mode = "stream"
 MAX_BAD_IN_A_ROW = 25
 """Corrupt packets in a row after which the stream is declared faulty."""

@@ -222,7 +222,8 @@ class WtsParser:
             ok = crc16_fast(packet) == 0
             packet.release()
             if ok:
-                out.append(Packet(buf[start + 3], bytes(buf[start + HEADER_SIZE : start + HEADER_SIZE + size])))
+                body = bytes(buf[start + HEADER_SIZE : start + HEADER_SIZE + size])
+                out.append(Packet(buf[start + 3], body))
                 stats.packets += 1
                 pos = start + total
             else:

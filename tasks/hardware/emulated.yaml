@@ -1,0 +1,24 @@
+# The devices of `graspapp emulate all`: three WTS-FT fingertips and the AR10's
+# Maestro, each on a pseudo-terminal linked under /tmp/graspapp-emu/. Start the
+# emulators in another terminal first:
+#   graspapp emulate all            (prints the ptys; Ctrl-C stops them)
+# It also writes the emulated hand's exact feedback calibration to
+# /tmp/graspapp-emu/ar10_calibration.txt (or run the real procedure:
+#   graspapp calibrate ar10 --port /tmp/graspapp-emu/maestro --out /tmp/graspapp-emu/ar10_calibration.txt).
+# There is no emulated Sawyer, BioTac, camera or IMU: `graspapp devices check
+# tasks/hardware/emulated.yaml` checks the fingertips and the hand; a full
+# hardware run also needs a `sawyer:` section (see lab.yaml).
+hardware:
+  wts_ft:
+    ports:
+      thumb: /tmp/graspapp-emu/wts_thumb
+      index: /tmp/graspapp-emu/wts_index
+      ring: /tmp/graspapp-emu/wts_ring
+    rate_hz: 200
+    mode: stream
+  ar10:
+    port: /tmp/graspapp-emu/maestro
+    calibration_file: /tmp/graspapp-emu/ar10_calibration.txt
+    speed: 20
+    acceleration: 10
+    error_poll_s: 0.2
