@@ -164,7 +164,13 @@ class WtsFingertip(Fingertip):
             for packet in self._parser.feed(data):
                 if packet.packet_id != cmd:
                     continue  # frames still streaming, stale replies
-                status = wp.reply_status(packet) if len(packet.payload) >= 2 else -1
+                if len(packet.payload) < 2:
+                    if not check_status:
+                        return b""
+                    raise DeviceFault(
+                        f"{self._what}: reply to 0x{cmd:02X} has no status (an echo?); is this a WTS-FT?"
+                    )
+                status = wp.reply_status(packet)
                 if status == wp.STATUS_PENDING:
                     continue
                 if check_status and status != wp.STATUS_SUCCESS:

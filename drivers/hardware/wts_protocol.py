@@ -24,10 +24,10 @@ PREAMBLE = b"\xaa\xaa\xaa"
 HEADER_SIZE = 6
 """Preamble, id and size: the bytes before the payload."""
 CRC_SIZE = 2
-MAX_PAYLOAD = 512
-"""Largest payload the parser accepts (bytes). The longest real reply (a
+MAX_PAYLOAD = 256
+"""Largest payload the parser accepts (bytes). The longest known reply (a
 single frame) carries 71; a larger size field means the preamble was found in
-noise, and waiting for that many bytes would stall the stream."""
+noise, and waiting for that many bytes would hold back the frames behind it."""
 
 CMD_FRAME = 0x00
 CMD_READ_FRAME = 0x20
@@ -180,7 +180,8 @@ class WtsParser:
     Never raises on input. Bytes before a preamble are skipped (counted as
     junk); a packet whose CRC fails, or whose size field exceeds
     ``max_payload``, is dropped and the search resumes one byte after its
-    preamble start, so a real packet hidden inside it is still found. The
+    preamble start, so a real packet hidden inside it is still found; in a run
+    of more than three ``AA`` the last three are the preamble. The
     packets returned do not depend on how the stream was split into chunks.
     """
 
@@ -210,9 +211,15 @@ class WtsParser:
             pos = start
             if end - start < HEADER_SIZE:
                 break
+            if buf[start + 3] == 0xAA:
+                # A run of four or more AA: the preamble is its last three (no id is 0xAA).
+                stats.junk_bytes += 1
+                pos = start + 1
+                continue
             size = buf[start + 4] | (buf[start + 5] << 8)
             if size > self.max_payload:
                 stats.oversize += 1
+                stats.junk_bytes += 1
                 pos = start + 1
                 continue
             total = HEADER_SIZE + size + CRC_SIZE
@@ -228,6 +235,7 @@ class WtsParser:
                 pos = start + total
             else:
                 stats.bad_crc += 1
+                stats.junk_bytes += 1
                 pos = start + 1
         del buf[:pos]
         return out
