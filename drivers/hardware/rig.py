@@ -155,7 +155,12 @@ def open_imu(imu: Section, sawyer: Section | None, clock: Clock) -> Imu | None:
 def open_rig(spec: RigSpec) -> Rig:
     """Open every device the task needs; on any failure close what was opened and re-raise."""
     document = spec.document
-    hw = section(document, "hardware", "the hardware backend needs to know where the devices are")
+    hw = document.get("hardware")
+    if not isinstance(hw, Mapping):
+        raise DriverError(
+            "the task has no hardware: section saying where the devices are; "
+            "include tasks/hardware/lab.yaml (or write your own) in the task file"
+        )
     arm_spec = document.get("robot", {}).get("arm", {}) if isinstance(document.get("robot"), Mapping) else {}
     clock = WallClock()
     opened: list[Any] = []

@@ -1,0 +1,105 @@
+"""The ``hardware:`` section: the shipped files validate, defaults, bad values named by key and line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pydantic
+import pytest
+import yaml
+
+from app.hardware_model import HardwareSpec
+from app.task_loader import load_task
+from app.yaml_marks import TaskFileError
+from drivers.hardware import defaults
+
+ROOT = Path(__file__).resolve().parents[1]
+HARDWARE = ROOT / "tasks" / "hardware"
+
+
+def _section(name: str) -> dict:
+    return yaml.safe_load((HARDWARE / name).read_text())["hardware"]
+
+
+def test_lab_file_names_every_device() -> None:
+    spec = HardwareSpec.model_validate(_section("lab.yaml"))
+    assert spec.wts_ft is not None and spec.wts_ft.ports.ring.startswith("/dev/")
+    assert spec.ar10 is not None and spec.ar10.speed == 20 and spec.ar10.acceleration == 10
+    assert spec.biotac is not None and (spec.biotac.selects.thumb, spec.biotac.selects.index,
+                                        spec.biotac.selects.ring) == (0x01, 0x02, 0x04)
+    assert spec.sawyer is not None and spec.sawyer.rosbridge_port == 9090
+    assert spec.imu is not None and spec.camera is not None and spec.camera.kind == "realsense"
+
+
+def test_emulated_file_points_at_the_emulator_links() -> None:
+    spec = HardwareSpec.model_validate(_section("emulated.yaml"))
+    assert spec.wts_ft is not None and spec.wts_ft.ports.thumb == "/tmp/graspapp-emu/wts_thumb"
+    assert spec.ar10 is not None and spec.ar10.port == "/tmp/graspapp-emu/maestro"
+    assert spec.sawyer is None and spec.biotac is None
+
+
+def test_defaults_are_the_drivers_defaults() -> None:
+    spec = HardwareSpec.model_validate({
+        "wts_ft": {"ports": {"thumb": "a", "index": "b", "ring": "c"}},
+        "ar10": {"port": "/dev/ttyACM0", "calibration_file": "ar10.txt"},
+        "sawyer": {"rosbridge_host": "robot"},
+        "biotac": {"cheetah_library": "cheetah.so"},
+    })
+    assert spec.wts_ft.rate_hz == defaults.WTS_RATE_HZ and spec.wts_ft.mode == defaults.WTS_MODE
+    assert spec.ar10.error_poll_s == defaults.AR10_ERROR_POLL_S
+    assert spec.sawyer.command_rate_hz == defaults.SAWYER_COMMAND_RATE_HZ
+    assert spec.biotac.selects.model_dump() == defaults.BIOTAC_SELECTS
+    assert spec.biotac.bitrate_khz == defaults.BIOTAC_BITRATE_KHZ
+
+
+@pytest.mark.parametrize(
+    ("data", "where"),
+    [
+        ({"wts_ft": {"ports": {"thumb": "a", "index": "b", "ring": "c"}, "rate_hz": 1000}}, "rate_hz"),
+        ({"wts_ft": {"ports": {"thumb": "a", "index": "b", "ring": "c"}, "mode": "burst"}}, "mode"),
+        ({"wts_ft": {"ports": {"thumb": "a", "index": "b"}}}, "ring"),
+        ({"ar10": {"port": "p", "calibration_file": "c", "sped": 20}}, "sped"),
+        ({"ar10": {"port": "p", "calibration_file": "c", "acceleration": 300}}, "acceleration"),
+        ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 3}}}, "thumb"),
+        ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 1, "index": 1}}}, "own chip select"),
+        ({"sawyer": {"rosbridge_host": "h", "rosbridge_port": 70000}}, "rosbridge_port"),
+        ({"camera": {"kind": "kinect"}}, "kind"),
+        ({"gripper": {}}, "gripper"),
+    ],
+)
+def test_bad_values_are_rejected_naming_the_key(data: dict, where: str) -> None:
+    with pytest.raises(pydantic.ValidationError, match=where):
+        HardwareSpec.model_validate(data)
+
+
+def _task(tmp_path: Path, hardware_yaml: str) -> Path:
+    (tmp_path / "hw.yaml").write_text(hardware_yaml)
+    lib = ROOT / "tasks" / "library"
+    task = tmp_path / "task.yaml"
+    includes = [str(lib / f) for f in ("objects.yaml", "pre_grasps.yaml", "fingertips.yaml", "robot.yaml")]
+    includes.append("hw.yaml")
+    body = yaml.safe_load((ROOT / "tasks" / "can_850g.yaml").read_text())
+    body["include"] = includes
+    task.write_text(yaml.safe_dump(body))
+    return task
+
+
+def test_a_task_includes_the_lab_hardware(tmp_path: Path) -> None:
+    loaded = load_task(_task(tmp_path, (HARDWARE / "lab.yaml").read_text()))
+    assert loaded.document.hardware is not None
+    assert loaded.document.hardware.ar10.calibration_file == "calibration/ar10.txt"
+    assert loaded.resolved["hardware"]["sawyer"]["rosbridge_host"] == "192.168.1.10"
+
+
+def test_a_task_without_hardware_still_loads() -> None:
+    assert load_task(ROOT / "tasks" / "can_850g.yaml").document.hardware is None
+
+
+def test_a_misspelt_hardware_key_names_file_line_and_allowed_keys(tmp_path: Path) -> None:
+    text = "hardware:\n  ar10:\n    port: /dev/ttyACM0\n    calibration_file: c.txt\n    speeed: 20\n"
+    with pytest.raises(TaskFileError) as info:
+        load_task(_task(tmp_path, text))
+    message = str(info.value)
+    assert f"{tmp_path / 'hw.yaml'}:5" in message
+    assert "hardware.ar10.speeed" in message
+    assert "allowed: port, calibration_file, speed" in message

@@ -1,0 +1,157 @@
+"""The hardware rig factory: devices from the ``hardware:`` section, pacing, clean failure."""
+
+from __future__ import annotations
+
+import sys
+import types
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from serial_helpers import wait_until
+
+from drivers.base import FINGERS, Arm, FingertipKind, MotionState
+from drivers.clock import ManualClock
+from drivers.emulators.maestro_emulator import MaestroEmulator
+from drivers.emulators.wts_emulator import WtsEmulator
+from drivers.errors import DeviceNotFound, DriverError
+from drivers.hardware.ar10 import Ar10Hand
+from drivers.hardware.ar10_calibration import Ar10Calibration, JointFit, write_calibration
+from drivers.hardware.rig import TickPacer, open_rig
+from drivers.hardware.wts_ft import WtsFingertip
+from drivers.registry import RigSpec
+
+
+class FakeArm(Arm):
+    """Stands in for the Sawyer driver another module provides."""
+
+    instances: list[FakeArm] = []
+
+    def __init__(self, host: str, port: int, clock: Any, command_rate_hz: float,
+                 limits_rad: dict[str, tuple[float, float]], max_speed_rad_s: list[float]) -> None:
+        self.args = (host, port, command_rate_hz, limits_rad, max_speed_rad_s)
+        self.closed = False
+        FakeArm.instances.append(self)
+
+    def move_to(self, positions: np.ndarray, speed_fraction: float) -> None: ...
+    def follow(self, trajectory: Any) -> None: ...
+    def motion_state(self) -> MotionState:
+        return MotionState.IDLE
+    def joint_positions(self) -> np.ndarray:
+        return np.zeros(7)
+    def stop(self) -> None: ...
+    def close(self) -> None:
+        self.closed = True
+
+
+@pytest.fixture
+def fake_sawyer(monkeypatch: pytest.MonkeyPatch) -> type[FakeArm]:
+    module = types.ModuleType("drivers.hardware.sawyer")
+    module.SawyerArm = FakeArm  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "drivers.hardware.sawyer", module)
+    FakeArm.instances = []
+    return FakeArm
+
+
+@pytest.fixture
+def devices(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    tips = {f: WtsEmulator(pattern=np.full(32, i + 1)) for i, f in enumerate(FINGERS)}
+    maestro = MaestroEmulator()
+    cal = tmp_path / "ar10.txt"
+    write_calibration(cal, Ar10Calibration({j: JointFit(*maestro.calibration[j]) for j in range(10)}))
+    yield {"tips": tips, "maestro": maestro, "calibration": cal}
+    for em in [*tips.values(), maestro]:
+        em.close()
+
+
+def _document(devices: dict[str, Any], **changes: Any) -> dict[str, Any]:
+    hardware: dict[str, Any] = {
+        "wts_ft": {"ports": {f: em.device_path for f, em in devices["tips"].items()}, "rate_hz": 100},
+        "ar10": {"port": devices["maestro"].device_path, "calibration_file": str(devices["calibration"])},
+        "sawyer": {"rosbridge_host": "robot.local"},
+    }
+    hardware.update(changes)
+    return {
+        "hardware": hardware,
+        "robot": {"arm": {"limits_rad": {"right_j0": [-3.05, 3.05]}, "max_speed_rad_s": [1.74] * 7}},
+    }
+
+
+def _spec(document: dict[str, Any]) -> RigSpec:
+    return RigSpec(backend="hardware", fingertip=FingertipKind.WTS_FT, seed=0, tick_s=0.01, document=document)
+
+
+def test_open_rig_builds_every_configured_device(
+    devices: dict[str, Any], fake_sawyer: type[FakeArm]
+) -> None:
+    rig = open_rig(_spec(_document(devices)))
+    try:
+        assert rig.backend == "hardware"
+        assert set(rig.fingertips) == set(FINGERS)
+        assert all(isinstance(t, WtsFingertip) for t in rig.fingertips.values())
+        assert isinstance(rig.hand, Ar10Hand)
+        (arm,) = fake_sawyer.instances
+        assert arm.args == ("robot.local", 9090, 100.0, {"right_j0": (-3.05, 3.05)}, [1.74] * 7)
+        assert rig.camera is None and rig.imu is None and rig.tracker is None
+        assert wait_until(lambda: rig.fingertips["ring"].poll())
+        assert rig.fingertips["index"].info.matrix.res_y == 8
+    finally:
+        rig.close()
+    assert arm.closed
+    assert wait_until(lambda: not any(em.streaming for em in devices["tips"].values()))
+
+
+def test_the_registry_opens_the_hardware_backend(
+    devices: dict[str, Any], fake_sawyer: type[FakeArm]
+) -> None:
+    from drivers.registry import open_rig as registry_open_rig
+
+    rig = registry_open_rig(_spec(_document(devices)))
+    rig.close()
+    assert fake_sawyer.instances[0].closed
+
+
+def test_a_missing_device_closes_the_ones_already_open(
+    devices: dict[str, Any], fake_sawyer: type[FakeArm]
+) -> None:
+    gone = {"port": "/dev/ttyACM-gone", "calibration_file": str(devices["calibration"])}
+    document = _document(devices, ar10=gone)
+    with pytest.raises(DeviceNotFound, match="/dev/ttyACM-gone.*devices list"):
+        open_rig(_spec(document))
+    assert wait_until(lambda: not any(em.streaming for em in devices["tips"].values()))
+    assert fake_sawyer.instances == []
+
+
+def test_missing_sections_say_what_is_needed(devices: dict[str, Any]) -> None:
+    with pytest.raises(DriverError, match="no hardware: section.*include tasks/hardware/lab.yaml"):
+        open_rig(_spec({"robot": {}}))
+    document = _document(devices)
+    del document["hardware"]["sawyer"]
+    with pytest.raises(DriverError, match="hardware.sawyer is missing"):
+        open_rig(_spec(document))
+    biotac = RigSpec("hardware", FingertipKind.BIOTAC_SP, 0, 0.01, _document(devices))
+    with pytest.raises(DriverError, match="hardware.biotac is missing"):
+        open_rig(biotac)
+
+
+def test_tick_pacer_sleeps_until_the_next_tick_and_does_not_burst() -> None:
+    clock = ManualClock()
+    slept: list[float] = []
+
+    def sleep(s: float) -> None:
+        slept.append(round(s, 9))
+        clock.advance(s)
+
+    pace = TickPacer(clock, 0.01, sleep)
+    pace(0.01)  # first tick: now
+    clock.advance(0.004)  # the tick took 4 ms
+    pace(0.01)
+    assert slept == [0.006]
+    clock.advance(0.05)  # a tick overran by several periods
+    pace(0.01)
+    assert slept == [0.006] and pace.overruns == 1
+    clock.advance(0.002)
+    pace(0.01)
+    assert slept == [0.006, 0.008]
