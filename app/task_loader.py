@@ -48,7 +48,11 @@ def load_task(path: str | Path, overrides: dict[str, Any] | None = None) -> Load
     if merged is None:
         raise TaskFileError(problems)
     for key, value in (overrides or {}).items():
-        _set_path(merged.data, tuple(key.split(".")), value)
+        key_path = tuple(key.split("."))
+        _set_path(merged.data, key_path, value)
+        for stale in [p for p in merged.marks if p[: len(key_path)] == key_path]:
+            del merged.marks[stale]
+        merged.marks[key_path] = Mark(Path("<command line>"), 1, 1)
     include_failed = bool(problems)
     problems.extend(_name_checks(merged))
     try:
@@ -194,7 +198,9 @@ def _data_loc(loc: tuple[Any, ...], data: Any) -> KeyPath:
     when it names a missing or extra key."""
     out: list[Any] = []
     for i, part in enumerate(loc):
-        if isinstance(data, dict) and part in data or isinstance(data, list) and isinstance(part, int) and 0 <= part < len(data):
+        in_dict = isinstance(data, dict) and part in data
+        in_list = isinstance(data, list) and isinstance(part, int) and 0 <= part < len(data)
+        if in_dict or in_list:
             data = data[part]
         elif i == len(loc) - 1 and isinstance(data, dict):
             out.append(part)  # a missing key

@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=../schema/task.schema.json
+# yaml-language-server: $schema=schema/task.schema.json
 # The study's cube box, empty, with BioTac SP fingertips; the camera picks the pre-grasp.
 include:
   - library/objects.yaml
@@ -12,8 +12,8 @@ task:
   fingertip: biotac_sp
   pre_grasp: auto
   gains:
-    kp1: 40     # Maestro units per control tick while closing onto the object
-    kp2: 20     # ... during lift, shake and carry
+    kp1: 10     # Maestro units per control tick (100 Hz) while closing onto the object
+    kp2: 5      # ... during lift, shake and carry
   shake:
     speed_start_rad_s: 0.10
     speed_peak_rad_s: 0.13
