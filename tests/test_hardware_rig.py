@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from serial_helpers import wait_until
 
 from drivers.base import FINGERS, Arm, FingertipKind, MotionState
 from drivers.clock import ManualClock
@@ -22,6 +21,7 @@ from drivers.hardware.ar10_calibration import Ar10Calibration, JointFit, write_c
 from drivers.hardware.rig import TickPacer, open_rig
 from drivers.hardware.wts_ft import WtsFingertip
 from drivers.registry import RigSpec
+from tests.serial_helpers import wait_until
 
 
 class FakeArm(Arm):

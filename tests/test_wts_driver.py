@@ -7,7 +7,6 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from serial_helpers import wait_until
 
 from drivers.base import FingertipKind
 from drivers.clock import ManualClock
@@ -15,6 +14,7 @@ from drivers.emulators.wts_emulator import WtsEmulator
 from drivers.errors import DeviceFault, DeviceNotFound
 from drivers.hardware import wts_protocol as wp
 from drivers.hardware.wts_ft import WtsFingertip
+from tests.serial_helpers import wait_until
 
 PATTERN = np.arange(32) * 100
 
