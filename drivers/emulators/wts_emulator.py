@@ -169,3 +169,46 @@ class WtsEmulator(PtyDevice):
         if cmd == wp.CMD_DEVICE_TAG:
             return wp.STATUS_SUCCESS, self._tag.encode("ascii")
         return wp.STATUS_CMD_UNKNOWN, b""
+
+
+PATTERN_NAMES = ("idle", "press", "wave", "const:N")
+
+
+def press_patch(level: float) -> np.ndarray:
+    """32 cells with a 2 × 3 patch near the centre of the pad at ``level`` counts."""
+    cells = np.zeros((WTS_ROWS, WTS_COLS))
+    cells[3:6, 1:3] = level
+    return cells.reshape(-1)
+
+
+def named_pattern(spec: str) -> Pattern:
+    """A pattern by name, for the command line (see ``PATTERN_NAMES``):
+
+    - ``idle``: no contact (all cells 0);
+    - ``press``: every 4 s, a press of a central patch ramping to 2500 counts
+      over 0.5 s, held 1.5 s, then released for 2 s;
+    - ``wave``: a contact band travelling along the pad, one pass per 2 s;
+    - ``const:N``: every cell at N counts.
+    """
+    if spec == "idle":
+        return np.zeros(WTS_CELLS)
+    if spec == "press":
+        def press(t: float) -> np.ndarray:
+            phase = t % 4.0
+            return press_patch(2500.0 * min(phase / 0.5, 1.0) if phase < 2.0 else 0.0)
+        return press
+    if spec == "wave":
+        def wave(t: float) -> np.ndarray:
+            row = (t / 2.0 % 1.0) * WTS_ROWS
+            rows = np.exp(-0.5 * ((np.arange(WTS_ROWS) - row) / 0.8) ** 2) * 3000.0
+            return np.repeat(rows, WTS_COLS)
+        return wave
+    if spec.startswith("const:"):
+        try:
+            level = float(spec.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"pattern {spec!r}: const needs a number of counts, e.g. const:500") from None
+        if not 0 <= level <= wp.CELL_MASK:
+            raise ValueError(f"pattern {spec!r}: counts must be within 0..{wp.CELL_MASK}")
+        return np.full(WTS_CELLS, level)
+    raise ValueError(f"unknown pattern {spec!r}; choose one of {', '.join(PATTERN_NAMES)}")

@@ -65,21 +65,26 @@ def section(data: Section, key: str, why: str) -> Section:
     return value
 
 
+def open_wts_fingertip(wts: Section, finger: str, clock: Clock) -> WtsFingertip:
+    """The WTS-FT of one finger from a ``hardware.wts_ft`` section."""
+    ports = section(wts, "ports", "the WTS-FT fingertips need a port per finger")
+    if finger not in ports:
+        raise DriverError(f"hardware.wts_ft.ports.{finger} is missing: every finger needs its port")
+    return WtsFingertip(
+        finger,
+        str(ports[finger]),
+        clock,
+        rate_hz=float(wts.get("rate_hz", defaults.WTS_RATE_HZ)),
+        mode=wts.get("mode", defaults.WTS_MODE),
+    )
+
+
 def open_wts_fingertips(wts: Section, clock: Clock) -> dict[str, Fingertip]:
     """One WtsFingertip per finger from a ``hardware.wts_ft`` section."""
-    ports = section(wts, "ports", "the WTS-FT fingertips need a port per finger")
     out: dict[str, Fingertip] = {}
     try:
         for finger in FINGERS:
-            if finger not in ports:
-                raise DriverError(f"hardware.wts_ft.ports.{finger} is missing: every finger needs its port")
-            out[finger] = WtsFingertip(
-                finger,
-                str(ports[finger]),
-                clock,
-                rate_hz=float(wts.get("rate_hz", defaults.WTS_RATE_HZ)),
-                mode=wts.get("mode", defaults.WTS_MODE),
-            )
+            out[finger] = open_wts_fingertip(wts, finger, clock)
     except BaseException:
         _close_all(out.values())
         raise

@@ -1,0 +1,262 @@
+"""``graspapp devices list|check``: what is plugged in, and whether the configured devices answer."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pydantic
+import serial
+from serial.tools import list_ports
+
+from app.hardware_model import HardwareSpec
+from app.yaml_marks import Problem, TaskFileError, dotted, load_marked
+from drivers.base import FINGERS, HAND_JOINTS
+from drivers.clock import WallClock
+from drivers.errors import DriverError
+from drivers.hardware import rig
+from drivers.hardware import wts_protocol as wp
+from drivers.hardware.ar10_calibration import read_calibration
+
+EXIT_BAD_INPUT = 2
+EXIT_FAULT = 3
+POLOLU_VID = 0x1FFB
+PROBE_TIMEOUT_S = 0.3
+FRAME_WAIT_S = 1.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("devices", help="list serial devices, or check the configured ones",
+                       description="`list`: the serial ports present, with USB VID:PID and a guess at "
+                       "what each is. `check CONFIG`: open every device in CONFIG's hardware: section, "
+                       "query it and print one status line per device (exit 3 if any is not right).")
+    actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    lst = actions.add_parser("list", help="list serial ports and guess what they are",
+                             description="List serial ports. A Pololu VID (0x1FFB) is a Maestro; other USB "
+                             "serial ports are asked the WTS-FT sensor-type command (0x38) unless --no-probe.")
+    lst.add_argument("--no-probe", action="store_true", help="do not send the WTS-FT query to any port")
+    lst.set_defaults(func=run_list)
+    chk = actions.add_parser("check", help="open and query each configured device",
+                             description="Open each device of CONFIG's hardware: section (a task file or "
+                             "a file like tasks/hardware/lab.yaml), query it and report what is wrong and "
+                             "what to do. Nothing moves.")
+    chk.add_argument("config", type=Path, metavar="CONFIG", help="a YAML file with a hardware: section")
+    chk.set_defaults(func=run_check)
+
+
+# --- list ----------------------------------------------------------------------
+
+
+def probe_wts(port: str) -> str | None:
+    """The sensor type a WTS-FT on ``port`` reports, or None if it does not answer as one."""
+    try:
+        link = serial.serial_for_url(port, baudrate=115200, timeout=0.05)
+    except (serial.SerialException, OSError, ValueError):
+        return None
+    try:
+        link.write(wp.encode_packet(wp.CMD_SENSOR_TYPE))
+        parser = wp.WtsParser()
+        deadline = time.monotonic() + PROBE_TIMEOUT_S
+        while time.monotonic() < deadline:
+            for packet in parser.feed(link.read(link.in_waiting or 1)):
+                answered = packet.packet_id == wp.CMD_SENSOR_TYPE and len(packet.payload) >= 2
+                if answered and wp.reply_status(packet) == wp.STATUS_SUCCESS:
+                    return wp.decode_ascii(packet.payload[2:])
+        return None
+    except (serial.SerialException, OSError):
+        return None
+    finally:
+        link.close()
+
+
+def guess(port: Any, probe: Callable[[str], str | None] | None) -> str:
+    """What a port from ``serial.tools.list_ports`` probably is."""
+    if port.vid == POLOLU_VID:
+        # In dual-port mode the first interface is the command port, the second the TTL port.
+        which = "command port" if (port.location or "").endswith(".0") or "if00" in port.device else "port"
+        return f"Pololu Maestro ({which})"
+    if probe is not None and port.vid is not None:
+        sensor = probe(port.device)
+        if sensor is not None:
+            return f"WTS-FT ({sensor})"
+    return "unknown"
+
+
+def run_list(args: argparse.Namespace) -> int:
+    ports = sorted(list_ports.comports(), key=lambda p: p.device)
+    if not ports:
+        print("no serial ports found (is the device plugged in, and is this user in the 'dialout' group?)")
+        return 0
+    probe = None if args.no_probe else probe_wts
+    for port in ports:
+        ids = f"{port.vid:04X}:{port.pid:04X}" if port.vid is not None else "----:----"
+        print(f"{port.device:24} {ids}  {guess(port, probe):28} {port.description or ''}")
+    return 0
+
+
+# --- check ---------------------------------------------------------------------
+
+
+@dataclass
+class Status:
+    """One line of ``devices check``."""
+
+    device: str
+    ok: bool
+    message: str
+
+    def __str__(self) -> str:
+        return f"{'ok  ' if self.ok else 'FAIL'} {self.device:14} {self.message}"
+
+
+def load_hardware(path: Path) -> tuple[HardwareSpec, dict[str, Any]]:
+    """The validated hardware section of ``path`` and its plain data; exits via TaskFileError."""
+    marked = load_marked(path)
+    data = marked.data if isinstance(marked.data, dict) else {}
+    section = data.get("hardware")
+    if not isinstance(section, dict):
+        raise TaskFileError([Problem(marked.marks[()], "hardware", "this file has no hardware: section")])
+    try:
+        return HardwareSpec.model_validate(section), section
+    except pydantic.ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            loc = ("hardware", *err["loc"])
+            mark = next((marked.marks[loc[:n]] for n in range(len(loc), 0, -1) if loc[:n] in marked.marks),
+                        marked.marks[()])
+            problems.append(Problem(mark, dotted(loc), err["msg"]))
+        raise TaskFileError(problems) from None
+
+
+def _attempt(device: str, action: Callable[[], str]) -> Status:
+    try:
+        return Status(device, True, action())
+    except (DriverError, OSError, ValueError) as exc:
+        return Status(device, False, str(exc))
+
+
+def check_wts(finger: str, section: dict[str, Any]) -> Status:
+    def action() -> str:
+        tip = rig.open_wts_fingertip(section, finger, WallClock())
+        try:
+            deadline = time.monotonic() + FRAME_WAIT_S
+            frames: list = []
+            while not frames and time.monotonic() < deadline and tip.fault() is None:
+                time.sleep(0.02)
+                frames = tip.poll()
+            if tip.fault() is not None:
+                raise DriverError(tip.fault())
+            if not frames:
+                raise DriverError(f"{tip.port}: answered the handshake but sent no frames in {FRAME_WAIT_S} s; "
+                                  "try mode: poll")
+            info = tip.info
+            return (f"{tip.port}: {info.sensor_type}, tag {info.tag!r}, serial {info.system.serial}, "
+                    f"frames arriving ({tip.mode} at {tip.rate_hz:g} Hz), max cell {int(frames[-1].values.max())}")
+        finally:
+            tip.close()
+
+    return _attempt(f"wts_ft.{finger}", action)
+
+
+def check_ar10(section: dict[str, Any]) -> Status:
+    def action() -> str:
+        hand = rig.open_ar10(section, calibrated=False)
+        try:
+            raw = hand.raw_feedback()
+            fault = hand.fault()
+            if fault is not None:
+                raise DriverError(fault)
+            message = f"{hand.port}: Maestro answers, feedback raw " + ", ".join(
+                f"{n}={r}" for n, r in zip(HAND_JOINTS, raw, strict=True))
+        finally:
+            hand.close()
+        cal = section.get("calibration_file")
+        read_calibration(cal)
+        return f"{message}; calibration {cal} ok"
+
+    return _attempt("ar10", action)
+
+
+def check_optional(name: str, open_and_query: Callable[[], str]) -> Status:
+    return _attempt(name, open_and_query)
+
+
+def run_check(args: argparse.Namespace) -> int:
+    try:
+        spec, section = load_hardware(args.config)
+    except TaskFileError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    statuses: list[Status] = []
+    clock = WallClock()
+    if spec.wts_ft is not None:
+        statuses += [check_wts(f, section["wts_ft"]) for f in FINGERS]
+    if spec.ar10 is not None:
+        statuses.append(check_ar10(section["ar10"]))
+    if spec.biotac is not None:
+        statuses.append(check_optional("biotac", lambda: _check_biotac(section["biotac"], clock)))
+    if spec.sawyer is not None:
+        statuses.append(check_optional("sawyer", lambda: _check_sawyer(section, clock)))
+    if spec.camera is not None:
+        statuses.append(check_optional("camera", lambda: _check_camera(section["camera"])))
+    if spec.imu is not None:
+        statuses.append(check_optional("imu", lambda: _check_imu(section, clock)))
+    if not statuses:
+        print(f"{args.config}: the hardware: section configures no device")
+        return EXIT_BAD_INPUT
+    for status in statuses:
+        print(status)
+    return 0 if all(s.ok for s in statuses) else EXIT_FAULT
+
+
+def _check_biotac(section: dict[str, Any], clock: WallClock) -> str:
+    tips = rig.open_biotacs(section, clock)
+    try:
+        time.sleep(0.2)
+        counts = {f: len(t.poll()) for f, t in tips.items()}
+        faults = [t.fault() for t in tips.values() if t.fault() is not None]
+        if faults:
+            raise DriverError("; ".join(str(f) for f in faults))
+        return "frames in 0.2 s: " + ", ".join(f"{f} {n}" for f, n in counts.items())
+    finally:
+        for tip in tips.values():
+            with contextlib.suppress(Exception):
+                tip.close()
+
+
+def _check_sawyer(section: dict[str, Any], clock: WallClock) -> str:
+    arm = rig.open_sawyer(section["sawyer"], {}, clock)
+    try:
+        q = arm.joint_positions()
+        if arm.fault() is not None:
+            raise DriverError(str(arm.fault()))
+        return "joints (rad) " + " ".join(f"{v:.3f}" for v in q)
+    finally:
+        arm.close()
+
+
+def _check_camera(section: dict[str, Any]) -> str:
+    camera = rig.open_camera(section)
+    try:
+        image = camera.capture()
+        return f"{section.get('kind')} image {image.color_bgr.shape[1]}x{image.color_bgr.shape[0]}"
+    finally:
+        camera.close()
+
+
+def _check_imu(section: dict[str, Any], clock: WallClock) -> str:
+    imu = rig.open_imu(section["imu"], section.get("sawyer"), clock)
+    if imu is None:
+        raise DriverError("the IMU driver is not in this build")
+    try:
+        sample = imu.read()
+        return f"yaw {sample.yaw_rad:.3f} rad, pitch {sample.pitch_rad:.3f} rad"
+    finally:
+        imu.close()

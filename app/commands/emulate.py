@@ -1,0 +1,82 @@
+"""``graspapp emulate wts|maestro|all``: run device emulators on pseudo-terminals."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+
+from drivers.emulators.bench_rig import DEFAULT_DIR, start_emulated_hand
+from drivers.emulators.maestro_emulator import MaestroEmulator
+from drivers.emulators.pty_device import PtyDevice
+from drivers.emulators.wts_emulator import PATTERN_NAMES, WtsEmulator, named_pattern
+
+EXIT_BAD_INPUT = 2
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "emulate", help="run a WTS-FT or Maestro emulator on a pseudo-terminal",
+        description="Start a byte-exact device emulator on a pty and print its device path; a driver (or "
+        "`graspapp devices check`) opens that path as it would the real port. Runs until Ctrl-C. "
+        "`all` starts three fingertips and the hand's Maestro at the paths of tasks/hardware/emulated.yaml.",
+    )
+    p.add_argument("device", choices=["wts", "maestro", "all"], help="which device to emulate")
+    p.add_argument("--rate-hz", type=float,
+                   help="WTS: start already streaming at this rate, as a device left running by a previous "
+                   "session (the driver must stop it first)")
+    p.add_argument("--pattern", default="idle", metavar="NAME",
+                   help=f"WTS cell pattern: {', '.join(PATTERN_NAMES)} (default idle)")
+    p.add_argument("--finger", default="thumb", choices=["thumb", "index", "ring"],
+                   help="WTS: the finger, used in the device tag and the default link name")
+    p.add_argument("--link", type=Path, help="also make this symlink to the pty (default under --dir)")
+    p.add_argument("--dir", type=Path, default=DEFAULT_DIR, help=f"where links go (default {DEFAULT_DIR})")
+    p.add_argument("--object-at", type=float, metavar="UNITS",
+                   help="all: an object the fingers meet at this Maestro position (e.g. 6000); the "
+                   "fingertips feel it as the hand squeezes")
+    p.add_argument("--dead-feedback", type=int, action="append", default=[], metavar="JOINT",
+                   help="maestro: this AR10 joint's potentiometer reads a constant (repeatable)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the emulated noise and calibration")
+    p.add_argument("--duration-s", type=float, help="stop after this many seconds instead of at Ctrl-C")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        pattern = named_pattern(args.pattern)
+    except ValueError as exc:
+        print(f"graspapp emulate: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.rate_hz is not None and not 0 < args.rate_hz <= 400:
+        print(f"graspapp emulate: --rate-hz {args.rate_hz} is outside (0, 400]", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    devices: list[PtyDevice] = []
+    try:
+        if args.device == "all":
+            hand = start_emulated_hand(args.dir, pattern=pattern, object_at=args.object_at,
+                                       streaming_rate_hz=args.rate_hz, seed=args.seed)
+            devices = [*hand.fingertips.values(), hand.maestro]
+            for finger, em in hand.fingertips.items():
+                print(f"WTS-FT {finger}: {em.device_path} -> {em.path}")
+            print(f"Maestro: {hand.maestro.device_path} -> {hand.maestro.path}")
+            print(f"calibration: {hand.calibration_file}")
+        elif args.device == "wts":
+            em = WtsEmulator(pattern=pattern, streaming_rate_hz=args.rate_hz, tag=args.finger, seed=args.seed,
+                             link=args.link or args.dir / f"wts_{args.finger}")
+            devices = [em]
+            print(f"WTS-FT {args.finger}: {em.device_path} -> {em.path}")
+        else:
+            maestro = MaestroEmulator(dead_feedback=args.dead_feedback, seed=args.seed,
+                                      link=args.link or args.dir / "maestro")
+            devices = [maestro]
+            print(f"Maestro: {maestro.device_path} -> {maestro.path}")
+        sys.stdout.flush()
+        print("running; Ctrl-C stops", file=sys.stderr)
+        threading.Event().wait(args.duration_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for device in devices:
+            device.close()
+    return 0
