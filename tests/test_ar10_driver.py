@@ -122,8 +122,9 @@ def test_a_session_of_commands_sends_nothing_malformed(emulator: MaestroEmulator
         hand.positions()
         hand.is_moving()
     hand.set_speed(20, 10)
+    last = bytes.fromhex("89 0F 0A 00")  # the acceleration of channel 15, the last one sent
+    assert wait_until(lambda: last in emulator.packets)
     assert emulator.errors == 0
-    assert wait_until(lambda: emulator.packets[-1][0] == 0x89)  # the last acceleration arrived
     assert hand.fault() is None
 
 
