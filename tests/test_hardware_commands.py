@@ -94,27 +94,34 @@ def test_devices_list_guesses_maestro_and_wts(monkeypatch: pytest.MonkeyPatch,
     assert "/dev/ttyS0" in out and "unknown" in out
 
 
-def test_calibrate_writes_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    em = MaestroEmulator(seed=4)
-    out = tmp_path / "cal" / "ar10.txt"
+def _calibrate(em: MaestroEmulator, out: Path, *extra: str) -> int:
     try:
-        code = main(["calibrate", "ar10", "--port", em.device_path, "--out", str(out),
-                     "--speed", "0", "--acceleration", "0", "--settle-s", "0"])
+        return main(["calibrate", "ar10", "--port", em.device_path, "--out", str(out),
+                     "--speed", "0", "--acceleration", "0", "--settle-s", "0", *extra])
     finally:
         em.close()
-    assert code == 0
+
+
+def test_calibrate_writes_the_file(tmp_path: Path) -> None:
+    em = MaestroEmulator(seed=4)
+    out = tmp_path / "cal" / "ar10.txt"
+    assert _calibrate(em, out) == 0
     calibration = read_calibration(out)
     assert calibration.joints[8].slope == pytest.approx(em.calibration[8][1], abs=0.2)
 
 
-def test_calibrate_refuses_to_write_a_dead_channel(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    em = MaestroEmulator(dead_feedback=[5], seed=4)
+def test_recalibrating_some_joints_keeps_the_others(tmp_path: Path) -> None:
     out = tmp_path / "ar10.txt"
-    try:
-        code = main(["calibrate", "ar10", "--port", em.device_path, "--out", str(out),
-                     "--speed", "0", "--acceleration", "0", "--settle-s", "0"])
-    finally:
-        em.close()
-    assert code == 3
+    out.write_text("".join(f"{j} 8000 -6.0\n" for j in (0, 1, 4, 5, 8, 9)))
+    em = MaestroEmulator(seed=5)
+    assert _calibrate(em, out, "--joints", "8") == 0
+    calibration = read_calibration(out)
+    assert calibration.joints[0].intercept == 8000
+    assert calibration.joints[8].slope == pytest.approx(em.calibration[8][1], abs=0.2)
+
+
+def test_calibrate_refuses_to_write_a_dead_channel(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "ar10.txt"
+    assert _calibrate(MaestroEmulator(dead_feedback=[5], seed=4), out) == 3
     assert not out.exists()
     assert "joint 5 (ring_distal)" in capsys.readouterr().err
