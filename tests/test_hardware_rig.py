@@ -155,3 +155,26 @@ def test_tick_pacer_sleeps_until_the_next_tick_and_does_not_burst() -> None:
     clock.advance(0.002)
     pace(0.01)
     assert slept == [0.006, 0.008]
+
+
+def test_biotac_and_an_absent_imu_driver(devices: dict[str, Any], fake_sawyer: type[FakeArm],
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[tuple] = []
+
+    def open_biotacs(library_path: str, selects: dict[str, int], clock: Any, bitrate_khz: int) -> dict:
+        calls.append((library_path, selects, bitrate_khz))
+        return {}
+
+    module = types.ModuleType("drivers.hardware.biotac")
+    module.open_biotacs = open_biotacs  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "drivers.hardware.biotac", module)
+    monkeypatch.setitem(sys.modules, "drivers.hardware.ros_imu", None)  # import fails: driver absent
+    document = _document(devices, biotac={"cheetah_library": "/opt/cheetah.so", "selects": {"ring": 2,
+                                                                                            "index": 4}},
+                         imu={"topic": "/imu"})
+    rig = open_rig(RigSpec("hardware", FingertipKind.BIOTAC_SP, 0, 0.01, document))
+    try:
+        assert calls == [("/opt/cheetah.so", {"thumb": 1, "index": 4, "ring": 2}, 4400)]
+        assert rig.imu is None
+    finally:
+        rig.close()

@@ -168,3 +168,20 @@ def test_bad_settings_are_rejected_where_they_are_set(clock: ManualClock) -> Non
         WtsFingertip("thumb", "loop://", clock, rate_hz=1000)
     with pytest.raises(ValueError, match="mode"):
         WtsFingertip("thumb", "loop://", clock, mode="burst")  # type: ignore[arg-type]
+
+
+class BrokenClock(ManualClock):
+    """A clock that fails once frames start arriving: the reader thread must report it."""
+
+    def now(self) -> float:
+        raise RuntimeError("clock exploded")
+
+
+def test_reader_thread_death_is_a_fault(emulator: WtsEmulator) -> None:
+    tip = WtsFingertip("ring", emulator.device_path, BrokenClock(), rate_hz=200)
+    try:
+        assert wait_until(lambda: tip.fault() is not None)
+        assert "reader thread died" in tip.fault() and "clock exploded" in tip.fault()
+        assert emulator.device_path in tip.fault()
+    finally:
+        tip.close()

@@ -164,6 +164,11 @@ class MaestroEmulator(PtyDevice):
             self._pos += np.sign(error) * move
             self._vel = np.where(move < dist, vel, 0.0)
 
+    def _set_target(self, channel: int, target: int) -> None:
+        self._target[channel] = target
+        if self._speed[channel] == 0 and self._accel[channel] == 0:
+            self._pos[channel] = target  # no limits: the pulse jumps at once
+
     def _moving(self) -> bool:
         return bool(np.any((self._target > 0) & (self._target != self._pos)))
 
@@ -176,8 +181,11 @@ class MaestroEmulator(PtyDevice):
 
     def _fail(self, bit: int) -> None:
         self._errors |= bit
-        servos = slice(SERVO_OFFSET, SERVO_OFFSET + AR10_JOINTS)
-        self._target[servos] = self._home
+        self._go_home()
+
+    def _go_home(self) -> None:
+        for ch in range(SERVO_OFFSET, SERVO_OFFSET + AR10_JOINTS):
+            self._set_target(ch, self._home)
 
     # --- serial ----------------------------------------------------------
     def deadline(self) -> float | None:
@@ -252,7 +260,7 @@ class MaestroEmulator(PtyDevice):
         self.packets.append(packet)
         value = data[1] | (data[2] << 7) if len(data) >= 3 else 0
         if cmd == mp.CMD_SET_TARGET:
-            self._target[data[0]] = value
+            self._set_target(data[0], value)
         elif cmd == mp.CMD_SET_SPEED:
             self._speed[data[0]] = value
         elif cmd == mp.CMD_SET_ACCELERATION:
@@ -264,7 +272,7 @@ class MaestroEmulator(PtyDevice):
                 self._fail(mp.ERR_PROTOCOL)
                 return
             for i in range(count):
-                self._target[first + i] = data[2 + 2 * i] | (data[3 + 2 * i] << 7)
+                self._set_target(first + i, data[2 + 2 * i] | (data[3 + 2 * i] << 7))
         elif cmd == mp.CMD_GET_POSITION:
             ch = data[0]
             value = self._feedback(ch) if ch < AR10_JOINTS else int(round(self._pos[ch]))
@@ -275,5 +283,5 @@ class MaestroEmulator(PtyDevice):
             self.send(struct.pack("<H", self._errors))
             self._errors = 0
         elif cmd == mp.CMD_GO_HOME:
-            self._target[SERVO_OFFSET : SERVO_OFFSET + AR10_JOINTS] = self._home
+            self._go_home()
 

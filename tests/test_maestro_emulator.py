@@ -1,0 +1,111 @@
+"""The Maestro emulator byte for byte: compact and Pololu forms, replies, error bits, motion."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+
+import pytest
+import serial
+
+from drivers.emulators.maestro_emulator import MaestroEmulator
+from drivers.hardware import maestro_protocol as mp
+from tests.serial_helpers import wait_until
+
+
+@pytest.fixture
+def port() -> Iterator[tuple[MaestroEmulator, serial.Serial]]:
+    em = MaestroEmulator(calibration={j: (8250.0, -6.25) for j in range(10)}, noise_raw=0.0)
+    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    yield em, link
+    link.close()
+    em.close()
+
+
+def _u16(link: serial.Serial, request: bytes) -> int:
+    link.write(request)
+    reply = link.read(2)
+    assert len(reply) == 2
+    return struct.unpack("<H", reply)[0]
+
+
+def test_compact_and_pololu_targets(port: tuple[MaestroEmulator, serial.Serial]) -> None:
+    em, link = port
+    link.write(mp.set_target(12, 6000) + mp.pololu_form(mp.set_target(13, 5000)))
+    link.write(mp.pololu_form(mp.set_target(14, 4500), device=3))  # another controller's packet
+    assert _u16(link, mp.get_position(12)) == 6000  # speed 0: the pulse jumps
+    assert _u16(link, mp.pololu_form(mp.get_position(13))) == 5000
+    assert _u16(link, mp.get_position(14)) == 7950
+    assert _u16(link, mp.get_errors()) == 0
+    link.write(mp.go_home())
+    assert _u16(link, mp.get_position(12)) == 7950
+    assert em.packets[-2:] == [mp.go_home(), mp.get_position(12)]
+
+
+def test_feedback_is_the_inverse_calibration(port: tuple[MaestroEmulator, serial.Serial]) -> None:
+    _, link = port
+    link.write(mp.set_target(10, 5750))
+    assert _u16(link, mp.get_position(0)) == 400  # (5750 - 8250) / -6.25
+
+
+def test_malformed_packets_set_the_protocol_bit_and_send_servos_home(
+    port: tuple[MaestroEmulator, serial.Serial],
+) -> None:
+    em, link = port
+    link.write(mp.set_target(10, 5000))
+    assert _u16(link, mp.get_position(10)) == 5000
+    for malformed in (b"\x05", b"\xaa\x0c\x84\x00\x70\x2e", b"\x84\x00\x70\x84\x00\x70\x2e",
+                      b"\x84\x30\x70\x2e", b"\xd0"):
+        link.write(malformed)
+        assert _u16(link, mp.get_errors()) == mp.ERR_PROTOCOL, malformed.hex()
+        assert _u16(link, mp.get_errors()) == 0, "reading clears the bits"
+    assert _u16(link, mp.get_position(10)) == 7950  # home
+
+
+def test_speed_limited_motion_and_moving_state(port: tuple[MaestroEmulator, serial.Serial]) -> None:
+    em, link = port
+    link.write(mp.set_speed(11, 100) + mp.set_target(11, 4950))  # 3000 units at 100 / 10 ms: 0.3 s
+    link.write(mp.get_moving_state())
+    assert link.read(1) == b"\x01"
+    assert 4950 < _u16(link, mp.get_position(11)) <= 7950
+    assert wait_until(lambda: em.servo_positions()[11] == 4950)
+    link.write(mp.get_moving_state())
+    assert link.read(1) == b"\x00"
+
+
+def test_acceleration_ramps_the_speed_up(port: tuple[MaestroEmulator, serial.Serial]) -> None:
+    em, link = port
+    link.write(mp.set_acceleration(10, 8) + mp.set_target(10, 4200))
+    # Starting from rest, 8/8 = 1 unit per 10 ms per step: after n steps at most n(n+1)/2 units.
+    assert wait_until(lambda: em.servo_positions()[10] < 7950)
+    assert wait_until(lambda: em.servo_positions()[10] == 4200, timeout_s=5)
+
+
+def test_dead_feedback_and_contact_hooks() -> None:
+    em = MaestroEmulator(dead_feedback=[2], noise_raw=0.0, calibration={j: (8250.0, -6.25) for j in range(10)})
+    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    try:
+        first = _u16(link, mp.get_position(2))
+        link.write(mp.set_target(12, 4500))
+        assert _u16(link, mp.get_position(2)) == first < 8
+        em.set_contact(3, 6000.0)
+        link.write(mp.set_target(13, 4500))
+        assert _u16(link, mp.get_position(3)) == 360  # held at 6000: (6000 - 8250) / -6.25
+        assert em.joint_position(3) == 6000.0
+        assert em.servo_positions()[13] == 4500  # the pulse went on
+    finally:
+        link.close()
+        em.close()
+
+
+def test_serial_timeout_sends_servos_home() -> None:
+    em = MaestroEmulator(serial_timeout_s=0.05)
+    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    try:
+        link.write(mp.set_target(10, 5000))
+        assert wait_until(lambda: em.errors & mp.ERR_TIMEOUT)
+        assert _u16(link, mp.get_errors()) & mp.ERR_TIMEOUT
+        assert em.targets()[10] == 7950
+    finally:
+        link.close()
+        em.close()
