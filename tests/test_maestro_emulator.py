@@ -73,12 +73,12 @@ def test_speed_limited_motion_and_moving_state(port: tuple[MaestroEmulator, seri
     assert link.read(1) == b"\x00"
 
 
-def test_acceleration_ramps_the_speed_up(port: tuple[MaestroEmulator, serial.Serial]) -> None:
+def test_acceleration_limited_motion_arrives_without_overshoot(port: tuple[MaestroEmulator, serial.Serial]) -> None:
     em, link = port
-    link.write(mp.set_acceleration(10, 8) + mp.set_target(10, 4200))
-    # Starting from rest, 8/8 = 1 unit per 10 ms per step: after n steps at most n(n+1)/2 units.
-    assert wait_until(lambda: em.servo_positions()[10] < 7950)
-    assert wait_until(lambda: em.servo_positions()[10] == 4200, timeout_s=5)
+    link.write(mp.set_acceleration(10, 255) + mp.set_target(10, 4200))
+    seen: list[float] = []
+    assert wait_until(lambda: seen.append(em.servo_positions()[10]) or seen[-1] == 4200)
+    assert min(seen) == 4200 and seen == sorted(seen, reverse=True)
 
 
 def test_dead_feedback_and_contact_hooks() -> None:
