@@ -39,7 +39,7 @@ def test_compact_and_pololu_targets(port: tuple[MaestroEmulator, serial.Serial])
     assert _u16(link, mp.get_errors()) == 0
     link.write(mp.go_home())
     assert _u16(link, mp.get_position(12)) == 7950
-    assert em.packets[-2:] == [mp.go_home(), mp.get_position(12)]
+    assert list(em.packets)[-2:] == [mp.go_home(), mp.get_position(12)]
 
 
 def test_feedback_is_the_inverse_calibration(port: tuple[MaestroEmulator, serial.Serial]) -> None:
@@ -55,7 +55,7 @@ def test_malformed_packets_set_the_protocol_bit_and_send_servos_home(
     link.write(mp.set_target(10, 5000))
     assert _u16(link, mp.get_position(10)) == 5000
     for malformed in (b"\x05", b"\xaa\x0c\x84\x00\x70\x2e", b"\x84\x00\x70\x84\x00\x70\x2e",
-                      b"\x84\x30\x70\x2e", b"\xd0"):
+                      b"\x84\x30\x70\x2e", b"\xd0", bytes.fromhex("9F 02 17 00 00 00 00")):
         link.write(malformed)
         assert _u16(link, mp.get_errors()) == mp.ERR_PROTOCOL, malformed.hex()
         assert _u16(link, mp.get_errors()) == 0, "reading clears the bits"

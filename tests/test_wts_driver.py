@@ -40,7 +40,7 @@ def _collect(tip: WtsFingertip, n: int) -> list:
 def test_handshake_stops_queries_then_starts(emulator: WtsEmulator, clock: ManualClock) -> None:
     tip = WtsFingertip("thumb", emulator.device_path, clock, rate_hz=250)
     try:
-        assert emulator.commands[:6] == [
+        assert list(emulator.commands)[:6] == [
             wp.CMD_STOP_PERIODIC, wp.CMD_MATRIX_INFO, wp.CMD_SENSOR_TYPE,
             wp.CMD_DEVICE_TAG, wp.CMD_SYSTEM_INFO, wp.CMD_START_PERIODIC,
         ]

@@ -11,6 +11,7 @@ send every servo home, as the real controller does.
 from __future__ import annotations
 
 import struct
+from collections import deque
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -24,6 +25,8 @@ STEP_S = 0.01
 AR10_JOINTS = 10
 SERVO_OFFSET = 10
 """Joint j is driven on servo channel j + 10; its feedback is analog input j."""
+HISTORY = 10_000
+"""Packets kept in ``packets`` (a long ``graspapp emulate`` run must not grow without bound)."""
 TYPICAL_INTERCEPT = 8250.0
 TYPICAL_SLOPE = -6.3
 
@@ -98,8 +101,8 @@ class MaestroEmulator(PtyDevice):
         self._errors = 0
         self._packet = bytearray()
         self._last_rx = 0.0
-        self.packets: list[bytes] = []
-        """Every complete, well-formed packet received (compact form), for tests."""
+        self.packets: deque[bytes] = deque(maxlen=HISTORY)
+        """The latest complete, well-formed packets received (compact form), for tests."""
         self.start()
 
     # --- scripting hooks -------------------------------------------------
@@ -257,6 +260,9 @@ class MaestroEmulator(PtyDevice):
         ):
             self._fail(mp.ERR_PROTOCOL)
             return
+        if cmd == mp.CMD_SET_MULTIPLE_TARGETS and data[1] + data[0] > mp.CHANNELS:
+            self._fail(mp.ERR_PROTOCOL)
+            return
         self.packets.append(packet)
         value = data[1] | (data[2] << 7) if len(data) >= 3 else 0
         if cmd == mp.CMD_SET_TARGET:
@@ -267,10 +273,6 @@ class MaestroEmulator(PtyDevice):
             self._accel[data[0]] = min(value, mp.MAX_ACCELERATION)
         elif cmd == mp.CMD_SET_MULTIPLE_TARGETS:
             count, first = data[0], data[1]
-            if first + count > mp.CHANNELS:
-                self.packets.pop()
-                self._fail(mp.ERR_PROTOCOL)
-                return
             for i in range(count):
                 self._set_target(first + i, data[2 + 2 * i] | (data[3 + 2 * i] << 7))
         elif cmd == mp.CMD_GET_POSITION:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
@@ -55,8 +56,8 @@ class WtsEmulator(PtyDevice):
         self._next_frame = 0.0
         self._bad_crc_pending = 0
         self._junk_pending = b""
-        self.commands: list[int] = []
-        """Ids of every command received, in order (for tests of a driver's handshake)."""
+        self.commands: deque[int] = deque(maxlen=10_000)
+        """Ids of the latest commands received, in order (for tests of a driver's handshake)."""
         self.frames_sent = 0
         if streaming_rate_hz is not None:
             self._start_stream(1.0 / streaming_rate_hz, rle=False)
