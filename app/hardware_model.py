@@ -79,9 +79,22 @@ class ImuHardware(_Strict):
     topic: Annotated[str, Field(min_length=1, description="ROS topic of the hand's IMU")]
 
 
+PositiveInt = Annotated[int, Field(gt=0)]
+
+
 class CameraHardware(_Strict):
+    """A camera; unset optional keys take the camera driver's defaults (640x480 at 30 fps)."""
+
     kind: Literal["opencv", "realsense"]
-    device: int | str = Field(0, description="OpenCV index or path; RealSense serial number")
+    device: int | str = Field(0, description="OpenCV index or path; RealSense serial number (0 = first)")
+    width: PositiveInt | None = None
+    height: PositiveInt | None = None
+    fps: Annotated[PositiveInt | None, Field(description="realsense only")] = None
+    timeout_ms: Annotated[PositiveInt | None, Field(description="realsense only")] = None
+    intrinsics: Annotated[
+        list[float] | None, Field(min_length=4, max_length=4, description="opencv only: fx, fy, cx, cy (px)")
+    ] = None
+    hfov_deg: Annotated[float | None, Field(gt=1, lt=179, description="opencv only, when no intrinsics")] = None
 
 
 class HardwareSpec(_Strict):

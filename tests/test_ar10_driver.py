@@ -52,8 +52,12 @@ def test_targets_reach_the_mapped_servo_channels(emulator: MaestroEmulator, hand
 def test_one_multi_target_packet_per_contiguous_run(emulator: MaestroEmulator, hand: Ar10Hand) -> None:
     before = len(emulator.packets)
     hand.set_targets(np.array([7950, 4200, 6000, 6001, 5000, 5001]))
-    assert wait_until(lambda: len(emulator.packets) >= before + 3)
-    sent = list(emulator.packets)[before : before + 3]
+
+    def target_packets() -> list[bytes]:  # the error watch's queries interleave with these
+        return [p for p in list(emulator.packets)[before:] if p[0] in (0x84, 0x9F)]
+
+    assert wait_until(lambda: len(target_packets()) >= 3)
+    sent = target_packets()
     assert sent == [
         bytes.fromhex("9F 02 0A 0E 3E 68 20"),  # ch 10, 11: thumb 7950, 4200
         bytes.fromhex("9F 02 0E 08 27 09 27"),  # ch 14, 15: ring 5000, 5001

@@ -64,6 +64,8 @@ def test_defaults_are_the_drivers_defaults() -> None:
         ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 1, "index": 1}}}, "own chip select"),
         ({"sawyer": {"rosbridge_host": "h", "rosbridge_port": 70000}}, "rosbridge_port"),
         ({"camera": {"kind": "kinect"}}, "kind"),
+        ({"camera": {"kind": "opencv", "intrinsics": [600, 600, 320]}}, "intrinsics"),
+        ({"camera": {"kind": "realsense", "fps": 0}}, "fps"),
         ({"gripper": {}}, "gripper"),
     ],
 )

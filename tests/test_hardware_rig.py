@@ -178,3 +178,25 @@ def test_biotac_and_an_absent_imu_driver(devices: dict[str, Any], fake_sawyer: t
         assert rig.imu is None
     finally:
         rig.close()
+
+
+def test_a_validated_document_opens_with_driver_defaults_for_unset_keys(
+    devices: dict[str, Any], fake_sawyer: type[FakeArm], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app.hardware_model import HardwareSpec
+
+    seen: list[dict] = []
+    module = types.ModuleType("drivers.hardware.cameras")
+    module.open_camera = lambda section: seen.append(dict(section))  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "drivers.hardware.cameras", module)
+    raw = _document(devices, camera={"kind": "opencv", "device": 2, "width": 320})
+    # The runner hands backends model_dump(mode="json"): every key present, unset ones None.
+    raw["hardware"] = HardwareSpec.model_validate(raw["hardware"]).model_dump(mode="json")
+    assert raw["hardware"]["camera"]["height"] is None and raw["hardware"]["imu"] is None
+    rig = open_rig(_spec(raw))
+    try:
+        assert seen == [{"kind": "opencv", "device": 2, "width": 320}]
+        assert rig.fingertips["thumb"].rate_hz == 100
+        assert rig.imu is None
+    finally:
+        rig.close()

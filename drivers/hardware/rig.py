@@ -141,7 +141,9 @@ def open_sawyer(sawyer: Section, arm_spec: Section, clock: Clock) -> Arm:
 
 
 def open_camera(camera: Section) -> Camera:
-    return _driver_module("drivers.hardware.cameras", "camera").open_camera(camera)
+    """The camera of a ``hardware.camera`` section; keys left unset (None) take the driver's defaults."""
+    given = {k: v for k, v in camera.items() if v is not None}
+    return _driver_module("drivers.hardware.cameras", "camera").open_camera(given)
 
 
 def open_imu(imu: Section, sawyer: Section | None, clock: Clock) -> Imu | None:
@@ -152,9 +154,10 @@ def open_imu(imu: Section, sawyer: Section | None, clock: Clock) -> Imu | None:
         log.warning("hardware.imu is configured but its driver is not available (%s); "
                     "running without it", exc)
         return None
-    host = sawyer.get("rosbridge_host") if sawyer else None
-    port = sawyer.get("rosbridge_port", defaults.SAWYER_ROSBRIDGE_PORT) if sawyer else None
-    return module.RosImu(host=host, port=port, topic=str(imu["topic"]), clock=clock)
+    if not sawyer or not sawyer.get("rosbridge_host"):
+        raise DriverError("hardware.imu is read over the Sawyer's rosbridge: set hardware.sawyer.rosbridge_host")
+    port = sawyer.get("rosbridge_port") or defaults.SAWYER_ROSBRIDGE_PORT
+    return module.RosImu(host=str(sawyer["rosbridge_host"]), port=int(port), topic=str(imu["topic"]), clock=clock)
 
 
 def open_rig(spec: RigSpec) -> Rig:
