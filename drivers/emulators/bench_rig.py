@@ -19,14 +19,17 @@ from drivers.emulators.wts_emulator import Pattern, WtsEmulator, press_patch
 from drivers.hardware.ar10_calibration import Ar10Calibration, JointFit, write_calibration
 
 DEFAULT_DIR = Path("/tmp/graspapp-emu")
-COUNTS_PER_UNIT = 2.0
-"""Scripted contact: cell counts per Maestro unit the servo is driven past the object."""
+COUNTS_PER_UNIT = 8.0
+"""Scripted contact: cell counts per Maestro unit the servo is driven past the object
+(a 30 % activation, 1229 counts, is about 150 units past the surface)."""
 
 
 def object_pattern(maestro: MaestroEmulator, joint: int, contact_at: float) -> Pattern:
     """Pressure on a fingertip whose proximal joint ``joint`` meets an object at
     ``contact_at`` (Maestro units): zero before, then rising with how far the
-    servo pulse is driven past the contact point, as a squeezed object would."""
+    servo pulse is driven past the contact point. The finger and object are
+    compliant and the actuator strong: the joint (and its feedback) still
+    follows the pulse, so holding the measured position holds the squeeze."""
 
     def pattern(_t: float) -> np.ndarray:
         pulse = maestro.servo_positions()[joint + 10]
@@ -60,8 +63,9 @@ def start_emulated_hand(
     """Start the Maestro and three fingertips, linked as ``directory/maestro`` and
     ``directory/wts_<finger>``, and write the hand's exact calibration to
     ``directory/ar10_calibration.txt``. With ``object_at`` every finger's joints
-    stop there and its fingertip feels the squeeze; otherwise each fingertip
-    shows ``pattern``."""
+    press an object there and its fingertip feels the squeeze; otherwise each fingertip
+    shows ``pattern``. (``MaestroEmulator.set_contact`` models the other
+    extreme, a rigid object that stalls the joint.)"""
     directory = Path(directory)
     maestro = MaestroEmulator(seed=seed, link=directory / "maestro")
     hand = EmulatedHand(maestro)
@@ -69,10 +73,8 @@ def start_emulated_hand(
         for i, finger in enumerate(FINGERS):
             tip_pattern = pattern
             if object_at is not None:
-                joints = [j for j, f in zip(AR10_JOINT_IDS, FINGER_OF_JOINT, strict=True) if f == i]
-                for j in joints:
-                    maestro.set_contact(j, object_at)
-                tip_pattern = object_pattern(maestro, joints[0], object_at)
+                proximal = next(j for j, f in zip(AR10_JOINT_IDS, FINGER_OF_JOINT, strict=True) if f == i)
+                tip_pattern = object_pattern(maestro, proximal, object_at)
             hand.fingertips[finger] = WtsEmulator(
                 pattern=tip_pattern, streaming_rate_hz=streaming_rate_hz, tag=finger,
                 serial_number=20001 + i, seed=seed + i, link=directory / f"wts_{finger}",
