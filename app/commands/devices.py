@@ -183,10 +183,6 @@ def check_ar10(section: dict[str, Any]) -> Status:
     return _attempt("ar10", action)
 
 
-def check_optional(name: str, open_and_query: Callable[[], str]) -> Status:
-    return _attempt(name, open_and_query)
-
-
 def run_check(args: argparse.Namespace) -> int:
     try:
         spec, section = load_hardware(args.config)
@@ -201,13 +197,13 @@ def run_check(args: argparse.Namespace) -> int:
     if spec.ar10 is not None:
         statuses.append(check_ar10(section["ar10"]))
     if spec.biotac is not None:
-        statuses.append(check_optional("biotac", lambda: _check_biotac(section["biotac"], clock)))
+        statuses.append(_attempt("biotac", lambda: _check_biotac(section["biotac"], clock)))
     if spec.sawyer is not None:
-        statuses.append(check_optional("sawyer", lambda: _check_sawyer(section, clock)))
+        statuses.append(_attempt("sawyer", lambda: _check_sawyer(section, clock)))
     if spec.camera is not None:
-        statuses.append(check_optional("camera", lambda: _check_camera(section["camera"])))
+        statuses.append(_attempt("camera", lambda: _check_camera(section["camera"])))
     if spec.imu is not None:
-        statuses.append(check_optional("imu", lambda: _check_imu(section, clock)))
+        statuses.append(_attempt("imu", lambda: _check_imu(section, clock)))
     if not statuses:
         print(f"{args.config}: the hardware: section configures no device")
         return EXIT_BAD_INPUT

@@ -2,6 +2,7 @@
 # Maestro, each on a pseudo-terminal linked under /tmp/graspapp-emu/. Start the
 # emulators in another terminal first:
 #   graspapp emulate all            (prints the ptys; Ctrl-C stops them)
+#   graspapp emulate all --object-at 6000   (an object the fingers squeeze at Maestro 6000)
 # It also writes the emulated hand's exact feedback calibration to
 # /tmp/graspapp-emu/ar10_calibration.txt (or run the real procedure:
 #   graspapp calibrate ar10 --port /tmp/graspapp-emu/maestro --out /tmp/graspapp-emu/ar10_calibration.txt).
