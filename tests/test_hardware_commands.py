@@ -57,6 +57,22 @@ def test_devices_check_reports_each_device(tmp_path: Path, hand: EmulatedHand,
     assert "tag 'index'" in lines[1] and "calibration" in lines[3]
 
 
+def test_devices_check_reads_a_task_file_through_its_includes(
+    tmp_path: Path, hand: EmulatedHand, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.conftest import VALID_TASK, write_task
+
+    hardware = _config(tmp_path, hand)
+    task = write_task(tmp_path, VALID_TASK)
+    text = task.read_text().replace("include:\n", f"include:\n  - {hardware}\n", 1)
+    task.write_text(text)
+    assert main(["devices", "check", str(task)]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 4
+    plain = write_task(tmp_path, VALID_TASK, name="plain.yaml")
+    assert main(["devices", "check", str(plain)]) == 2
+    assert "no hardware: section" in capsys.readouterr().err
+
+
 def test_devices_check_names_a_missing_port(tmp_path: Path, hand: EmulatedHand,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["devices", "check", str(_config(tmp_path, hand, port="/dev/ttyACM-absent"))]) == 3

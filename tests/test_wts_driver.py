@@ -185,3 +185,14 @@ def test_reader_thread_death_is_a_fault(emulator: WtsEmulator) -> None:
         assert emulator.device_path in tip.fault()
     finally:
         tip.close()
+
+
+def test_a_stream_of_corrupt_packets_is_a_fault(emulator: WtsEmulator, clock: ManualClock) -> None:
+    tip = WtsFingertip("thumb", emulator.device_path, clock, rate_hz=400)
+    try:
+        _collect(tip, 1)
+        emulator.inject_bad_crc(1000)
+        assert wait_until(lambda: tip.fault() is not None)
+        assert "corrupt packets in a row" in tip.fault() and emulator.device_path in tip.fault()
+    finally:
+        tip.close()

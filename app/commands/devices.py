@@ -16,6 +16,7 @@ import serial
 from serial.tools import list_ports
 
 from app.hardware_model import HardwareSpec
+from app.task_loader import load_task
 from app.yaml_marks import Problem, TaskFileError, dotted, load_marked
 from drivers.base import FINGERS, HAND_JOINTS
 from drivers.clock import WallClock
@@ -116,9 +117,16 @@ class Status:
 
 
 def load_hardware(path: Path) -> tuple[HardwareSpec, dict[str, Any]]:
-    """The validated hardware section of ``path`` and its plain data; exits via TaskFileError."""
+    """The validated hardware section of ``path`` (a hardware file, or a whole task
+    file whose includes are resolved) and its plain data; raises TaskFileError."""
     marked = load_marked(path)
     data = marked.data if isinstance(marked.data, dict) else {}
+    if "task" in data:
+        loaded = load_task(path)
+        if loaded.document.hardware is None:
+            raise TaskFileError([Problem(marked.marks[()], "hardware",
+                                         "the task has no hardware: section (include tasks/hardware/lab.yaml)")])
+        return loaded.document.hardware, loaded.resolved["hardware"]
     section = data.get("hardware")
     if not isinstance(section, dict):
         raise TaskFileError([Problem(marked.marks[()], "hardware", "this file has no hardware: section")])

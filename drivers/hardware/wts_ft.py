@@ -199,7 +199,7 @@ class WtsFingertip(Fingertip):
         while not self._stop.is_set():
             data = self._serial.read(self._serial.in_waiting or 1)
             if data:
-                self._accept(self._parser.feed(data))
+                self._accept(data)
 
     def _read_polled(self) -> None:
         period = 1.0 / self.rate_hz
@@ -212,7 +212,7 @@ class WtsFingertip(Fingertip):
             got = False
             while not got and time.monotonic() < deadline and not self._stop.is_set():
                 data = self._serial.read(self._serial.in_waiting or 1)
-                got = self._accept(self._parser.feed(data), want=wp.CMD_READ_FRAME) > 0
+                got = self._accept(data, want=wp.CMD_READ_FRAME) > 0
             misses = 0 if got else misses + 1
             if misses >= 3:
                 self._fault = f"{self._what}: stopped answering single-frame requests"
@@ -221,9 +221,10 @@ class WtsFingertip(Fingertip):
             self._stop.wait(max(0.0, next_due - time.monotonic()))
             next_due = max(next_due, time.monotonic() - period)
 
-    def _accept(self, packets: list[wp.Packet], want: int = wp.CMD_FRAME) -> int:
-        """Queue the frames among ``packets``; returns how many."""
+    def _accept(self, data: bytes, want: int = wp.CMD_FRAME) -> int:
+        """Parse ``data`` and queue the frames (packets of id ``want``) it completes; returns how many."""
         bad_before = self._parser.stats.bad_crc + self._parser.stats.oversize
+        packets = self._parser.feed(data)
         good = 0
         for packet in packets:
             if packet.packet_id != want:
