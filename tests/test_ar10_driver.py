@@ -72,6 +72,9 @@ def test_targets_are_clamped_to_the_range_and_the_limits(emulator: MaestroEmulat
     hand.set_targets(np.array([7950, 4200, 6000, 6000, 4800, 6500]))
     np.testing.assert_array_equal(hand.targets(), [7000, 5000, 5500, 6000, 5000, 6500])
     assert wait_until(lambda: np.array_equal(_servo_targets(emulator), hand.targets()))
+    hand.set_limits(np.full(6, 8100), np.full(6, 9000))  # limits beyond the range still clamp to it
+    hand.set_targets(np.full(6, 6000))
+    np.testing.assert_array_equal(hand.targets(), np.full(6, 7950))
     assert hand.fault() is None
 
 

@@ -76,8 +76,8 @@ class Ar10Hand(Hand):
             raise ValueError(f"limits need 6 values each ({', '.join(HAND_JOINTS)})")
         if np.any(lo > hi) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             raise ValueError(f"limits must be finite with s_min <= s_max (got {lo.tolist()}, {hi.tolist()})")
-        self._lo = np.maximum(lo, MAESTRO_MIN)
-        self._hi = np.minimum(hi, MAESTRO_MAX)
+        self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
+        self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
 
     def clamp(self, targets: np.ndarray) -> np.ndarray:
         """``targets`` clipped to the limits and rounded to whole ¼ µs."""
@@ -86,7 +86,7 @@ class Ar10Hand(Hand):
             raise ValueError(f"a hand target needs 6 values ({', '.join(HAND_JOINTS)}), got {t.size}")
         if not np.all(np.isfinite(t)):
             raise ValueError(f"hand targets must be finite (got {t.tolist()})")
-        return np.rint(np.clip(t, self._lo, np.maximum(self._lo, self._hi)))
+        return np.rint(np.clip(t, self._lo, self._hi))
 
     def set_targets(self, targets: np.ndarray) -> None:
         t = self.clamp(targets)

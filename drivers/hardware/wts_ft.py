@@ -123,7 +123,7 @@ class WtsFingertip(Fingertip):
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
         try:
-            if self._serial.is_open and self._fault is None:
+            if self._serial.is_open:  # also after a fault: a corrupt stream may still be running
                 self._serial.write(wp.encode_packet(wp.CMD_STOP_PERIODIC))
                 self._serial.flush()
         except (serial.SerialException, OSError) as exc:
