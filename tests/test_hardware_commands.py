@@ -141,3 +141,10 @@ def test_calibrate_refuses_to_write_a_dead_channel(tmp_path: Path, capsys: pytes
     assert _calibrate(MaestroEmulator(dead_feedback=[5], seed=4), out) == 3
     assert not out.exists()
     assert "joint 5 (ring_distal)" in capsys.readouterr().err
+
+
+def test_devices_check_gives_the_sawyer_driver_the_library_limits(tmp_path: Path) -> None:
+    config = tmp_path / "hw.yaml"
+    config.write_text("hardware:\n  sawyer: {rosbridge_host: robot}\n")
+    arm = devices_cmd.arm_section(config)
+    assert len(arm["max_speed_rad_s"]) == 7 and set(arm["limits_rad"]) == {f"right_j{i}" for i in range(7)}

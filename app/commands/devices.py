@@ -13,6 +13,7 @@ from typing import Any
 
 import pydantic
 import serial
+import yaml
 from serial.tools import list_ports
 
 from app.hardware_model import HardwareSpec
@@ -207,7 +208,7 @@ def run_check(args: argparse.Namespace) -> int:
     if spec.biotac is not None:
         statuses.append(_attempt("biotac", lambda: _check_biotac(section["biotac"], clock)))
     if spec.sawyer is not None:
-        statuses.append(_attempt("sawyer", lambda: _check_sawyer(section, clock)))
+        statuses.append(_attempt("sawyer", lambda: _check_sawyer(section, arm_section(args.config), clock)))
     if spec.camera is not None:
         statuses.append(_attempt("camera", lambda: _check_camera(section["camera"])))
     if spec.imu is not None:
@@ -235,8 +236,24 @@ def _check_biotac(section: dict[str, Any], clock: WallClock) -> str:
                 tip.close()
 
 
-def _check_sawyer(section: dict[str, Any], clock: WallClock) -> str:
-    arm = rig.open_sawyer(section["sawyer"], {}, clock)
+LIBRARY_ROBOT = Path(__file__).resolve().parents[2] / "tasks" / "library" / "robot.yaml"
+
+
+def arm_section(config: Path) -> dict[str, Any]:
+    """The ``robot.arm`` limits and speeds the Sawyer driver needs: the task's own if
+    CONFIG is a task file, else the shipped library's."""
+    data = load_marked(config).data
+    if isinstance(data, dict) and "task" in data:
+        return load_task(config).resolved["robot"]["arm"]
+    try:
+        return yaml.safe_load(LIBRARY_ROBOT.read_text(encoding="utf-8"))["robot"]["arm"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError) as exc:
+        raise DriverError(f"cannot read the Sawyer limits from {LIBRARY_ROBOT} ({exc}); "
+                          "check a task file that includes library/robot.yaml instead") from exc
+
+
+def _check_sawyer(section: dict[str, Any], arm_spec: dict[str, Any], clock: WallClock) -> str:
+    arm = rig.open_sawyer(section["sawyer"], arm_spec, clock)
     try:
         q = arm.joint_positions()
         if arm.fault() is not None:
