@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "written (exit 3).")
     which = p.add_subparsers(dest="device", metavar="DEVICE", required=True)
     ar10 = which.add_parser("ar10", help="the AR10 hand on its Maestro",
-                            description="Calibrate the six used AR10 joints (or --joints).")
+                            description="Calibrate the six used AR10 joints (or --joints; other joints already "
+                            "in --out are kept). THE HAND MOVES THROUGH ITS WHOLE RANGE: remove any object "
+                            "first.")
     ar10.add_argument("--port", required=True, help="the Maestro's command port (e.g. /dev/ttyACM0)")
     ar10.add_argument("--out", type=Path, default=Path("calibration/ar10.txt"),
                       help="calibration file to write (default calibration/ar10.txt)")
