@@ -4,7 +4,8 @@
     python bench/bench_perturbation.py --quick    # 2 objects, 2 reps, 1 oscillation per axis
 
 The full sweep is the study's: 5 objects × 2 fingertips, 10 reps, 10 g
-resolution (coarse-to-fine search). It runs once with 2 workers and once
+resolution (coarse-to-fine search), each object grasped with the pre-grasp
+of its known shape class (``--camera-pre-grasp`` to let vision choose). It runs once with 2 workers and once
 with 1 (or, with ``--baseline-trials N``, the 1-worker baseline runs only
 the first N trials of the same sweep, to save time); it prints both
 throughputs, their ratio, and checks the two runs agree trial by trial.
@@ -44,6 +45,9 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="a small sweep (seconds to a few minutes)")
     parser.add_argument("--baseline-trials", type=int, default=None,
                         help="run the 1-worker baseline on only this many of the sweep's trials")
+    parser.add_argument("--out", type=Path, help="also write the 2-worker sweep's results here (CSV, table, figure)")
+    parser.add_argument("--camera-pre-grasp", action="store_true",
+                        help="let the camera choose the pre-grasp (default: the object's known shape class)")
     args = parser.parse_args()
     if args.quick:
         objects, reps, oscillations, step, coarse = ("tea_cup", "can"), 2, 1, 40.0, 8
@@ -51,11 +55,19 @@ def main() -> int:
         objects, reps, oscillations, step, coarse = STUDY_OBJECTS, 10, None, 10.0, 16
     config = PerturbationConfig(
         tasks=[REPO / task_file_for(o) for o in objects], fingertips=("biotac_sp", "wts_ft"), reps=reps,
-        step_g=step, coarse_steps=coarse, oscillations=oscillations, max_g=1500.0)
+        step_g=step, coarse_steps=coarse, oscillations=oscillations, max_g=1500.0,
+        known_pre_grasp=not args.camera_pre_grasp)
 
     two, wall2 = sweep(config, 2)
     n2 = len(two.records)
     print(f"2 workers: {n2} trials in {wall2:.1f} s = {n2 / wall2:.2f} trials/s")
+    if args.out:
+        from app.experiments.perturbation import write_outputs
+
+        write_outputs(args.out, two, {"bench": "full" if not args.quick else "quick", "reps": reps, "step_g": step,
+                                      "coarse_steps": coarse, "workers": 2, "wall_s": round(wall2, 1),
+                                      "known_pre_grasp": not args.camera_pre_grasp})
+        print(f"results written to {args.out}")
     if args.baseline_trials:
         # The same trials, serially: re-run the first N records' trials in this process.
         from app.experiments.perturbation import _prepare, _trials_for
