@@ -172,3 +172,8 @@ def test_known_pre_grasp_replaces_auto_with_the_objects_class(tmp_path: Path) ->
     assert seen[0]["task.pre_grasp"] == doc.pre_grasp_for(doc.object.shape_class)
     plain = pert._prepare(config(tasks=[TASKS / "tea_cup.yaml"], fingertips=["wts_ft"], max_g=260))[1]
     assert "task.pre_grasp" not in plain[str(TASKS / "tea_cup.yaml")]
+
+
+def test_the_same_object_twice_is_bad_input() -> None:
+    with pytest.raises(ValueError, match="already in this sweep"):
+        run_perturbation(config(tasks=[TASKS / "can_850g.yaml", TASKS / "can_850g.yaml"]), progress=False)

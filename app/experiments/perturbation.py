@@ -135,6 +135,8 @@ def _prepare(config: PerturbationConfig) -> tuple[list[Combo], dict[str, dict[st
         backends.add(doc.task.backend.value)
         overrides_of[str(path)] = overrides
         for tip in config.fingertips:
+            if any((c.object, c.fingertip) == (doc.task.object, tip) for c in combos):
+                raise ValueError(f"{path}: the {doc.task.object} with {tip} is already in this sweep")
             load_task(path, overrides={**overrides, "task.fingertip": tip})  # the fingertip profile exists
             search = MassSearch(doc.object.empty_mass_g, config.step_g, max(config.max_g, doc.object.empty_mass_g),
                                 coarse_steps=config.coarse_steps,
