@@ -100,7 +100,7 @@ def test_outputs_hold_every_trial_and_the_published_comparison(tmp_path: Path) -
     with (tmp_path / "trials.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == len(result.records)
-    assert {"object", "fingertip", "level", "seed", "outcome", "max_slip_mm"} <= set(rows[0])
+    assert {"object", "fingertip", "mass_g", "seed", "outcome", "max_slip_mm"} <= set(rows[0])
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["partial"] is False
     can_bt = next(r for r in summary["results"] if r["object"] == "can" and r["fingertip"] == "biotac_sp")

@@ -72,7 +72,7 @@ def test_summary_fits_per_fingertip_and_orders_onset_and_drop(tmp_path: Path) ->
     with (tmp_path / "trials.csv").open() as fh:
         csv_rows = list(csv.DictReader(fh))
     assert len(csv_rows) == 2 * 17 + 2 * 9  # every level reached, including the one it dropped at
-    assert {"fingertip", "level", "seed", "max_slip_mm", "outcome"} <= set(csv_rows[0])
+    assert {"fingertip", "force_n", "seed", "max_slip_mm", "outcome"} <= set(csv_rows[0])
     assert json.loads((tmp_path / "summary.json").read_text())["partial"] is False
 
 

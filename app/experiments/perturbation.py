@@ -288,7 +288,7 @@ def summarise(result: PerturbationResult) -> dict[str, Any]:
 def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str, Any]) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     data = summarise(result)
-    report.write_trials_csv(out_dir / "trials.csv", result.records)
+    report.write_trials_csv(out_dir / "trials.csv", result.records, "mass_g")
     table = report.markdown_table(
         ["object", "fingertip", "held (g)", "first fail (g)", "published (g)", "measured/published",
          "monotonic", "verdicts"],

@@ -64,14 +64,18 @@ def markdown_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str
     return "\n".join(lines)
 
 
-def write_trials_csv(path: Path, records: Sequence[TrialRecord]) -> None:
-    """Every trial, one row, in a stable order (object, fingertip, level, rep)."""
-    rows = [r.row() for r in sorted(records, key=lambda r: r.key)]
+def write_trials_csv(path: Path, records: Sequence[TrialRecord], level_name: str = "level") -> None:
+    """Every trial, one row, in a stable order (object, fingertip, level, rep); the level column is
+    named for what it is (``mass_g``, ``force_n``, ``speed_mm_s``)."""
+    rows = []
+    for r in sorted(records, key=lambda r: r.key):
+        row = r.row()
+        rows.append({(level_name if k == "level" else k): v for k, v in row.items()})
     fields: list[str] = []
     for row in rows:
         fields += [k for k in row if k not in fields]
     if not fields:
-        fields = ["experiment", "object", "fingertip", "level", "rep", "seed", "outcome", "max_slip_mm"]
+        fields = ["experiment", "object", "fingertip", level_name, "rep", "seed", "outcome", "max_slip_mm"]
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()

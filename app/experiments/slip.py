@@ -190,7 +190,7 @@ def expand_rows(result: SlipResult) -> list[TrialRecord]:
 def write_outputs(out_dir: Path, result: SlipResult, settings: dict[str, Any]) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     data = summarise(result)
-    report.write_trials_csv(out_dir / "trials.csv", expand_rows(result))
+    report.write_trials_csv(out_dir / "trials.csv", expand_rows(result), "force_n")
     table = report.markdown_table(
         ["fingertip", "pulls", "slip onset (N, median)", "dropped at (N, median)", "max slip (mm)",
          "fit slip(F) = c2·F² + c1·F + c0", "R²", "graded?", "published"],

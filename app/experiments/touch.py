@@ -118,7 +118,7 @@ def write_outputs(out_dir: Path, result: TouchResult, settings: dict[str, Any]) 
     data = summarise(result)
     sponges = {(r.extra.get("modulus_kpa"), r.extra.get("patch_stiffness_n_mm")) for r in result.records
                if r.extra.get("modulus_kpa") is not None}
-    report.write_trials_csv(out_dir / "trials.csv", result.records)
+    report.write_trials_csv(out_dir / "trials.csv", result.records, "speed_mm_s")
     table = report.markdown_table(
         ["fingertip", "push (mm/s)", "detected / pushes", "deformation at detection (mm, mean ± sd)", "min (mm)",
          "published (mm)", "measured/published", "force at detection (N)"],
