@@ -136,6 +136,11 @@ class Hand(ABC):
     def is_moving(self) -> bool:
         """True while any joint is still travelling to its target."""
 
+    def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
+        """Clamp every later target to these per-joint limits (Maestro units), as a
+        safety net under the controller's own clamping. Backends that cannot
+        over-squeeze (simulation, stubs) may ignore it."""
+
     def fault(self) -> str | None:
         """A description of a controller fault (error bits, lost port), or None."""
         return None

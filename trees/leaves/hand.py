@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from drivers.base import FINGERS, Hand
+from drivers.base import FINGERS, MAESTRO_MAX, MAESTRO_MIN, Hand
 from trees.leaves.device_action import DeviceAction
 from trees.numerics.controller import GraspCommand, control_step, initial_command
 
@@ -32,6 +32,7 @@ class MoveHand(DeviceAction):
 
     def on_start(self) -> None:
         targets = np.asarray(self.targets(), dtype=np.float64)
+        self.hand.set_limits(np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX)))
         self.hand.set_targets(targets)
         self.state.targets = targets
         self.state.command = None  # a new hand shape: nothing is held any more
@@ -52,6 +53,7 @@ class _Closing(DeviceAction):
 
     def on_start(self) -> None:
         self._limits = self.limits()
+        self.hand.set_limits(self._limits.s_min, self._limits.s_max)
         if self.state.command is not None:
             self.command = self.state.command  # carry what closing latched into the guard
         else:
