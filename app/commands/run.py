@@ -10,6 +10,7 @@ from typing import Any
 from app.progress import PhaseProgress
 from app.runner import RunOptions, RunResult, run_task
 from app.task_loader import load_task
+from drivers.base import FINGERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,6 +61,26 @@ def format_summary(r: RunResult) -> str:
         end = p["end_s"] if p["end_s"] is not None else r.sim_time_s
         lines.append(f"  {p['name']:<10} {p['start_s']:7.2f} s .. {end:7.2f} s  ({end - p['start_s']:.2f} s)")
     lines.append("contacts")
-    for e in r.contact_events:
-        lines.append(f"  {e['time_s']:7.2f} s  {e['finger']:<6} {'made' if e['made'] else 'lost'}")
+    lines += contact_lines(r.contact_events)
     return "\n".join(lines)
+
+
+def contact_lines(events: list[dict[str, Any]], listed: int = 4) -> list[str]:
+    """Per finger: when contact was made and lost; long flickers are summarised."""
+    out = []
+    for finger in FINGERS:
+        mine = [e for e in events if e["finger"] == finger]
+        if not mine:
+            out.append(f"  {finger:<6} never touched")
+            continue
+        shown = mine if len(mine) <= 2 * listed else mine[:listed] + mine[-listed:]
+        text = ", ".join(f"{'made' if e['made'] else 'lost'} {e['time_s']:.2f} s" for e in shown[:listed])
+        if len(shown) < len(mine):
+            hidden = mine[listed:-listed]
+            text += (f", ... {len(hidden)} more changes {hidden[0]['time_s']:.2f}-{hidden[-1]['time_s']:.2f} s"
+                     " (re-closing after a loss) ...")
+        if len(shown) > listed:
+            text += ", " + ", ".join(f"{'made' if e['made'] else 'lost'} {e['time_s']:.2f} s"
+                                     for e in shown[listed:])
+        out.append(f"  {finger:<6} {text}")
+    return out
