@@ -211,6 +211,119 @@ class TaskSpec(Strict):
     seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
 
 
+# --- simulated world (backend `sim`): library/materials.yaml and library/sim.yaml ---
+
+Positive = Annotated[float, Field(gt=0)]
+Counts = Annotated[float, Field(ge=0, le=4095)]
+
+
+class Friction(Strict):
+    mu: Annotated[float, Field(gt=0, le=3, description="Coulomb friction coefficient")]
+    source: Annotated[str, Field(min_length=1, description="a public source, or 'calibrated; ...'")]
+
+
+class MaterialsSpec(Strict):
+    """Friction of each surface (skin, hand, table) against each object material."""
+
+    friction: dict[str, dict[str, Friction]]
+
+
+class SimPhysics(Strict):
+    timestep_s: Annotated[float, Field(gt=0, le=0.01)]
+    integrator: Literal["discrete", "euler", "implicit", "implicitfast", "rk4"]
+    cone: Literal["elliptic", "pyramidal"]
+    noslip_iterations: Annotated[int, Field(ge=0, le=50)]
+    solver_iterations: Annotated[int, Field(ge=1, le=500)]
+    contact_solref: Annotated[list[float], Field(min_length=2, max_length=2)]
+    contact_solimp: Annotated[list[float], Field(min_length=5, max_length=5)]
+    deformable_solref: Annotated[list[float], Field(min_length=2, max_length=2)]
+    deformable_solimp: Annotated[list[float], Field(min_length=5, max_length=5)]
+
+
+class SimWorld(Strict):
+    table_top_z_m: float
+    grasp_region_xy_m: Annotated[list[float], Field(min_length=2, max_length=2)]
+    grasp_height_m: Positive
+    placement_offset_mm: Annotated[float, Field(ge=0, le=50)]
+    placement_yaw_deg: Annotated[float, Field(ge=0, le=45)]
+    drop_below_table_m: Annotated[float, Field(ge=0)]
+
+
+class SimHand(Strict):
+    proximal_range_rad: Positive
+    distal_range_rad: Positive
+    servo_stiffness_nm_per_rad: Positive
+    servo_damping_nms_per_rad: Positive
+    torque_limit_nm: Annotated[list[Positive], Field(min_length=2, max_length=2)]
+    armature_kgm2: Positive
+    feedback_slope: float
+    feedback_intercept: float
+    feedback_noise_raw: Annotated[float, Field(ge=0)]
+    link_mass_g: Positive
+
+
+class SimBiotac(Strict):
+    skin: str
+    mass_g: Positive
+    skin_stiffness_n_per_mm: Positive
+    skin_travel_mm: Positive
+    skin_damping_ns_per_m: Positive
+    patch_radius_mm: Positive
+    electrode_rest_counts: Annotated[list[Counts], Field(min_length=2, max_length=2)]
+    electrode_floor_counts: Counts
+    electrode_saturation_n: Positive
+    electrode_spread_mm: Positive
+    electrode_noise_counts: Annotated[float, Field(ge=0)]
+    pdc_rest_counts: Counts
+    pdc_counts_per_n: Positive
+    pdc_knee_n: Positive
+    pdc_counts_per_n_above_knee: Annotated[float, Field(ge=0)]
+    pdc_noise_counts: Annotated[float, Field(ge=0)]
+    pac_rest_counts: Counts
+    pac_counts_per_n_s: Annotated[float, Field(ge=0)]
+    pac_slip_counts_per_m_s: Annotated[float, Field(ge=0)]
+    pac_noise_counts: Annotated[float, Field(ge=0)]
+    tdc_rest_counts: Counts
+    tac_rest_counts: Counts
+    tdc_counts_per_k: Annotated[float, Field(ge=0)]
+    tac_counts_per_k_s: Annotated[float, Field(ge=0)]
+    thermal_noise_counts: Annotated[float, Field(ge=0)]
+    skin_start_temp_c: float
+    ambient_temp_c: float
+    contact_heat_rate_per_s: Annotated[float, Field(ge=0)]
+    core_heat_rate_per_s: Annotated[float, Field(ge=0)]
+
+
+class SimWts(Strict):
+    skin: str
+    mass_g: Positive
+    size_mm: Annotated[list[Positive], Field(min_length=3, max_length=3)]
+    skin_stiffness_n_per_mm: Positive
+    skin_travel_mm: Positive
+    skin_damping_ns_per_m: Positive
+    patch_radius_mm: Positive
+    cell_pitch_mm: Positive
+    cell_threshold_kpa: Annotated[float, Field(ge=0)]
+    cell_counts_per_kpa: Positive
+    cell_spread_mm: Positive
+    face_angle_deg: Annotated[float, Field(gt=0, lt=90)]
+    cell_noise_counts: Annotated[float, Field(ge=0)]
+
+
+class SimFingertips(Strict):
+    biotac_sp: SimBiotac
+    wts_ft: SimWts
+
+
+class SimSpec(Strict):
+    """Physics and sensor-model settings of the simulated world."""
+
+    physics: SimPhysics
+    world: SimWorld
+    hand: SimHand
+    fingertips: SimFingertips
+
+
 class Document(Strict):
     """A whole task file with its includes merged in."""
 
@@ -220,6 +333,8 @@ class Document(Strict):
     fingertips: dict[FingertipKind, FingertipProfile]
     robot: RobotSpec
     task: TaskSpec
+    materials: MaterialsSpec | None = None
+    sim: SimSpec | None = None
 
     @property
     def object(self) -> ObjectSpec:

@@ -5,6 +5,8 @@ include:
   - library/pre_grasps.yaml
   - library/fingertips.yaml
   - library/robot.yaml
+  - library/materials.yaml
+  - library/sim.yaml
 task:
   name: can_850g
   object: can

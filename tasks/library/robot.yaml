@@ -16,9 +16,12 @@ robot:
     move_timeout_s: 30
   poses:
     home: [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
-    pick_up: [0.0, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
-    lift: [0.0, -0.55, 0.0, 1.35, 0.0, 0.77, 3.3161]
-    drop_off: [0.6, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
+    # pick_up / lift / drop_off: computed by drivers.sim.poses (FK + IK of the
+    # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
+    # checks they still match. On the real robot, re-teach them for your table.
+    pick_up: [0.1631, -0.0387, -0.0156, 1.3291, 0.1691, -1.2917, 3.2849]
+    lift: [0.1974, -0.3823, -0.0669, 1.585, 0.185, -1.197, 3.3109]
+    drop_off: [-0.1499, -0.0605, -0.2014, 1.4639, -0.1604, -1.4365, 3.5414]
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20

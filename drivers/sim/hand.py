@@ -1,0 +1,116 @@
+"""The simulated AR10: Maestro pulse ramps driving stiff, force-limited joint servos.
+
+Chain of a real joint: the Maestro moves its output pulse toward the target
+at most ``speed`` units per 10 ms, changing that rate by at most
+``acceleration`` units per 10 ms per 80 ms (Pololu's definitions), and the
+linear servo drives the joint to the angle its pulse encodes. The servo is a
+lead screw: it cannot be back-driven, so it is modelled as a stiff position
+servo (``servo_stiffness_nm_per_rad``) whose torque saturates at the stall
+torque; holding the measured position therefore keeps whatever squeeze is
+already in a soft fingertip.
+
+Pulse ↔ angle: 7950 (open) is 0 rad and 4200 the joint's full range, linear.
+Feedback: the joint's potentiometer reads ``raw = (u − intercept) / slope``
+(10-bit, with noise), and ``positions()`` maps raw back with the published
+calibration form ``u = intercept + slope · raw`` — so readings carry the
+same ≈ 6-unit quantisation as the real hand's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.base import MAESTRO_MAX, MAESTRO_MIN, Hand
+from drivers.errors import DriverError
+
+MAESTRO_UPDATE_S = 0.01
+"""Period at which the Maestro moves its pulse toward the target."""
+_SPAN = MAESTRO_MAX - MAESTRO_MIN
+
+
+class SimHand(Hand):
+    """Six joints of the simulated AR10 (``HAND_JOINTS`` order, Maestro units)."""
+
+    def __init__(self, ranges_rad: np.ndarray, feedback_slope: float, feedback_intercept: float,
+                 feedback_noise_raw: float, rng: np.random.Generator, start: np.ndarray,
+                 speed: int, acceleration: int) -> None:
+        self._ranges = np.asarray(ranges_rad, dtype=float)
+        self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
+        self._noise = float(feedback_noise_raw)
+        self._rng = rng
+        self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
+        self._pulse = self._targets.copy()
+        self._rate = np.zeros(6)
+        self._speed, self._accel = 0, 0
+        self.set_speed(speed, acceleration)
+        self._joint_angles = self.units_to_angle(self._pulse)
+        self._joint_speeds = np.zeros(6)
+        self._closed = False
+
+    # --- Hand interface -------------------------------------------------
+    def set_targets(self, targets: np.ndarray) -> None:
+        t = np.asarray(targets, dtype=float)
+        if t.shape != (6,) or not np.all(np.isfinite(t)):
+            raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
+        self._targets = np.clip(np.round(t), MAESTRO_MIN, MAESTRO_MAX)
+
+    def targets(self) -> np.ndarray:
+        return self._targets.copy()
+
+    def positions(self) -> np.ndarray:
+        units = self.angle_to_units(self._joint_angles)
+        raw = (units - self._intercept) / self._slope
+        raw = np.clip(np.round(raw + self._rng.normal(0.0, self._noise, 6)), 0, 1023)
+        return self._intercept + self._slope * raw
+
+    def set_speed(self, speed: int, acceleration: int) -> None:
+        if not (0 <= int(speed) <= 16383 and 0 <= int(acceleration) <= 255):
+            raise DriverError(f"sim hand: speed {speed} / acceleration {acceleration} out of range")
+        self._speed, self._accel = int(speed), int(acceleration)
+
+    def is_moving(self) -> bool:
+        return bool(np.any(self._pulse != self._targets) or np.any(np.abs(self._joint_speeds) > 0.05))
+
+    def close(self) -> None:
+        self._closed = True
+
+    # --- simulation side ------------------------------------------------
+    def units_to_angle(self, units: np.ndarray) -> np.ndarray:
+        return (MAESTRO_MAX - np.asarray(units, dtype=float)) / _SPAN * self._ranges
+
+    def angle_to_units(self, angle: np.ndarray) -> np.ndarray:
+        return MAESTRO_MAX - np.asarray(angle, dtype=float) / self._ranges * _SPAN
+
+    def update_pulse(self) -> np.ndarray:
+        """One Maestro update (10 ms): move the pulses, return the servo set points (rad)."""
+        err = self._targets - self._pulse
+        if self._speed == 0:
+            self._pulse = self._targets.copy()
+            self._rate[:] = 0.0
+        else:
+            vmax = float(self._speed)  # units per 10 ms
+            if self._accel == 0:
+                rate = np.clip(err, -vmax, vmax)
+            else:
+                dv = self._accel / 8.0  # units per 10 ms, per 10 ms
+                # The fastest rate that can still stop at the target, then the
+                # acceleration limit on how far the rate may change this update.
+                stop_rate = np.sign(err) * np.sqrt(2.0 * dv * np.abs(err))
+                wanted = np.clip(stop_rate, -vmax, vmax)
+                rate = np.clip(wanted, self._rate - dv, self._rate + dv)
+                rate = np.where(np.abs(rate) > np.abs(err), err, rate)
+            self._rate = rate
+            self._pulse = self._pulse + rate
+            done = np.abs(self._targets - self._pulse) < 0.5
+            self._pulse[done] = self._targets[done]
+            self._rate[done] = 0.0
+        return self.units_to_angle(self._pulse)
+
+    def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
+        """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
+        self._joint_angles = np.asarray(angles, dtype=float).copy()
+        self._joint_speeds = np.asarray(speeds, dtype=float).copy()
+
+    @property
+    def pulse(self) -> np.ndarray:
+        return self._pulse.copy()

@@ -1,0 +1,53 @@
+"""Compute the task's arm poses from the world layout (FK + numeric IK).
+
+``pick_up`` puts the open hand's grasp centre on the axis of an object
+standing at the table's grasp region, ``grasp_height_m`` above the table,
+fingers pointing away from the robot and the palm facing +y (the hand
+comes from the robot's side of the object, so the joint-space move from
+``home`` never sweeps through it); ``lift`` is the same hand 15 cm higher;
+``drop_off`` sets the object down 25 cm to the right and 5 cm nearer.
+tests/test_sim_poses.py checks that tasks/library/robot.yaml holds these.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from drivers.sim import sawyer, world
+
+HAND_ROTATION = np.column_stack([(1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)])
+"""Hand frame in the arm base frame for the side grasp: fingers +x, palm normal +y."""
+LIFT_M = 0.15
+DROP_OFFSET_M = np.array([-0.05, -0.25])
+
+
+def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """Grasp-centre positions (m, arm base frame) of each computed pose."""
+    w = document["sim"]["world"]
+    x, y = w["grasp_region_xy_m"]
+    z = w["table_top_z_m"] + w["grasp_height_m"]
+    return {
+        "pick_up": np.array([x, y, z]),
+        "lift": np.array([x, y, z + LIFT_M]),
+        "drop_off": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + 0.003]),
+    }
+
+
+def compute_poses(document: Mapping[str, Any]) -> dict[str, list[float]]:
+    """Joint angles (rad) of ``pick_up``, ``lift`` and ``drop_off``: each solved from
+    the previous one so the moves between them stay short in joint space."""
+    arm = document["robot"]["arm"]
+    limits = np.array([arm["limits_rad"][f"right_j{i}"] for i in range(7)], dtype=float)
+    # A seed with the forearm level and the elbow up: IK from it lands on the
+    # branch whose move from home is collision-free (checked in tests).
+    seed = np.array([0.17, -0.05, -0.03, 1.39, 0.17, -1.34, 3.29])
+    tool = world.hand_tool()
+    out: dict[str, list[float]] = {}
+    for name, target in grasp_targets(document).items():
+        q = sawyer.inverse(target, HAND_ROTATION, seed, limits, tool)
+        out[name] = [round(float(v), 4) for v in q]
+        seed = q
+    return out

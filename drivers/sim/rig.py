@@ -1,0 +1,290 @@
+"""The ``sim`` backend: a MuJoCo world behind the same device interfaces as the robot.
+
+``open_rig`` builds the world for the task (``drivers.sim.world``), places
+the object at the grasp region with a seeded offset, and returns a ``Rig``
+whose ``advance(dt)`` steps physics by ``dt`` of simulated time. While time
+passes the fingertips' frames are produced at their device rates (BioTac SP
+≈ 81.5 frames/s with 27 PAC samples each, WTS-FT 400 frames/s) and queued
+for ``poll()``; the hand's Maestro ramps update every 10 ms; the arm's
+planned motion is written into the kinematic chain at every event. All
+randomness (placement, sensor and feedback noise) comes from generators
+spawned from the task seed, so the same seed gives the same run.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from drivers.base import (
+    ARM_JOINTS,
+    FINGERS,
+    FingertipKind,
+    GroundTruth,
+    Imu,
+    ImuSample,
+    ObjectTracker,
+    Rig,
+)
+from drivers.clock import ManualClock
+from drivers.errors import DriverError
+from drivers.registry import RigSpec
+from drivers.sim import biotac, wts
+from drivers.sim.arm import SimArm
+from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
+from drivers.sim.skin import FrameQueue, read_skins
+from drivers.sim.world import WorldHandles, build_world
+
+log = logging.getLogger(__name__)
+
+SETTLE_S = 0.2
+"""Physics run before t = 0 so the object rests on the table when the task starts."""
+
+
+class SimWorld:
+    """The stepped MuJoCo world and the drivers that read and drive it."""
+
+    def __init__(self, document: Mapping[str, Any], kind: FingertipKind, seed: int,
+                 extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None) -> None:
+        self.document = document
+        self.kind = kind
+        streams = np.random.SeedSequence(seed).spawn(8)
+        self._rng = [np.random.default_rng(s) for s in streams]
+        sim = document["sim"]
+        self.cfg = sim
+        w = sim["world"]
+        if object_xy_yaw is None:
+            object_xy_yaw = self._placement(w, self._rng[0])
+        self.model, self.h, self.spec = build_world(document, kind, object_xy_yaw, extra_bodies)
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        robot = document["robot"]
+        arm = robot["arm"]
+        limits = np.array([arm["limits_rad"][j] for j in ARM_JOINTS], dtype=float)
+        home = np.asarray(robot["poses"]["home"], dtype=float)
+        self.time_s = 0.0
+        self.arm = SimArm(home, limits, np.asarray(arm["max_speed_rad_s"], float), lambda: self.time_s)
+        hand_cfg = sim["hand"]
+        ranges = np.tile([hand_cfg["proximal_range_rad"], hand_cfg["distal_range_rad"]], 3)
+        self.hand = SimHand(ranges, hand_cfg["feedback_slope"], hand_cfg["feedback_intercept"],
+                            hand_cfg["feedback_noise_raw"], self._rng[1], np.asarray(robot["hand"]["open"]),
+                            robot["hand"]["speed"], robot["hand"]["acceleration"])
+        self.fingertips = {f: FrameQueue(f, kind) for f in FINGERS}
+        tips = sim["fingertips"]
+        if kind == FingertipKind.BIOTAC_SP:
+            self._models: list[Any] = [biotac.BiotacModel(tips["biotac_sp"], self._rng[2 + i])
+                                       for i in range(3)]
+            self.frame_s = biotac.FRAME_S
+        else:
+            self._models = [wts.WtsModel(tips["wts_ft"], self._rng[2 + i]) for i in range(3)]
+            self.frame_s = wts.FRAME_S
+        self._next_frame = self.frame_s
+        self._next_pulse = 0.0
+        self._closed = False
+        self._start_state()
+
+    @staticmethod
+    def _placement(w: Mapping[str, Any], rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        radius = w["placement_offset_mm"] / 1000.0 * np.sqrt(rng.uniform())
+        angle = rng.uniform(0, 2 * np.pi)
+        xy = np.asarray(w["grasp_region_xy_m"], float) + radius * np.array([np.cos(angle), np.sin(angle)])
+        yaw = np.deg2rad(rng.uniform(-w["placement_yaw_deg"], w["placement_yaw_deg"]))
+        return xy, float(yaw)
+
+    def _start_state(self) -> None:
+        d, h = self.data, self.h
+        q, _ = self.arm.state_at(0.0)
+        d.qpos[h.arm_qpos] = q
+        angles = self.hand.units_to_angle(self.hand.pulse)
+        d.qpos[h.hand_qpos] = angles
+        d.ctrl[h.hand_actuators] = angles
+        mujoco.mj_forward(self.model, d)
+        for _ in range(int(round(SETTLE_S / self.dt))):
+            self._write_arm(0.0, self.dt)
+            mujoco.mj_step(self.model, d)
+        d.time = 0.0
+        self._observe_hand()
+
+    # --- stepping -------------------------------------------------------
+    def _write_arm(self, t: float, span: float) -> None:
+        """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
+        q0, _ = self.arm.state_at(t)
+        q1, _ = self.arm.state_at(t + span)
+        self.data.qpos[self.h.arm_qpos] = q0
+        self.data.qvel[self.h.arm_dof] = (q1 - q0) / span
+
+    def _observe_hand(self) -> None:
+        d, h = self.data, self.h
+        self.hand.observe(d.qpos[h.hand_qpos], d.qvel[h.hand_dof])
+
+    def advance(self, dt_s: float) -> None:
+        """Run physics for ``dt_s`` of simulated time, producing every frame that falls due."""
+        if self._closed:
+            raise DriverError("sim: the rig is closed")
+        if dt_s < 0:
+            raise DriverError(f"sim: cannot advance by {dt_s} s")
+        end = self.time_s + dt_s
+        while True:
+            event = min(self._next_frame, self._next_pulse)
+            if event > end + 1e-12:
+                break
+            if self._next_pulse <= self._next_frame:
+                self._step_until(event)
+                self.data.ctrl[self.h.hand_actuators] = self.hand.update_pulse()
+                self._next_pulse += MAESTRO_UPDATE_S
+                continue
+            self._step_until(event)
+            self._emit_frames()
+            self._next_frame += self.frame_s
+        self._step_until(end)
+        self._observe_hand()
+
+    def _step_until(self, t: float) -> None:
+        """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
+        n = int(np.floor((t - self.data.time) / self.dt + 0.5))
+        if n > 0:
+            self._write_arm(self.data.time, n * self.dt)
+            mujoco.mj_step(self.model, self.data, nstep=n)
+        self.time_s = max(self.time_s, t)
+
+    def _emit_frames(self) -> None:
+        t = self._next_frame
+        skins = read_skins(self.model, self.data, self.h.skin_geoms, self.h.skin_bodies,
+                           with_slip=self.kind == FingertipKind.BIOTAC_SP)
+        for finger, model, contacts in zip(FINGERS, self._models, skins, strict=True):
+            if self.kind == FingertipKind.BIOTAC_SP:
+                values = model.frame(contacts, self.frame_s)
+            else:
+                values = model.frame(contacts)
+            self.fingertips[finger].push(values, t)
+
+    def close(self) -> None:
+        self._closed = True
+
+    # --- ground truth ---------------------------------------------------
+    def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        return d.site_xpos[self.h.grasp_site].copy(), d.site_xmat[self.h.grasp_site].reshape(3, 3).copy()
+
+    def object_pos(self) -> np.ndarray:
+        return self.data.xpos[self.h.object_body].copy()
+
+    def hand_touches_object(self) -> bool:
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
+        hand = np.array([g for gs in self.h.finger_geoms.values() for g in gs]
+                        + [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")])
+        obj = np.array(self.h.object_geoms)
+        a, b = np.isin(geom[:, 0], hand), np.isin(geom[:, 1], hand)
+        oa, ob = np.isin(geom[:, 0], obj), np.isin(geom[:, 1], obj)
+        return bool(np.any((a & ob) | (b & oa)))
+
+    def object_on_table(self) -> bool:
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
+        obj = np.array(self.h.object_geoms)
+        t = self.h.table_geom
+        return bool(np.any((np.isin(geom[:, 0], obj) & (geom[:, 1] == t))
+                           | (np.isin(geom[:, 1], obj) & (geom[:, 0] == t))))
+
+
+class SimImu(Imu):
+    """Yaw and pitch of the back of the hand: the finger axis's heading and elevation."""
+
+    def __init__(self, world: SimWorld, noise_rad: float, rng: np.random.Generator) -> None:
+        self._world = world
+        self._noise = noise_rad
+        self._rng = rng
+
+    def read(self) -> ImuSample:
+        d = self._world.data
+        axis = d.site_xmat[self._world.h.imu_site].reshape(3, 3)[:, 0]
+        yaw = float(np.arctan2(axis[1], axis[0]))
+        pitch = float(np.arctan2(axis[2], np.hypot(axis[0], axis[1])))
+        n = self._rng.normal(0.0, self._noise, 2)
+        return ImuSample(self._world.time_s, yaw + float(n[0]), pitch + float(n[1]))
+
+
+class SimTracker(ObjectTracker):
+    """Slip of the object in the hand frame, and whether it left the hand."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self._world = world
+        self._zero: np.ndarray | None = None
+        self._max_slip = 0.0
+
+    def _object_in_hand(self) -> np.ndarray:
+        pos, rot = self._world.hand_pose()
+        return rot.T @ (self._world.object_pos() - pos)
+
+    def mark_grasp_closed(self) -> None:
+        self._zero = self._object_in_hand()
+        self._max_slip = 0.0
+
+    def read(self) -> GroundTruth:
+        w = self._world
+        if self._zero is None:
+            return GroundTruth(0.0, False, {"marked": False})
+        rel = self._object_in_hand()
+        slip = float(np.linalg.norm(rel - self._zero) * 1000.0)
+        self._max_slip = max(self._max_slip, slip)
+        touching = w.hand_touches_object()
+        table_z = w.cfg["world"]["table_top_z_m"]
+        low = w.object_pos()[2] < table_z - w.cfg["world"]["drop_below_table_m"]
+        away = np.linalg.norm(w.object_pos() - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
+        dropped = bool(low or (not touching and (away or w.object_on_table())))
+        return GroundTruth(slip, dropped, {"marked": True, "max_slip_mm": self._max_slip,
+                                           "touching": touching, "object_pos_m": w.object_pos().tolist()})
+
+
+def _camera(world: SimWorld) -> Any:
+    """The top camera over the table, when ``drivers.sim.camera`` is available."""
+    try:
+        from drivers.sim.camera import SimTopCamera  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:
+        return None
+    try:
+        return SimTopCamera(world.model, world.data)
+    except Exception as exc:  # noqa: BLE001 - a camera failure must not stop a grasp-only run
+        log.warning("sim: top camera unavailable: %s", exc)
+        return None
+
+
+def open_world(spec: RigSpec, extra_bodies: str = "",
+               object_xy_yaw: tuple[np.ndarray, float] | None = None) -> tuple[Rig, SimWorld]:
+    """The rig and the world behind it (tests and benches look at the world)."""
+    if spec.document.get("sim") is None:
+        raise DriverError("sim backend: the task has no `sim` section (include library/sim.yaml)")
+    world = SimWorld(spec.document, FingertipKind(spec.fingertip), spec.seed, extra_bodies, object_xy_yaw)
+    clock = ManualClock()
+
+    def advance(dt_s: float) -> None:
+        world.advance(dt_s)
+        clock.set(world.time_s)
+
+    rig = Rig(
+        backend="sim",
+        clock=clock,
+        fingertips=dict(world.fingertips),
+        hand=world.hand,
+        arm=world.arm,
+        camera=_camera(world),
+        imu=SimImu(world, noise_rad=np.deg2rad(0.05), rng=world._rng[6]),
+        tracker=SimTracker(world),
+        advance_fn=advance,
+        close_fn=world.close,
+    )
+    return rig, world
+
+
+def open_rig(spec: RigSpec) -> Rig:
+    """Build the simulated rig for ``spec`` (registered as backend ``sim``)."""
+    return open_world(spec)[0]

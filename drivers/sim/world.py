@@ -1,0 +1,408 @@
+"""Build the simulated world in code: table, Sawyer chain, AR10-like hand, fingertips, object.
+
+Arm: a *kinematic* chain. The seven Sawyer joints exist in MuJoCo (so the
+hand has a real velocity and friction sees a moving palm), but their motion
+is prescribed: ``drivers.sim.arm`` writes joint angles and velocities at
+every control event, and the links carry a huge armature and gravity
+compensation so that nothing the hand touches can push them off the planned
+path between events. This is cheap (no arm control loop at 500 Hz, no
+tuning), deterministic, and what a position-controlled industrial arm looks
+like from the hand; arm links have no collision geometry (only the hand
+touches the world), as the arm never comes near the table in the task.
+
+Hand frame H (body ``hand``, fixed to the Sawyer flange): x along the
+fingers (= flange z), z out of the palm (the palm normal), y across the
+fingers (index at +y, ring at −y). Index and ring stand at the palm's far
+edge, the thumb at its near edge leaning back, all three flexing toward +z,
+so that an object held in front of the palm is caged between the fingers and
+the thumb. In every finger's local frame, x runs along the finger, z is the
+palmar (touching) side and the joints flex about −y.
+
+Fingertip skins: each fingertip is a body on a short spring-loaded slide
+along its palmar normal, so the skin compliance is an explicit physical
+stiffness (N/mm, with a hard stop where the skin meets the core) instead of
+a constraint softness that MuJoCo would scale with the bodies' masses.
+Contacts between the skin and the object are explicit pairs carrying the
+skin × material friction of ``materials.yaml`` (and the softer contact of a
+deformable object); every other contact pair takes its friction from geom
+priority.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from drivers.base import FINGERS, HAND_JOINTS, FingertipKind
+from drivers.errors import DriverError
+from drivers.sim import biotac, sawyer, wts
+
+# Collision bitmasks: hand links (2) touch object and table, never each other;
+# skins (4) touch the table dynamically and the object only through explicit pairs.
+_WORLD = {"contype": 1, "conaffinity": 7}
+_HAND = {"contype": 2, "conaffinity": 0}
+_SKIN = {"contype": 4, "conaffinity": 0}
+
+PALM_HALF = (0.05, 0.035, 0.01)
+PALM_CENTRE_X = 0.08
+PROXIMAL_LEN, DISTAL_LEN = 0.045, 0.028
+PROXIMAL_R, DISTAL_R = 0.009, 0.008
+FINGER_BASES: dict[str, tuple[tuple[float, float, float], np.ndarray]] = {}
+THUMB_LEAN_RAD = np.deg2rad(40.0)
+
+
+def _finger_bases() -> dict[str, tuple[tuple[float, float, float], np.ndarray]]:
+    s, c = np.sin(THUMB_LEAN_RAD), np.cos(THUMB_LEAN_RAD)
+    thumb = np.column_stack([(-s, 0.0, c), (0.0, -1.0, 0.0), (c, 0.0, s)])
+    return {
+        "thumb": ((0.025, 0.0, 0.008), thumb),
+        "index": ((0.130, 0.018, 0.0), np.eye(3)),
+        "ring": ((0.130, -0.018, 0.0), np.eye(3)),
+    }
+
+
+FINGER_BASES.update(_finger_bases())
+GRASP_CENTRE_H = np.array([0.085, 0.0, 0.05])
+"""Where the open hand wants an object's axis, in H (m): in front of the palm."""
+HAND_IN_FLANGE = np.column_stack([(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)])
+"""H axes in the flange frame: fingers along the flange z, palm normal along flange x."""
+HAND_OFFSET_FLANGE = np.array([0.0, 0.0, 0.0])
+IMU_POS_H = np.array([0.08, 0.0, -0.022])
+
+
+def hand_tool() -> tuple[np.ndarray, np.ndarray]:
+    """The grasp centre as a tool frame of the flange, for ``sawyer.forward``/``inverse``."""
+    return HAND_OFFSET_FLANGE + HAND_IN_FLANGE @ GRASP_CENTRE_H, HAND_IN_FLANGE
+
+
+@dataclass
+class WorldHandles:
+    """Ids into the compiled model that the drivers need."""
+
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    hand_qpos: np.ndarray
+    hand_dof: np.ndarray
+    hand_actuators: np.ndarray
+    skin_qpos: np.ndarray
+    skin_dof: np.ndarray
+    skin_bodies: np.ndarray
+    skin_geoms: np.ndarray
+    finger_geoms: dict[str, list[int]]
+    hand_body: int
+    imu_site: int
+    grasp_site: int
+    object_body: int
+    object_geoms: list[int]
+    object_qpos: int
+    table_geom: int
+    object_height_m: float
+    object_half_extent_m: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _vec(v: Any) -> str:
+    return " ".join(f"{float(x):.6g}" for x in np.ravel(v))
+
+
+def _quat(rot: np.ndarray) -> str:
+    return _vec(sawyer.matrix_quat(rot))
+
+
+def _attrs(d: Mapping[str, Any]) -> str:
+    return " ".join(f'{k}="{v}"' for k, v in d.items())
+
+
+def _arm_xml(limits: np.ndarray) -> tuple[str, str]:
+    """Nested bodies of the seven Sawyer links, returned as (open tags, close tags)."""
+    opened = ['<body name="right_arm_base_link" gravcomp="1">',
+              '<geom type="cylinder" size="0.08 0.06" pos="0 0 0.06" contype="0" conaffinity="0" '
+              'group="1" rgba=".6 .1 .1 1"/>']
+    closing = ["</body>"]
+    for i, (xyz, rpy) in enumerate(sawyer.JOINT_ORIGINS):
+        lo, hi = limits[i]
+        opened.append(
+            f'<body name="right_l{i}" pos="{_vec(xyz)}" quat="{_quat(sawyer.rpy_matrix(rpy))}" gravcomp="1">'
+            f'<inertial pos="0 0 0" mass="0.05" diaginertia="1e-4 1e-4 1e-4"/>'
+            f'<joint name="right_j{i}" type="hinge" axis="0 0 1" range="{lo} {hi}" armature="1000" '
+            f'limited="true"/>'
+            f'<geom type="capsule" fromto="0 0 0 0 0 0.1" size="0.045" contype="0" conaffinity="0" '
+            f'group="1" rgba=".7 .1 .1 1"/>')
+        closing.append("</body>")
+    xyz, rpy = sawyer.FLANGE_ORIGIN
+    opened.append(f'<body name="right_hand" pos="{_vec(xyz)}" quat="{_quat(sawyer.rpy_matrix(rpy))}" '
+                  f'gravcomp="1">')
+    closing.append("</body>")
+    return "".join(opened), "".join(reversed(closing))
+
+
+def _fingertip_xml(finger: str, kind: FingertipKind, tips: Mapping[str, Any]) -> str:
+    """The skin body on its slide at the end of the distal link (local finger frame)."""
+    if kind == FingertipKind.BIOTAC_SP:
+        cfg = tips["biotac_sp"]
+        geom = (f'<geom name="{finger}_skin" type="ellipsoid" size="{_vec(biotac.SKIN_SEMI_AXES)}" '
+                f'pos="{_vec(biotac.SKIN_CENTRE)}" rgba=".9 .75 .6 1" {_attrs(_SKIN)} condim="4"/>')
+    else:
+        cfg = tips["wts_ft"]
+        length, width, thick = (x / 1000.0 for x in cfg["size_mm"])
+        geom = (f'<geom name="{finger}_skin" type="box" size="{length / 2} {width / 2} {thick / 2}" '
+                f'pos="{length / 2 - wts.INSET_X_M} 0 {thick / 2 - wts.INSET_Z_M}" rgba=".15 .15 .15 1" '
+                f'{_attrs(_SKIN)} condim="4"/>')
+    k = cfg["skin_stiffness_n_per_mm"] * 1000.0
+    travel = cfg["skin_travel_mm"] / 1000.0
+    mass = cfg["mass_g"] / 1000.0
+    return (
+        f'<body name="{finger}_tip" pos="{DISTAL_LEN} 0 0">'
+        f'<inertial pos="0.01 0 0" mass="{mass}" diaginertia="{mass * 2e-4} {mass * 2e-4} {mass * 2e-4}"/>'
+        f'<joint name="{finger}_skin" type="slide" axis="0 0 1" range="{-travel} 0" limited="true" '
+        f'stiffness="{k}" springref="0" damping="{cfg["skin_damping_ns_per_m"]}" armature="0.005"/>'
+        f'{geom}'
+        f'<site name="{finger}_skin_frame" pos="0 0 0" size="0.002"/>'
+        f'</body>')
+
+
+def _finger_xml(finger: str, kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, Any]) -> str:
+    pos, rot = FINGER_BASES[finger]
+    link_mass = hand["link_mass_g"] / 1000.0
+    arm = hand["armature_kgm2"]
+    damp = hand["servo_damping_nms_per_rad"]
+    ranges = (hand["proximal_range_rad"], hand["distal_range_rad"])
+    inertia = f'<inertial pos="0.02 0 0" mass="{link_mass}" diaginertia="5e-6 5e-6 5e-6"/>'
+    return (
+        f'<body name="{finger}_proximal" pos="{_vec(pos)}" quat="{_quat(rot)}">{inertia}'
+        f'<joint name="{finger}_proximal" type="hinge" axis="0 -1 0" range="-0.05 {ranges[0] + 0.05}" '
+        f'limited="true" armature="{arm}" damping="{damp}"/>'
+        f'<geom name="{finger}_proximal_link" type="capsule" fromto="0 0 0 {PROXIMAL_LEN} 0 0" '
+        f'size="{PROXIMAL_R}" rgba=".85 .85 .85 1" {_attrs(_HAND)}/>'
+        f'<body name="{finger}_distal" pos="{PROXIMAL_LEN} 0 0">{inertia}'
+        f'<joint name="{finger}_distal" type="hinge" axis="0 -1 0" range="-0.05 {ranges[1] + 0.05}" '
+        f'limited="true" armature="{arm}" damping="{damp}"/>'
+        f'<geom name="{finger}_distal_link" type="capsule" fromto="0 0 0 {DISTAL_LEN} 0 0" '
+        f'size="{DISTAL_R}" rgba=".85 .85 .85 1" {_attrs(_HAND)}/>'
+        f'{_fingertip_xml(finger, kind, tips)}'
+        f'</body></body>')
+
+
+def _hand_xml(kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, Any]) -> str:
+    fingers = "".join(_finger_xml(f, kind, hand, tips) for f in FINGERS)
+    return (
+        f'<body name="hand" pos="{_vec(HAND_OFFSET_FLANGE)}" quat="{_quat(HAND_IN_FLANGE)}" gravcomp="1">'
+        f'<inertial pos="0.07 0 -0.01" mass="0.9" diaginertia="2e-3 2e-3 2e-3"/>'
+        f'<geom name="palm" type="box" size="{_vec(PALM_HALF)}" pos="{PALM_CENTRE_X} 0 {-PALM_HALF[2]}" '
+        f'rgba=".85 .85 .85 1" {_attrs(_HAND)}/>'
+        f'<geom name="wrist" type="cylinder" size="0.035 0.015" pos="0.015 0 -0.02" quat="0.7071 0 0.7071 0" '
+        f'rgba=".3 .3 .3 1" contype="0" conaffinity="0" group="1"/>'
+        f'<site name="imu" pos="{_vec(IMU_POS_H)}" size="0.004"/>'
+        f'<site name="grasp_centre" pos="{_vec(GRASP_CENTRE_H)}" size="0.004"/>'
+        f'{fingers}</body>')
+
+
+def _actuators_xml(hand: Mapping[str, Any]) -> str:
+    kp = hand["servo_stiffness_nm_per_rad"]
+    limits = hand["torque_limit_nm"]
+    out = []
+    for name in HAND_JOINTS:
+        lim = limits[0] if name.endswith("proximal") else limits[1]
+        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" forcelimited="true" '
+                   f'forcerange="{-lim} {lim}" ctrllimited="false"/>')
+    return "<actuator>" + "".join(out) + "</actuator>"
+
+
+def _option_xml(physics: Mapping[str, Any]) -> str:
+    return (f'<option timestep="{physics["timestep_s"]}" integrator="{physics["integrator"]}" '
+            f'cone="{physics["cone"]}" noslip_iterations="{physics["noslip_iterations"]}" '
+            f'iterations="{physics["solver_iterations"]}" impratio="1"/>')
+
+
+ShapeBuilder = Callable[..., list[Any]]
+
+
+def _fallback_shape(spec: mujoco.MjSpec, body: Any, shape: Mapping[str, Any], name: str,
+                    **geom_attrs: Any) -> list[Any]:
+    """Stand-in for ``drivers.sim.shapes.add_shape``: a cylinder/box of the object's size."""
+    kind = shape["kind"]
+    if kind in ("box", "tapered_box"):
+        sx, sy, sz = (x / 2000.0 for x in shape["size_mm"])
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx, sy, sz], pos=[0, 0, sz])
+    elif kind == "sphere":
+        r = shape["diameter_mm"] / 2000.0
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0], pos=[0, 0, r])
+    else:
+        if kind == "frustum":
+            d = (shape["top_diameter_mm"] + shape["bottom_diameter_mm"]) / 2.0
+        elif kind == "elliptic_cylinder":
+            d = (shape["width_mm"] + shape["depth_mm"]) / 2.0
+        elif kind == "prism":
+            d = shape["side_mm"] * 0.8
+        else:
+            d = shape["diameter_mm"]
+        h = shape["height_mm"] / 2000.0
+        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[d / 2000.0, h, 0],
+                             pos=[0, 0, h])
+    for key, value in geom_attrs.items():
+        setattr(geom, key, value)
+    return [geom]
+
+
+def shape_builder() -> ShapeBuilder:
+    """``drivers.sim.shapes.add_shape`` when that module exists, else the stand-in."""
+    try:
+        from drivers.sim.shapes import add_shape  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:
+        return _fallback_shape
+    return add_shape
+
+
+def shape_size_m(shape: Mapping[str, Any]) -> tuple[float, float]:
+    """(height, largest horizontal half extent) of an object shape, m."""
+    kind = shape["kind"]
+    if kind in ("box", "tapered_box"):
+        x, y, z = shape["size_mm"]
+        return z / 1000.0, max(x, y) / 2000.0
+    if kind == "sphere":
+        return shape["diameter_mm"] / 1000.0, shape["diameter_mm"] / 2000.0
+    if kind == "frustum":
+        return shape["height_mm"] / 1000.0, max(shape["top_diameter_mm"], shape["bottom_diameter_mm"]) / 2000.0
+    if kind == "elliptic_cylinder":
+        return shape["height_mm"] / 1000.0, max(shape["width_mm"], shape["depth_mm"]) / 2000.0
+    if kind == "prism":
+        return shape["height_mm"] / 1000.0, shape["side_mm"] / np.sqrt(3) / 1000.0
+    return shape["height_mm"] / 1000.0, shape["diameter_mm"] / 2000.0
+
+
+def _section(document: Mapping[str, Any], *path: str) -> Any:
+    node: Any = document
+    for i, key in enumerate(path):
+        if not isinstance(node, Mapping) or node.get(key) is None:
+            where = ".".join(path[: i + 1])
+            raise DriverError(f"sim backend: the task has no `{where}` section "
+                              "(include library/sim.yaml and library/materials.yaml)")
+        node = node[key]
+    return node
+
+
+def friction_of(document: Mapping[str, Any], surface: str, material: str) -> float:
+    table = _section(document, "materials", "friction")
+    try:
+        return float(table[surface][material]["mu"])
+    except KeyError:
+        raise DriverError(f"materials.friction has no value for {surface!r} against {material!r}") from None
+
+
+def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: tuple[np.ndarray, float],
+                extra_bodies: str = "") -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
+    """Compile the world for ``document`` with the object at ``object_pose`` =
+    (xy position m in the arm base frame, yaw rad) on the table."""
+    sim = _section(document, "sim")
+    physics, world, hand, tips = sim["physics"], sim["world"], sim["hand"], sim["fingertips"]
+    arm = _section(document, "robot", "arm")
+    limits = np.array([arm["limits_rad"][f"right_j{i}"] for i in range(7)], dtype=float)
+    task = _section(document, "task")
+    obj = _section(document, "objects", task["object"])
+    table_z = world["table_top_z_m"]
+    gx, gy = world["grasp_region_xy_m"]
+    arm_open, arm_close = _arm_xml(limits)
+    xml = (
+        '<mujoco model="graspapp_sim">'
+        '<compiler angle="radian" autolimits="true"/>'
+        f'{_option_xml(physics)}'
+        '<visual><global offwidth="640" offheight="480"/></visual>'
+        '<worldbody>'
+        '<light pos="0.6 0 2" dir="0 0 -1" directional="true"/>'
+        f'<geom name="table" type="box" size="0.45 0.6 0.02" pos="{gx} {gy} {table_z - 0.02}" '
+        f'rgba=".55 .45 .35 1" {_attrs(_WORLD)}/>'
+        f'{arm_open}{_hand_xml(kind, hand, tips)}{arm_close}'
+        f'<body name="object" pos="{object_pose[0][0]} {object_pose[0][1]} {table_z}" '
+        f'quat="{np.cos(object_pose[1] / 2)} 0 0 {np.sin(object_pose[1] / 2)}">'
+        '<freejoint name="object"/></body>'
+        f'{extra_bodies}'
+        '</worldbody>'
+        f'{_actuators_xml(hand)}'
+        '</mujoco>')
+    spec = mujoco.MjSpec.from_string(xml)
+    solref, solimp = physics["contact_solref"], physics["contact_solimp"]
+    spec.option.o_solref = solref
+    material = obj["material"]
+    body = spec.body("object")
+    obj_mu = friction_of(document, "table", material)
+    geoms = shape_builder()(spec, body, obj["shape"], "object", rgba=[0.2, 0.4, 0.8, 1.0],
+                            friction=[obj_mu, 0.005, 0.0001], contype=_WORLD["contype"],
+                            conaffinity=_WORLD["conaffinity"], condim=4, solref=solref, solimp=solimp)
+    object_names = [g.name for g in geoms]
+    hand_mu = friction_of(document, "hand_plastic", material)
+    for name in ("palm", *(f"{f}_{p}_link" for f in FINGERS for p in ("proximal", "distal"))):
+        g = spec.geom(name)
+        g.friction = [hand_mu, 0.002, 0.0001]
+        g.priority = 1
+        g.solref, g.solimp = solref, solimp
+    skin_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
+    skin_mu = friction_of(document, skin_cfg["skin"], material)
+    torsion = skin_mu * skin_cfg["patch_radius_mm"] / 1000.0
+    pair_solref = physics["deformable_solref"] if obj["deformable"] else solref
+    pair_solimp = physics["deformable_solimp"] if obj["deformable"] else solimp
+    table_mu = friction_of(document, "table", material)
+    for finger in FINGERS:
+        skin = spec.geom(f"{finger}_skin")
+        skin.friction = [table_mu, torsion, 0.0001]
+        skin.solref, skin.solimp = solref, solimp
+        for oname in object_names:
+            pair = spec.add_pair()
+            pair.geomname1, pair.geomname2 = f"{finger}_skin", oname
+            pair.condim = 4
+            pair.friction = [skin_mu, skin_mu, torsion, 0.0001, 0.0001]
+            pair.solref, pair.solimp = pair_solref, pair_solimp
+    model = _compile_with_mass(spec, task["mass_g"] / 1000.0)
+    height, half = shape_size_m(obj["shape"])
+    return model, _handles(model, object_names, height, half), spec
+
+
+def _compile_with_mass(spec: mujoco.MjSpec, mass_kg: float) -> mujoco.MjModel:
+    """Compile, then give the object the task's total mass with its geometry's inertia shape."""
+    model = spec.compile()
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    scale = mass_kg / float(model.body_mass[bid])
+    body = spec.body("object")
+    body.explicitinertial = True
+    body.mass = mass_kg
+    body.ipos = model.body_ipos[bid].copy()
+    body.iquat = model.body_iquat[bid].copy()
+    body.inertia = model.body_inertia[bid] * scale
+    return spec.compile()
+
+
+def _handles(model: mujoco.MjModel, object_names: list[str], height: float, half: float) -> WorldHandles:
+    def jid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    def gid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+
+    def bid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    def sid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+
+    arm = [jid(f"right_j{i}") for i in range(7)]
+    hand = [jid(n) for n in HAND_JOINTS]
+    skins = [jid(f"{f}_skin") for f in FINGERS]
+    obj_joint = jid("object")
+    return WorldHandles(
+        arm_qpos=model.jnt_qposadr[arm].copy(), arm_dof=model.jnt_dofadr[arm].copy(),
+        hand_qpos=model.jnt_qposadr[hand].copy(), hand_dof=model.jnt_dofadr[hand].copy(),
+        hand_actuators=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+                                 for n in HAND_JOINTS]),
+        skin_qpos=model.jnt_qposadr[skins].copy(), skin_dof=model.jnt_dofadr[skins].copy(),
+        skin_bodies=np.array([bid(f"{f}_tip") for f in FINGERS]),
+        skin_geoms=np.array([gid(f"{f}_skin") for f in FINGERS]),
+        finger_geoms={f: [gid(f"{f}_proximal_link"), gid(f"{f}_distal_link"), gid(f"{f}_skin")]
+                      for f in FINGERS},
+        hand_body=bid("hand"), imu_site=sid("imu"), grasp_site=sid("grasp_centre"),
+        object_body=bid("object"), object_geoms=[gid(n) for n in object_names],
+        object_qpos=int(model.jnt_qposadr[obj_joint]), table_geom=gid("table"),
+        object_height_m=height, object_half_extent_m=half,
+    )

@@ -1,0 +1,84 @@
+"""Simulated Weiss WTS-FT: a 4 × 8 pressure-cell matrix on the pad's flat face.
+
+Geometry (skin body frame, m): the pad is a box ``size_mm`` = (length along
+the finger, width, thickness) whose flat sensing face looks along +z; the
+cells (pitch ``cell_pitch_mm``) are centred on that face, ``WTS_COLS`` across
+the finger (device x) and ``WTS_ROWS`` along it (device y, row 0 at the
+finger's base), row-major with x fastest as the device sends them.
+
+Only contacts on the face count: a contact whose point lies outside the
+cell area, or whose normal is more than ``face_angle_deg`` off the face
+normal (the pad's edges and sides), produces nothing — the real sensor has
+no edge sensitivity. Each face contact's force is spread as a Gaussian
+pressure (σ = ``cell_spread_mm``, the rubber cover spreading a point load);
+a cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
+below, plus seeded noise, clipped to 12 bits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from drivers.base import WTS_COLS, WTS_ROWS
+from drivers.sim.skin import SkinContacts
+
+FRAME_S = 1.0 / 400.0
+INSET_X_M, INSET_Z_M = 0.004, 0.002
+"""The pad box starts this far behind the skin body origin along x and below it along z."""
+
+
+def pad_geometry(cfg: Mapping[str, Any]) -> tuple[np.ndarray, float, np.ndarray]:
+    """(32, 2) cell centres (x, y m), the face height z (m), and the face's half extents (m)."""
+    length, width, thick = (v / 1000.0 for v in cfg["size_mm"])
+    pitch = cfg["cell_pitch_mm"] / 1000.0
+    centre_x = length / 2.0 - INSET_X_M
+    face_z = thick - INSET_Z_M
+    rows = (np.arange(WTS_ROWS) - (WTS_ROWS - 1) / 2.0) * pitch + centre_x
+    cols = (np.arange(WTS_COLS) - (WTS_COLS - 1) / 2.0) * pitch
+    yy, xx = np.meshgrid(rows, cols, indexing="ij")  # row-major, device x (across) fastest
+    centres = np.column_stack([yy.ravel(), xx.ravel()])
+    half = np.array([WTS_ROWS * pitch / 2.0, WTS_COLS * pitch / 2.0])
+    return centres, face_z, np.array([centre_x, 0.0, *half])
+
+
+class WtsModel:
+    """The signal model of one WTS-FT (see the module docstring)."""
+
+    def __init__(self, cfg: Mapping[str, Any], rng: np.random.Generator) -> None:
+        self._cfg = cfg
+        self._rng = rng
+        self._cells, self._face_z, area = pad_geometry(cfg)
+        self._centre_x, self._half = area[0], area[2:]
+        self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
+        self._sigma2 = 2.0 * (cfg["cell_spread_mm"] / 1000.0) ** 2
+
+    def face_mask(self, contacts: SkinContacts) -> np.ndarray:
+        """Which contacts press the sensing face (the rest touch edges or sides)."""
+        if contacts.force_n.size == 0:
+            return np.zeros(0, dtype=bool)
+        p = contacts.pos
+        on_area = ((np.abs(p[:, 0] - self._centre_x) <= self._half[0] + 0.5e-3)
+                   & (np.abs(p[:, 1]) <= self._half[1] + 0.5e-3))
+        facing = contacts.normal[:, 2] >= self._cos_max
+        near_face = p[:, 2] >= self._face_z - 2e-3
+        return on_area & facing & near_face
+
+    def pressures_kpa(self, contacts: SkinContacts) -> np.ndarray:
+        """Pressure (kPa) on each of the 32 cells."""
+        mask = self.face_mask(contacts)
+        if not mask.any():
+            return np.zeros(len(self._cells))
+        pts, f = contacts.pos[mask, :2], contacts.force_n[mask]
+        d2 = ((self._cells[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
+        density = np.exp(-d2 / self._sigma2) / (np.pi * self._sigma2)  # 1/m², integrates to 1
+        return (density * f[None, :]).sum(axis=1) / 1000.0
+
+    def frame(self, contacts: SkinContacts) -> np.ndarray:
+        cfg = self._cfg
+        p = self.pressures_kpa(contacts)
+        counts = cfg["cell_counts_per_kpa"] * np.maximum(p - cfg["cell_threshold_kpa"], 0.0)
+        counts = np.where(counts > 0, counts + self._rng.normal(0.0, cfg["cell_noise_counts"], counts.size), 0.0)
+        return np.clip(np.round(counts), 0, 4095).astype(np.uint16)
