@@ -264,6 +264,7 @@ class SimHand(Strict):
 
 class SimBiotac(Strict):
     skin: str
+    host_latency_s: Annotated[float, Field(ge=0, le=0.5)]
     mass_g: Positive
     skin_stiffness_n_per_mm: Positive
     skin_travel_mm: Positive
@@ -296,6 +297,7 @@ class SimBiotac(Strict):
 
 class SimWts(Strict):
     skin: str
+    host_latency_s: Annotated[float, Field(ge=0, le=0.5)]
     mass_g: Positive
     size_mm: Annotated[list[Positive], Field(min_length=3, max_length=3)]
     skin_stiffness_n_per_mm: Positive

@@ -81,8 +81,9 @@ class SimHand(Hand):
     def angle_to_units(self, angle: np.ndarray) -> np.ndarray:
         return MAESTRO_MAX - np.asarray(angle, dtype=float) / self._ranges * _SPAN
 
-    def update_pulse(self) -> np.ndarray:
-        """One Maestro update (10 ms): move the pulses, return the servo set points (rad)."""
+    def update_pulse(self) -> tuple[np.ndarray, np.ndarray]:
+        """One Maestro update (10 ms): move the pulses; return the servo set points
+        (rad) and the rates they move at (rad/s)."""
         err = self._targets - self._pulse
         if self._speed == 0:
             self._pulse = self._targets.copy()
@@ -104,7 +105,8 @@ class SimHand(Hand):
             done = np.abs(self._targets - self._pulse) < 0.5
             self._pulse[done] = self._targets[done]
             self._rate[done] = 0.0
-        return self.units_to_angle(self._pulse)
+        rate_rad_s = -self._rate / MAESTRO_UPDATE_S / _SPAN * self._ranges
+        return self.units_to_angle(self._pulse), rate_rad_s
 
     def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""

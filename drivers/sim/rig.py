@@ -37,7 +37,7 @@ from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
 from drivers.sim.skin import FrameQueue, read_skins
-from drivers.sim.world import WorldHandles, build_world
+from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
 
@@ -73,8 +73,10 @@ class SimWorld:
         self.hand = SimHand(ranges, hand_cfg["feedback_slope"], hand_cfg["feedback_intercept"],
                             hand_cfg["feedback_noise_raw"], self._rng[1], np.asarray(robot["hand"]["open"]),
                             robot["hand"]["speed"], robot["hand"]["acceleration"])
-        self.fingertips = {f: FrameQueue(f, kind) for f in FINGERS}
         tips = sim["fingertips"]
+        tip_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
+        self.fingertips = {f: FrameQueue(f, kind, tip_cfg["host_latency_s"], lambda: self.time_s)
+                           for f in FINGERS}
         if kind == FingertipKind.BIOTAC_SP:
             self._models: list[Any] = [biotac.BiotacModel(tips["biotac_sp"], self._rng[2 + i])
                                        for i in range(3)]
@@ -82,6 +84,7 @@ class SimWorld:
         else:
             self._models = [wts.WtsModel(tips["wts_ft"], self._rng[2 + i]) for i in range(3)]
             self.frame_s = wts.FRAME_S
+        self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
         self._next_frame = self.frame_s
         self._next_pulse = 0.0
         self._closed = False
@@ -134,7 +137,9 @@ class SimWorld:
                 break
             if self._next_pulse <= self._next_frame:
                 self._step_until(event)
-                self.data.ctrl[self.h.hand_actuators] = self.hand.update_pulse()
+                angle, rate = self.hand.update_pulse()
+                # Servo damping acts on the tracking error's rate: feed the pulse's rate forward.
+                self.data.ctrl[self.h.hand_actuators] = angle + self._kv_over_kp * rate
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)

@@ -8,7 +8,7 @@ touched surface slides over the skin (m/s).
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -88,11 +88,15 @@ def _slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, 
 
 
 class FrameQueue(Fingertip):
-    """A simulated fingertip: frames are pushed by the world as sim time passes."""
+    """A simulated fingertip: frames are pushed by the world as sim time passes and
+    reach the host ``latency_s`` after they were sampled (the transport and
+    forwarding delay of the real acquisition chain)."""
 
-    def __init__(self, finger: str, kind: FingertipKind) -> None:
+    def __init__(self, finger: str, kind: FingertipKind, latency_s: float, clock: Callable[[], float]) -> None:
         self.finger = finger
         self.kind = kind
+        self._latency = float(latency_s)
+        self._now = clock
         # Bounded like a driver's receive buffer: nobody polling must not grow memory.
         self._frames: deque[FingertipFrame] = deque(maxlen=4096)
         self._last: float | None = None
@@ -101,12 +105,16 @@ class FrameQueue(Fingertip):
     def push(self, values: np.ndarray, t: float) -> None:
         if self._closed:
             return
-        self._frames.append(FingertipFrame(self.finger, self.kind, values, t, t))
-        self._last = t
+        self._frames.append(FingertipFrame(self.finger, self.kind, values, t, t + self._latency))
 
     def poll(self) -> list[FingertipFrame]:
-        frames = list(self._frames)
-        self._frames.clear()
+        """Frames whose host receive time has come (sampled ``latency_s`` earlier)."""
+        now = self._now() + 1e-9
+        frames: list[FingertipFrame] = []
+        while self._frames and self._frames[0].receive_time_s <= now:
+            frames.append(self._frames.popleft())
+        if frames:
+            self._last = frames[-1].receive_time_s
         return frames
 
     def last_receive_time(self) -> float | None:

@@ -169,7 +169,7 @@ def _finger_xml(finger: str, kind: FingertipKind, hand: Mapping[str, Any], tips:
     pos, rot = FINGER_BASES[finger]
     link_mass = hand["link_mass_g"] / 1000.0
     arm = hand["armature_kgm2"]
-    damp = hand["servo_damping_nms_per_rad"]
+    damp = 0.002  # the joints' own friction; the servo's damping is in its actuator
     ranges = (hand["proximal_range_rad"], hand["distal_range_rad"])
     inertia = f'<inertial pos="0.02 0 0" mass="{link_mass}" diaginertia="5e-6 5e-6 5e-6"/>'
     return (
@@ -203,11 +203,12 @@ def _hand_xml(kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, A
 
 def _actuators_xml(hand: Mapping[str, Any]) -> str:
     kp = hand["servo_stiffness_nm_per_rad"]
+    kv = hand["servo_damping_nms_per_rad"]
     limits = hand["torque_limit_nm"]
     out = []
     for name in HAND_JOINTS:
         lim = limits[0] if name.endswith("proximal") else limits[1]
-        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" forcelimited="true" '
+        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" kv="{kv}" forcelimited="true" '
                    f'forcerange="{-lim} {lim}" ctrllimited="false"/>')
     return "<actuator>" + "".join(out) + "</actuator>"
 

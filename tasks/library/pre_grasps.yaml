@@ -15,7 +15,7 @@ pre_grasps:
     lift_pose: lift
   large_diameter:
     shape_classes: [cylinder]
-    pre_shape: [6000, 7900, 7900, 7900, 7900, 7900]
+    pre_shape: [7300, 7900, 7900, 7900, 7900, 7900]
     s_min: [4300, 4300, 4300, 4300, 4300, 4300]
     s_max: [7950, 7950, 7950, 7950, 7950, 7950]
     approach_pose: pick_up

@@ -22,10 +22,10 @@ sim:
   hand:
     proximal_range_rad: 1.6             # joint angle at Maestro 4200 (0 at 7950)
     distal_range_rad: 1.6
-    servo_stiffness_nm_per_rad: 60      # lead-screw servo: stiff, not backdrivable
-    servo_damping_nms_per_rad: 0.6
+    servo_stiffness_nm_per_rad: 2000    # lead-screw servo: stiff, not backdrivable
+    servo_damping_nms_per_rad: 10
     torque_limit_nm: [0.35, 0.22]       # [proximal, distal] stall torque of the linear servos
-    armature_kgm2: 0.002                # reflected lead-screw inertia
+    armature_kgm2: 0.02                 # reflected lead-screw inertia
     feedback_slope: -6.3                # target = intercept + slope · raw (protocols.md)
     feedback_intercept: 8250
     feedback_noise_raw: 0.6             # potentiometer noise, 10-bit counts (std)
@@ -33,6 +33,7 @@ sim:
   fingertips:
     biotac_sp:
       skin: silicone
+      host_latency_s: 0.03              # SPI adapter → host → contact detection
       mass_g: 9.5
       skin_stiffness_n_per_mm: 1.0      # fluid-filled skin over the core
       skin_travel_mm: 2.2               # then the skin touches the core
@@ -40,8 +41,8 @@ sim:
       patch_radius_mm: 4                # torsional friction length
       electrode_rest_counts: [2300, 3200]
       electrode_floor_counts: 300
-      electrode_saturation_n: 0.6       # local force that takes an electrode 63 % of the way to the floor
-      electrode_spread_mm: 4.0          # how far an electrode feels a contact (Gaussian σ)
+      electrode_saturation_n: 2.5       # local force that takes an electrode 63 % of the way to the floor
+      electrode_spread_mm: 2.5          # how far an electrode feels a contact (Gaussian σ)
       electrode_noise_counts: 4
       pdc_rest_counts: 2000
       pdc_counts_per_n: 150             # linear up to the knee
@@ -63,6 +64,7 @@ sim:
       core_heat_rate_per_s: 0.05        # 1/time constant of skin temperature back to the core's
     wts_ft:
       skin: rubber
+      host_latency_s: 0.03              # serial → forwarding board → host
       mass_g: 28
       size_mm: [38, 22, 12]             # length along the finger, width, thickness
       skin_stiffness_n_per_mm: 4.0      # thin rubber cover on a rigid pad
