@@ -41,6 +41,8 @@ from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
 
+CAMERA_HEIGHT_M = 0.8
+"""Height of the simulated top camera above the table (a D435 on a stand)."""
 SETTLE_S = 0.2
 """Physics run before t = 0 so the object rests on the table when the task starts."""
 
@@ -250,17 +252,15 @@ class SimTracker(ObjectTracker):
                                            "touching": touching, "object_pos_m": w.object_pos().tolist()})
 
 
-def _camera(world: SimWorld) -> Any:
-    """The top camera over the table, when ``drivers.sim.camera`` is available."""
-    try:
-        from drivers.sim.camera import SimTopCamera  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:
-        return None
-    try:
-        return SimTopCamera(world.model, world.data)
-    except Exception as exc:  # noqa: BLE001 - a camera failure must not stop a grasp-only run
-        log.warning("sim: top camera unavailable: %s", exc)
-        return None
+def _camera(world: SimWorld, seed: int) -> Any:
+    """The top camera, 80 cm above the table's grasp region looking straight down."""
+    from drivers.sim.camera import SimTopCamera
+
+    w = world.cfg["world"]
+    x, y = w["grasp_region_xy_m"]
+    z = w["table_top_z_m"]
+    return SimTopCamera(world.model, world.data, position_m=(x, y, z + CAMERA_HEIGHT_M), look_at_m=(x, y, z),
+                        seed=seed)
 
 
 def open_world(spec: RigSpec, extra_bodies: str = "",
@@ -281,7 +281,7 @@ def open_world(spec: RigSpec, extra_bodies: str = "",
         fingertips=dict(world.fingertips),
         hand=world.hand,
         arm=world.arm,
-        camera=_camera(world),
+        camera=_camera(world, spec.seed),
         imu=SimImu(world, noise_rad=np.deg2rad(0.05), rng=world._rng[6]),
         tracker=SimTracker(world),
         advance_fn=advance,

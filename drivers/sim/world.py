@@ -30,7 +30,7 @@ priority.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,6 +40,7 @@ import numpy as np
 from drivers.base import FINGERS, HAND_JOINTS, FingertipKind
 from drivers.errors import DriverError
 from drivers.sim import biotac, sawyer, wts
+from drivers.sim.shapes import add_shape
 
 # Collision bitmasks: hand links (2) touch object and table, never each other;
 # skins (4) touch the table dynamically and the object only through explicit pairs.
@@ -219,45 +220,6 @@ def _option_xml(physics: Mapping[str, Any]) -> str:
             f'iterations="{physics["solver_iterations"]}" impratio="1"/>')
 
 
-ShapeBuilder = Callable[..., list[Any]]
-
-
-def _fallback_shape(spec: mujoco.MjSpec, body: Any, shape: Mapping[str, Any], name: str,
-                    **geom_attrs: Any) -> list[Any]:
-    """Stand-in for ``drivers.sim.shapes.add_shape``: a cylinder/box of the object's size."""
-    kind = shape["kind"]
-    if kind in ("box", "tapered_box"):
-        sx, sy, sz = (x / 2000.0 for x in shape["size_mm"])
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx, sy, sz], pos=[0, 0, sz])
-    elif kind == "sphere":
-        r = shape["diameter_mm"] / 2000.0
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0], pos=[0, 0, r])
-    else:
-        if kind == "frustum":
-            d = (shape["top_diameter_mm"] + shape["bottom_diameter_mm"]) / 2.0
-        elif kind == "elliptic_cylinder":
-            d = (shape["width_mm"] + shape["depth_mm"]) / 2.0
-        elif kind == "prism":
-            d = shape["side_mm"] * 0.8
-        else:
-            d = shape["diameter_mm"]
-        h = shape["height_mm"] / 2000.0
-        geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[d / 2000.0, h, 0],
-                             pos=[0, 0, h])
-    for key, value in geom_attrs.items():
-        setattr(geom, key, value)
-    return [geom]
-
-
-def shape_builder() -> ShapeBuilder:
-    """``drivers.sim.shapes.add_shape`` when that module exists, else the stand-in."""
-    try:
-        from drivers.sim.shapes import add_shape  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:
-        return _fallback_shape
-    return add_shape
-
-
 def shape_size_m(shape: Mapping[str, Any]) -> tuple[float, float]:
     """(height, largest horizontal half extent) of an object shape, m."""
     kind = shape["kind"]
@@ -330,7 +292,7 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
     material = obj["material"]
     body = spec.body("object")
     obj_mu = friction_of(document, "table", material)
-    geoms = shape_builder()(spec, body, obj["shape"], "object", rgba=[0.2, 0.4, 0.8, 1.0],
+    geoms = add_shape(spec, body, obj["shape"], "object", rgba=[0.2, 0.4, 0.8, 1.0],
                             friction=[obj_mu, 0.005, 0.0001], contype=_WORLD["contype"],
                             conaffinity=_WORLD["conaffinity"], condim=4, solref=solref, solimp=solimp)
     object_names = [g.name for g in geoms]
