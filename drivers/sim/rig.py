@@ -51,7 +51,8 @@ class SimWorld:
     """The stepped MuJoCo world and the drivers that read and drive it."""
 
     def __init__(self, document: Mapping[str, Any], kind: FingertipKind, seed: int,
-                 extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None) -> None:
+                 extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,
+                 arm_start: str = "home", hand_start: np.ndarray | None = None) -> None:
         self.document = document
         self.kind = kind
         streams = np.random.SeedSequence(seed).spawn(8)
@@ -67,13 +68,14 @@ class SimWorld:
         robot = document["robot"]
         arm = robot["arm"]
         limits = np.array([arm["limits_rad"][j] for j in ARM_JOINTS], dtype=float)
-        home = np.asarray(robot["poses"]["home"], dtype=float)
+        home = np.asarray(robot["poses"][arm_start], dtype=float)
         self.time_s = 0.0
         self.arm = SimArm(home, limits, np.asarray(arm["max_speed_rad_s"], float), lambda: self.time_s)
         hand_cfg = sim["hand"]
         ranges = np.tile([hand_cfg["proximal_range_rad"], hand_cfg["distal_range_rad"]], 3)
         self.hand = SimHand(ranges, hand_cfg["feedback_slope"], hand_cfg["feedback_intercept"],
-                            hand_cfg["feedback_noise_raw"], self._rng[1], np.asarray(robot["hand"]["open"]),
+                            hand_cfg["feedback_noise_raw"], self._rng[1],
+                            np.asarray(robot["hand"]["open"] if hand_start is None else hand_start),
                             robot["hand"]["speed"], robot["hand"]["acceleration"])
         tips = sim["fingertips"]
         tip_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
@@ -263,12 +265,14 @@ def _camera(world: SimWorld, seed: int) -> Any:
                         seed=seed)
 
 
-def open_world(spec: RigSpec, extra_bodies: str = "",
-               object_xy_yaw: tuple[np.ndarray, float] | None = None) -> tuple[Rig, SimWorld]:
-    """The rig and the world behind it (tests and benches look at the world)."""
+def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,
+               arm_start: str = "home", hand_start: np.ndarray | None = None) -> tuple[Rig, SimWorld]:
+    """The rig and the world behind it (tests and benches look at the world). The arm
+    starts at the pose named ``arm_start``, the hand at ``hand_start`` (default: open)."""
     if spec.document.get("sim") is None:
         raise DriverError("sim backend: the task has no `sim` section (include library/sim.yaml)")
-    world = SimWorld(spec.document, FingertipKind(spec.fingertip), spec.seed, extra_bodies, object_xy_yaw)
+    world = SimWorld(spec.document, FingertipKind(spec.fingertip), spec.seed, extra_bodies, object_xy_yaw,
+                     arm_start, hand_start)
     clock = ManualClock()
 
     def advance(dt_s: float) -> None:

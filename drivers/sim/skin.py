@@ -25,13 +25,15 @@ class SkinContacts:
     normal: np.ndarray
     force_n: np.ndarray
     slip_m_s: np.ndarray
+    other: np.ndarray
+    """The geom id touching the skin at each contact."""
 
     @property
     def total_n(self) -> float:
         return float(self.force_n.sum())
 
 
-EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
 
 
 def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
@@ -66,7 +68,8 @@ def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[
         pos = (world_pos - data.xpos[b]) @ rot
         normal = normal_w @ rot
         slip = _slip_speeds(model, data, geom[idx], world_pos, normal_w, b) if with_slip else np.zeros(idx.size)
-        out.append(SkinContacts(pos, normal, np.maximum(force, 0.0), slip))
+        other = np.where(first[idx], geom[idx, 1], geom[idx, 0])
+        out.append(SkinContacts(pos, normal, np.maximum(force, 0.0), slip, other))
     return out
 
 

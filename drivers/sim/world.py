@@ -60,14 +60,14 @@ def _finger_bases() -> dict[str, tuple[tuple[float, float, float], np.ndarray]]:
     s, c = np.sin(THUMB_LEAN_RAD), np.cos(THUMB_LEAN_RAD)
     thumb = np.column_stack([(-s, 0.0, c), (0.0, -1.0, 0.0), (c, 0.0, s)])
     return {
-        "thumb": ((0.025, 0.0, 0.008), thumb),
+        "thumb": ((0.035, 0.0, 0.008), thumb),
         "index": ((0.130, 0.018, 0.0), np.eye(3)),
         "ring": ((0.130, -0.018, 0.0), np.eye(3)),
     }
 
 
 FINGER_BASES.update(_finger_bases())
-GRASP_CENTRE_H = np.array([0.085, 0.0, 0.05])
+GRASP_CENTRE_H = np.array([0.095, 0.0, 0.06])
 """Where the open hand wants an object's axis, in H (m): in front of the palm."""
 HAND_IN_FLANGE = np.column_stack([(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)])
 """H axes in the flange frame: fingers along the flange z, palm normal along flange x."""

@@ -9,9 +9,12 @@ finger's base), row-major with x fastest as the device sends them.
 Only contacts on the face count: a contact whose point lies outside the
 cell area, or whose normal is more than ``face_angle_deg`` off the face
 normal (the pad's edges and sides), produces nothing — the real sensor has
-no edge sensitivity. Each face contact's force is spread as a Gaussian
-pressure (σ = ``cell_spread_mm``, the rubber cover spreading a point load);
-a cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
+no edge sensitivity. A flat surface pressed on the face reaches MuJoCo as
+the corners of the touching patch, a cylinder lying across it as the two
+ends of the touching line: three or more face contacts from one geom spread
+their force uniformly over the rectangle they span, two spread it evenly
+along the segment between them, and each point load is spread as a
+Gaussian pressure (σ = ``cell_spread_mm``, the rubber cover spreading it). A cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
 below, plus seeded noise, clipped to 12 bits.
 """
 
@@ -26,6 +29,7 @@ from drivers.base import WTS_COLS, WTS_ROWS
 from drivers.sim.skin import SkinContacts
 
 FRAME_S = 1.0 / 400.0
+_LINE_SAMPLES = 12
 INSET_X_M, INSET_Z_M = 0.004, 0.002
 """The pad box starts this far behind the skin body origin along x and below it along z."""
 
@@ -51,30 +55,51 @@ class WtsModel:
         self._cfg = cfg
         self._rng = rng
         self._cells, self._face_z, area = pad_geometry(cfg)
-        self._centre_x, self._half = area[0], area[2:]
+        self._centre_x = area[0]
+        length, width, _ = (v / 1000.0 for v in cfg["size_mm"])
+        self._face_half = np.array([length / 2.0, width / 2.0])
         self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
         self._sigma2 = 2.0 * (cfg["cell_spread_mm"] / 1000.0) ** 2
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
-        """Which contacts press the sensing face (the rest touch edges or sides)."""
+        """Which contacts press the flat face (the rest touch edges or sides)."""
         if contacts.force_n.size == 0:
             return np.zeros(0, dtype=bool)
         p = contacts.pos
-        on_area = ((np.abs(p[:, 0] - self._centre_x) <= self._half[0] + 0.5e-3)
-                   & (np.abs(p[:, 1]) <= self._half[1] + 0.5e-3))
+        on_face = ((np.abs(p[:, 0] - self._centre_x) <= self._face_half[0] + 0.5e-3)
+                   & (np.abs(p[:, 1]) <= self._face_half[1] + 0.5e-3))
         facing = contacts.normal[:, 2] >= self._cos_max
         near_face = p[:, 2] >= self._face_z - 2e-3
-        return on_area & facing & near_face
+        return on_face & facing & near_face
 
     def pressures_kpa(self, contacts: SkinContacts) -> np.ndarray:
         """Pressure (kPa) on each of the 32 cells."""
         mask = self.face_mask(contacts)
+        pressure = np.zeros(len(self._cells))
         if not mask.any():
-            return np.zeros(len(self._cells))
-        pts, f = contacts.pos[mask, :2], contacts.force_n[mask]
-        d2 = ((self._cells[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
-        density = np.exp(-d2 / self._sigma2) / (np.pi * self._sigma2)  # 1/m², integrates to 1
-        return (density * f[None, :]).sum(axis=1) / 1000.0
+            return pressure
+        pts, f, other = contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask]
+        loads: list[tuple[np.ndarray, np.ndarray]] = []  # point loads: positions (k, 2), forces (k,)
+        for g in np.unique(other):
+            sel = other == g
+            if sel.sum() >= 3:
+                lo, hi = pts[sel].min(axis=0), pts[sel].max(axis=0)
+                area = float(np.prod(np.maximum(hi - lo, 1e-3)))
+                inside = np.all((self._cells >= lo - 1e-4) & (self._cells <= hi + 1e-4), axis=1)
+                pressure[inside] += f[sel].sum() / area
+            elif sel.sum() == 2:
+                a, b = pts[sel]
+                s = np.linspace(0.0, 1.0, _LINE_SAMPLES)[:, None]
+                loads.append((a + s * (b - a), np.full(_LINE_SAMPLES, f[sel].sum() / _LINE_SAMPLES)))
+            else:
+                loads.append((pts[sel], f[sel]))
+        if loads:
+            where = np.concatenate([p for p, _ in loads])
+            force = np.concatenate([q for _, q in loads])
+            d2 = ((self._cells[:, None, :] - where[None, :, :]) ** 2).sum(axis=2)
+            density = np.exp(-d2 / self._sigma2) / (np.pi * self._sigma2)  # 1/m², integrates to 1
+            pressure += (density * force[None, :]).sum(axis=1)
+        return pressure / 1000.0
 
     def frame(self, contacts: SkinContacts) -> np.ndarray:
         cfg = self._cfg

@@ -20,9 +20,9 @@ robot:
     # pick_up / lift / drop_off: computed by drivers.sim.poses (FK + IK of the
     # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
     # checks they still match. On the real robot, re-teach them for your table.
-    pick_up: [0.1631, -0.0387, -0.0156, 1.3291, 0.1691, -1.2917, 3.2849]
-    lift: [0.1974, -0.3823, -0.0669, 1.585, 0.185, -1.197, 3.3109]
-    drop_off: [-0.1499, -0.0605, -0.2014, 1.4639, -0.1604, -1.4365, 3.5414]
+    pick_up: [0.1561, -0.0476, -0.0264, 1.3674, 0.1599, -1.3188, 3.3026]
+    lift: [0.191, -0.3931, -0.0776, 1.6202, 0.1714, -1.2192, 3.3292]
+    drop_off: [-0.1616, -0.0591, -0.2144, 1.4819, -0.1715, -1.4604, 3.5524]
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20
