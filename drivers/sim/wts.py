@@ -14,7 +14,8 @@ the corners of the touching patch, a cylinder lying across it as the two
 ends of the touching line: three or more face contacts from one geom spread
 their force uniformly over the rectangle they span, two spread it evenly
 along the segment between them, and each point load is spread as a
-Gaussian pressure (σ = ``cell_spread_mm``, the rubber cover spreading it). A cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
+Gaussian pressure (σ = ``cell_spread_mm``, the rubber cover spreading it).
+A cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
 below, plus seeded noise, clipped to 12 bits.
 """
 
