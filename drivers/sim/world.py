@@ -160,6 +160,7 @@ def _fingertip_xml(finger: str, kind: FingertipKind, tips: Mapping[str, Any]) ->
         f'<body name="{finger}_tip" pos="{DISTAL_LEN} 0 0">'
         f'<inertial pos="0.01 0 0" mass="{mass}" diaginertia="{mass * 2e-4} {mass * 2e-4} {mass * 2e-4}"/>'
         f'<joint name="{finger}_skin" type="slide" axis="0 0 1" range="{-travel} 0" limited="true" '
+        f'solreflimit="0.004 1" '
         f'stiffness="{k}" springref="0" damping="{cfg["skin_damping_ns_per_m"]}" armature="0.005"/>'
         f'{geom}'
         f'<site name="{finger}_skin_frame" pos="0 0 0" size="0.002"/>'
@@ -209,7 +210,8 @@ def _actuators_xml(hand: Mapping[str, Any]) -> str:
     out = []
     for name in HAND_JOINTS:
         lim = limits[0] if name.endswith("proximal") else limits[1]
-        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" kv="{kv}" forcelimited="true" '
+        # timeconst: the servo's own controller smooths the 10 ms steps of the Maestro pulse.
+        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" kv="{kv}" timeconst="0.01" forcelimited="true" '
                    f'forcerange="{-lim} {lim}" ctrllimited="false"/>')
     return "<actuator>" + "".join(out) + "</actuator>"
 

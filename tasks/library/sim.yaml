@@ -4,7 +4,7 @@
 sim:
   physics:
     timestep_s: 0.002
-    integrator: discrete       # stiff servos and springs stay stable at 2 ms
+    integrator: implicitfast       # stiff servos and springs stay stable at 2 ms
     cone: elliptic             # with noslip: holds up to the Coulomb limit without creep
     noslip_iterations: 3
     solver_iterations: 30
@@ -23,9 +23,9 @@ sim:
     proximal_range_rad: 1.6             # joint angle at Maestro 4200 (0 at 7950)
     distal_range_rad: 1.6
     servo_stiffness_nm_per_rad: 2000    # lead-screw servo: stiff, not backdrivable
-    servo_damping_nms_per_rad: 10
+    servo_damping_nms_per_rad: 9
     torque_limit_nm: [0.35, 0.22]       # [proximal, distal] stall torque of the linear servos
-    armature_kgm2: 0.02                 # reflected lead-screw inertia
+    armature_kgm2: 0.01                 # reflected lead-screw inertia
     feedback_slope: -6.3                # target = intercept + slope · raw (protocols.md)
     feedback_intercept: 8250
     feedback_noise_raw: 0.6             # potentiometer noise, 10-bit counts (std)

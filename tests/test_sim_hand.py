@@ -1,0 +1,99 @@
+"""The simulated AR10: Maestro-paced servos that stall at their force limit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sim_scripted import REPO, open_at_pick_up
+
+from app.runner import rig_spec
+from app.task_loader import load_task
+from drivers.errors import DriverError
+from drivers.sim.rig import open_world
+
+CAN = REPO / "tasks" / "can_850g.yaml"
+
+
+def _free_hand():
+    """A rig at home: the hand is far from the object, nothing blocks its fingers."""
+    return open_world(rig_spec(load_task(CAN)))
+
+
+def test_a_joint_travels_at_the_maestro_speed_and_settles_on_target() -> None:
+    rig, w = _free_hand()
+    speed = 20  # 0.25 µs / 10 ms units: 2000 quarter-µs per second
+    rig.hand.set_speed(speed, 0)
+    start = rig.hand.positions()
+    targets = start.copy()
+    targets[2] = 5950.0  # index proximal: 2000 units of travel
+    rig.hand.set_targets(targets)
+    trace = []
+    for _ in range(150):
+        rig.advance(0.01)
+        trace.append(rig.hand.positions()[2])
+    trace = np.array(trace)
+    travel = start[2] - 5950.0
+    t_half = (np.argmax(trace <= start[2] - travel / 2) + 1) * 0.01
+    assert t_half == pytest.approx(travel / 2 / (speed * 100), abs=0.05)
+    assert abs(trace[-1] - 5950.0) < 15  # within the feedback's quantisation and noise
+    assert not rig.hand.is_moving()
+    # The other joints were not commanded and stayed.
+    assert np.allclose(rig.hand.positions()[[0, 1, 3, 4, 5]], start[[0, 1, 3, 4, 5]], atol=15)
+    assert np.array_equal(rig.hand.targets(), np.clip(np.round(targets), 4200, 7950))
+
+
+def test_acceleration_limits_the_start_and_unlimited_speed_jumps() -> None:
+    rig, _ = _free_hand()
+    rig.hand.set_speed(20, 10)
+    targets = rig.hand.targets()
+    targets[4] = 5950.0
+    rig.hand.set_targets(targets)
+    rig.advance(0.1)
+    slow_start = 7950.0 - rig.hand.positions()[4]
+    rig2, _ = _free_hand()
+    rig2.hand.set_speed(0, 0)
+    rig2.hand.set_targets(targets)
+    rig2.advance(0.1)
+    fast = 7950.0 - rig2.hand.positions()[4]
+    assert slow_start < 100  # ramping up at 10 × 1250 units/s²: ≈ 70 units in 0.1 s
+    assert fast > 3 * slow_start
+    assert rig.hand.is_moving()
+
+
+def test_targets_are_clamped_and_bad_commands_refused() -> None:
+    rig, _ = _free_hand()
+    rig.hand.set_targets(np.array([0, 9000, 6000, 6000, 6000, 6000], float))
+    assert rig.hand.targets()[0] == 4200 and rig.hand.targets()[1] == 7950
+    with pytest.raises(DriverError):
+        rig.hand.set_targets(np.zeros(5))
+    with pytest.raises(DriverError):
+        rig.hand.set_speed(-1, 0)
+
+
+def test_feedback_reads_on_the_potentiometer_grid() -> None:
+    rig, w = _free_hand()
+    cfg = w.cfg["hand"]
+    raw = (rig.hand.positions() - cfg["feedback_intercept"]) / cfg["feedback_slope"]
+    assert np.allclose(raw, np.round(raw), atol=1e-6)
+
+
+def test_fingers_stall_at_the_force_limit_against_the_object_and_keep_their_squeeze() -> None:
+    rig, w, _ = open_at_pick_up("can_850g", {"task.mass_g": 45})
+    limits = w.cfg["hand"]["torque_limit_nm"]
+    rig.hand.set_targets(np.full(6, 4300.0))
+    for _ in range(300):
+        rig.advance(0.01)
+    pos = rig.hand.positions()
+    torque = w.data.actuator_force[w.h.hand_actuators]
+    # Blocked by the can well before the commanded 4300, pushing at the stall torque.
+    assert np.all(pos[[0, 2, 4]] > 4300 + 300)
+    assert np.isclose(abs(torque[2]), limits[0], rtol=0.02) or np.isclose(abs(torque[3]), limits[1], rtol=0.02)
+    squeeze = -w.data.qpos[w.h.skin_qpos].copy()
+    assert np.all(squeeze > 0.3e-3)
+    # Holding the measured position: the lead screw keeps the squeeze in the skins.
+    rig.hand.set_targets(pos)
+    for _ in range(250):
+        rig.advance(0.01)
+    held = -w.data.qpos[w.h.skin_qpos]
+    assert np.all(held > 0.2e-3)
+    assert not rig.hand.is_moving()
