@@ -70,56 +70,66 @@ def electrode_positions() -> np.ndarray:
 ELECTRODES = electrode_positions()
 
 
+_ELECTRODE_SLOTS = np.array(BIOTAC_ELECTRODE_SLOTS)
+_PAC_SLOTS = np.array(BIOTAC_PAC_SLOTS)
+_N_PAC = len(BIOTAC_PAC_SLOTS)
+_PAC_DECAY = np.exp(-np.arange(_N_PAC) / 6.0)
+"""The pressure transient's shape through a frame (decays in ≈ 3 ms at 2.2 kHz)."""
+
+
 class BiotacModel:
     """The signal model of one BioTac SP (see the module docstring)."""
 
     def __init__(self, cfg: Mapping[str, Any], rng: np.random.Generator) -> None:
-        self._cfg = cfg
         self._rng = rng
         lo, hi = cfg["electrode_rest_counts"]
         self._rest = rng.uniform(lo, hi, 24)
+        self._span = self._rest - float(cfg["electrode_floor_counts"])
         self._sigma2 = 2.0 * (cfg["electrode_spread_mm"] / 1000.0) ** 2
+        self._sat = float(cfg["electrode_saturation_n"])
+        self._noise = np.concatenate([
+            np.full(24, float(cfg["electrode_noise_counts"])), [float(cfg["pdc_noise_counts"])],
+            np.full(_N_PAC, float(cfg["pac_noise_counts"])), np.full(2, float(cfg["thermal_noise_counts"]))])
+        self._pdc = (float(cfg["pdc_rest_counts"]), float(cfg["pdc_counts_per_n"]), float(cfg["pdc_knee_n"]),
+                     float(cfg["pdc_counts_per_n_above_knee"]))
+        self._pac = (float(cfg["pac_rest_counts"]), float(cfg["pac_counts_per_n_s"]),
+                     float(cfg["pac_slip_counts_per_m_s"]))
+        self._thermal = (float(cfg["ambient_temp_c"]), float(cfg["skin_start_temp_c"]),
+                         float(cfg["contact_heat_rate_per_s"]), float(cfg["core_heat_rate_per_s"]),
+                         float(cfg["tdc_rest_counts"]), float(cfg["tdc_counts_per_k"]),
+                         float(cfg["tac_rest_counts"]), float(cfg["tac_counts_per_k_s"]))
         self._temp = float(cfg["skin_start_temp_c"])
         self._prev_force = 0.0
-        self._prev_temp = self._temp
 
     def frame(self, contacts: SkinContacts, dt_s: float) -> np.ndarray:
         """The 54 words of one frame, given the contacts now and the time since the last frame."""
-        cfg, rng = self._cfg, self._rng
+        noise = self._rng.standard_normal(24 + 1 + 2 * _N_PAC + 2) * np.concatenate(
+            [self._noise[:25], np.ones(_N_PAC), self._noise[25:]])
         out = np.empty(54)
-        force = contacts.total_n
-        if contacts.force_n.size:
+        forces = contacts.force_n
+        force = float(forces.sum())
+        if forces.size:
             d2 = ((ELECTRODES[:, None, :] - contacts.pos[None, :, :]) ** 2).sum(axis=2)
-            local = (np.exp(-d2 / self._sigma2) * contacts.force_n[None, :]).sum(axis=1)
+            local = np.exp(-d2 / self._sigma2) @ forces
+            out[_ELECTRODE_SLOTS] = self._rest - self._span * (1.0 - np.exp(-local / self._sat)) + noise[:24]
         else:
-            local = np.zeros(24)
-        span = self._rest - cfg["electrode_floor_counts"]
-        electrodes = self._rest - span * (1.0 - np.exp(-local / cfg["electrode_saturation_n"]))
-        out[list(BIOTAC_ELECTRODE_SLOTS)] = electrodes + rng.normal(0.0, cfg["electrode_noise_counts"], 24)
+            out[_ELECTRODE_SLOTS] = self._rest + noise[:24]
 
-        knee = cfg["pdc_knee_n"]
-        pdc = (cfg["pdc_rest_counts"] + cfg["pdc_counts_per_n"] * min(force, knee)
-               + cfg["pdc_counts_per_n_above_knee"] * max(force - knee, 0.0))
-        out[BIOTAC_PDC_SLOT] = pdc + rng.normal(0.0, cfg["pdc_noise_counts"])
+        rest, gain, knee, gain_above = self._pdc
+        out[BIOTAC_PDC_SLOT] = (rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
+                                + noise[24])
 
         rate = (force - self._prev_force) / max(dt_s, 1e-6)
         self._prev_force = force
-        slip = float(np.max(contacts.slip_m_s[contacts.force_n > 0.02], initial=0.0))
-        n = len(BIOTAC_PAC_SLOTS)
-        decay = np.exp(-np.arange(n) / 6.0)
-        pac = (cfg["pac_rest_counts"] + cfg["pac_counts_per_n_s"] * rate * decay
-               + rng.normal(0.0, 1.0, n) * (cfg["pac_slip_counts_per_m_s"] * slip)
-               + rng.normal(0.0, cfg["pac_noise_counts"], n))
-        out[list(BIOTAC_PAC_SLOTS)] = pac
+        slip = float(np.max(contacts.slip_m_s[forces > 0.02], initial=0.0)) if forces.size else 0.0
+        pac_rest, pac_gain, slip_gain = self._pac
+        vibration = noise[25:25 + _N_PAC] * (slip_gain * slip)
+        out[_PAC_SLOTS] = pac_rest + pac_gain * rate * _PAC_DECAY + vibration + noise[25 + _N_PAC:25 + 2 * _N_PAC]
 
-        touching = min(force / 1.0, 1.0)
-        ambient, core = cfg["ambient_temp_c"], cfg["skin_start_temp_c"]
-        dtemp = (cfg["contact_heat_rate_per_s"] * touching * (ambient - self._temp)
-                 + cfg["core_heat_rate_per_s"] * (core - self._temp)) * dt_s
+        ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = self._thermal
+        touching = min(force, 1.0)  # fraction of the skin's contact patch in use, saturating at 1 N
+        dtemp = (contact_rate * touching * (ambient - self._temp) + core_rate * (core - self._temp)) * dt_s
         self._temp += dtemp
-        heat_rate = dtemp / max(dt_s, 1e-6)
-        out[BIOTAC_TDC_SLOT] = (cfg["tdc_rest_counts"] + cfg["tdc_counts_per_k"] * (self._temp - core)
-                                + rng.normal(0.0, cfg["thermal_noise_counts"]))
-        out[BIOTAC_TAC_SLOT] = (cfg["tac_rest_counts"] - cfg["tac_counts_per_k_s"] * heat_rate
-                                + rng.normal(0.0, cfg["thermal_noise_counts"]))
+        out[BIOTAC_TDC_SLOT] = tdc_rest + tdc_gain * (self._temp - core) + noise[-2]
+        out[BIOTAC_TAC_SLOT] = tac_rest - tac_gain * dtemp / max(dt_s, 1e-6) + noise[-1]
         return np.clip(np.round(out), 0, 4095).astype(np.uint16)

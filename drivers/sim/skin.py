@@ -43,21 +43,25 @@ def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[
     if ncon == 0:
         return [EMPTY for _ in skin_geoms]
     contact = data.contact
-    geom = np.asarray(contact.geom[:ncon]).reshape(ncon, 2)
-    addr = np.asarray(contact.efc_address[:ncon]).reshape(ncon)
+    geom = contact.geom[:ncon]
+    addr = contact.efc_address[:ncon]
+    elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    active = addr >= 0
+    g0, g1 = geom[:, 0], geom[:, 1]
     out: list[SkinContacts] = []
     for g, b in zip(skin_geoms, skin_bodies, strict=True):
-        first = geom[:, 0] == g
-        idx = np.flatnonzero((first | (geom[:, 1] == g)) & (addr >= 0))
+        first = g0 == g
+        idx = np.flatnonzero((first | (g1 == g)) & active)
         if idx.size == 0:
             out.append(EMPTY)
             continue
-        frames = np.asarray(contact.frame[:ncon]).reshape(ncon, 9)[idx]
-        world_pos = np.asarray(contact.pos[:ncon]).reshape(ncon, 3)[idx]
+        frames = contact.frame[idx]
+        sign = np.where(first[idx], 1.0, -1.0)
         # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
-        normal_w = frames[:, :3] * np.where(first[idx], 1.0, -1.0)[:, None]
-        if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
-            force = np.asarray(data.efc_force)[addr[idx]]
+        normal_w = frames[:, :3] * sign[:, None]
+        rows = addr[idx]
+        if elliptic:
+            force = data.efc_force[rows]
         else:
             force = np.empty(idx.size)
             wrench = np.zeros(6)
@@ -65,29 +69,17 @@ def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[
                 mujoco.mj_contactForce(model, data, int(i), wrench)
                 force[k] = wrench[0]
         rot = data.xmat[b].reshape(3, 3)
-        pos = (world_pos - data.xpos[b]) @ rot
+        pos = (contact.pos[idx] - data.xpos[b]) @ rot
         normal = normal_w @ rot
-        slip = _slip_speeds(model, data, geom[idx], world_pos, normal_w, b) if with_slip else np.zeros(idx.size)
+        if with_slip and elliptic:
+            # The contact's tangential constraint rows hold the sliding velocity (m/s)
+            # of one surface over the other in the contact frame.
+            slip = np.hypot(data.efc_vel[rows + 1], data.efc_vel[rows + 2])
+        else:
+            slip = np.zeros(idx.size)
         other = np.where(first[idx], geom[idx, 1], geom[idx, 0])
         out.append(SkinContacts(pos, normal, np.maximum(force, 0.0), slip, other))
     return out
-
-
-def _slip_speeds(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, points: np.ndarray,
-                 normals: np.ndarray, skin_body: int) -> np.ndarray:
-    """Tangential speed (m/s) of the other surface relative to the skin at each point."""
-    speeds = np.zeros(len(points))
-    vel = np.zeros(6)
-
-    def point_velocity(body: int, point: np.ndarray) -> np.ndarray:
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
-        return vel[3:] + np.cross(vel[:3], point - data.xpos[body])
-
-    for k, (pair, point, n) in enumerate(zip(pairs, points, normals, strict=True)):
-        other = int(model.geom_bodyid[pair[1] if model.geom_bodyid[pair[0]] == skin_body else pair[0]])
-        rel = point_velocity(other, point) - point_velocity(skin_body, point)
-        speeds[k] = float(np.linalg.norm(rel - np.dot(rel, n) * n))
-    return speeds
 
 
 class FrameQueue(Fingertip):

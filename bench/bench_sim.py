@@ -1,0 +1,105 @@
+"""Speed of the simulated world: a full can_850g trial against bare physics stepping.
+
+    python bench/bench_sim.py [--task tasks/can_850g.yaml] [--fingertip biotac_sp|wts_ft]
+
+Runs the whole task through graspapp's runner (tree, rig, sensors) on the
+``sim`` backend and prints, all measured in this run:
+
+- simulated seconds per wall second of the trial (goal ≥ 20× real time);
+- the trial's wall time per simulated second against a bare ``mj_step``
+  loop on the same model, stepped from the state the trial had when the
+  shake began (object in hand, same contacts) for as many simulated
+  seconds (goal ≤ 2×); and how much of the trial was spent inside MuJoCo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from app.runner import rig_spec, run_task  # noqa: E402
+from app.task_loader import load_task  # noqa: E402
+from drivers.sim import rig as sim_rig  # noqa: E402
+from drivers.sim.rig import open_world  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class _Snapshot:
+    """Keeps the physics state from the first tick of the shake."""
+
+    def __init__(self, world: sim_rig.SimWorld) -> None:
+        self.world = world
+        self.state: np.ndarray | None = None
+
+    def on_start(self, *_: object) -> None:
+        pass
+
+    def on_tick(self, now_s: float, state: object) -> None:
+        if self.state is None and getattr(state, "phase", None) == "shake":
+            m, d = self.world.model, self.world.data
+            self.state = np.zeros(mujoco.mj_stateSize(m, _STATE))
+            mujoco.mj_getState(m, d, self.state, _STATE)
+
+    def on_finish(self, _: object) -> None:
+        pass
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default=str(REPO / "tasks" / "can_850g.yaml"))
+    parser.add_argument("--fingertip", choices=["biotac_sp", "wts_ft"], default=None)
+    args = parser.parse_args()
+    overrides = {"task.fingertip": args.fingertip} if args.fingertip else None
+    loaded = load_task(args.task, overrides)
+    rig, world = open_world(rig_spec(loaded))
+
+    # Count the time spent inside MuJoCo during the trial.
+    inner = {"s": 0.0}
+    step = mujoco.mj_step
+
+    def timed_step(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        t0 = time.perf_counter()
+        step(m, d, nstep=nstep)
+        inner["s"] += time.perf_counter() - t0
+
+    sim_rig.mujoco.mj_step = timed_step  # type: ignore[assignment]
+    snapshot = _Snapshot(world)
+    try:
+        t0 = time.perf_counter()
+        result = run_task(loaded, rig=rig, observers=[snapshot])
+        wall = time.perf_counter() - t0
+    finally:
+        sim_rig.mujoco.mj_step = step  # type: ignore[assignment]
+    sim_s = result.sim_time_s
+    print(f"trial: {loaded.document.task.name} ({world.kind.value}), outcome {result.outcome.value}, "
+          f"max slip {result.max_slip_mm if result.max_slip_mm is not None else float('nan'):.1f} mm")
+    print(f"  {sim_s:.1f} s simulated in {wall:.2f} s wall: {sim_s / wall:.1f}x real time (goal >= 20x)")
+    print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial)")
+
+    if snapshot.state is None:
+        print("  (the trial never reached the shake: no bare-stepping baseline)")
+        return 0
+    m, d = world.model, mujoco.MjData(world.model)
+    mujoco.mj_setState(m, d, snapshot.state, _STATE)
+    d.ctrl[:] = world.data.ctrl
+    n = int(round(sim_s / m.opt.timestep))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step(m, d)
+    bare = time.perf_counter() - t0
+    print(f"bare mj_step loop, same model, {n} steps from the shake's first state: {bare:.2f} s")
+    print(f"  trial / bare: {wall / bare:.2f}x (goal <= 2x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
