@@ -17,9 +17,12 @@ robot:
     move_timeout_s: 30
   poses:
     home: [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
-    pick_up: [0.0, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
-    lift: [0.0, -0.55, 0.0, 1.35, 0.0, 0.77, 3.3161]
-    drop_off: [0.6, -0.35, 0.0, 1.35, 0.0, 0.57, 3.3161]
+    # pick_up / lift / drop_off: computed by drivers.sim.poses (FK + IK of the
+    # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
+    # checks they still match. On the real robot, re-teach them for your table.
+    pick_up: [0.1561, -0.0476, -0.0264, 1.3674, 0.1599, -1.3188, 3.3026]
+    lift: [0.191, -0.3931, -0.0776, 1.6202, 0.1714, -1.2192, 3.3292]
+    drop_off: [-0.1616, -0.0591, -0.2144, 1.4819, -0.1715, -1.4604, 3.5524]
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20
