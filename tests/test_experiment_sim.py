@@ -25,7 +25,8 @@ from app.experiments.touch import write_outputs as write_touch  # noqa: E402
 from app.experiments.trials import trial_seed  # noqa: E402
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
-QUICK_SHAKE = {"task.shake.amplitude_deg": 3.0}
+QUICK_SHAKE = {"task.shake.amplitude_deg": 2.0, "task.shake.speed_start_rad_s": 0.5,
+               "task.shake.speed_peak_rad_s": 0.6}
 
 
 def tiny_perturbation(**kw) -> PerturbationConfig:
@@ -53,12 +54,20 @@ def test_perturbation_end_to_end_writes_its_files(tmp_path: Path) -> None:
 
 
 def test_perturbation_gives_the_same_trials_on_one_or_two_workers() -> None:
-    config = tiny_perturbation(fingertips=["biotac_sp", "wts_ft"])
+    config = tiny_perturbation(reps=2, all_reps=True)
     one = run_perturbation(config, progress=False)
     two = run_perturbation(PerturbationConfig(**{**config.__dict__, "workers": 2}), progress=False)
     rows = lambda res: sorted((r.key, r.seed, r.outcome, r.max_slip_mm, r.sim_time_s) for r in res.records)  # noqa: E731
     assert len(one.records) == 2
     assert rows(one) == rows(two)
+
+
+def test_touch_gives_the_same_pushes_on_one_or_two_workers() -> None:
+    config = TouchConfig(task=TASKS / "tea_cup.yaml", reps=2, speeds_mm_s=(40.0,))
+    one = run_touch(config, progress=False)
+    two = run_touch(TouchConfig(**{**config.__dict__, "workers": 2}), progress=False)
+    rows = lambda res: sorted((r.key, r.seed, r.outcome, r.extra["deformation_mm"]) for r in res.records)  # noqa: E731
+    assert len(one.records) == 4 and rows(one) == rows(two)
 
 
 def test_touch_end_to_end_detects_through_the_tree_detector(tmp_path: Path) -> None:
