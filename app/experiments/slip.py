@@ -156,7 +156,8 @@ def summarise(result: SlipResult) -> dict[str, Any]:
         fit = fit_slip(forces, slips)
         onsets = [o for o in (_onset(r) for r in recs if r.outcome == "ok") if o is not None]
         drops = [r.extra.get("dropped_at_n") for r in recs if r.extra.get("dropped_at_n") is not None]
-        graded = sum(1 for s in slips if 0.2 < s < 0.9 * max(slips)) if slips else 0
+        # graded: the object slips measurably yet stays in the grasp at several force levels
+        graded = sum(1 for s in slips if s >= ONSET_MM)
         rows.append({
             "fingertip": tip, "pulls": len(recs), "points": len(forces),
             "fit_coeffs": None if fit.coeffs is None else list(fit.coeffs), "fit_r2": fit.r2,
@@ -199,8 +200,9 @@ def write_outputs(out_dir: Path, result: SlipResult, settings: dict[str, Any]) -
     notes = []
     for r in data["results"]:
         if not r["graded"]:
-            notes.append(f"- {r['fingertip']}: slip is NOT graded ({r['graded_points']} intermediate points): the "
-                         "object holds, then lets go within one force step; the fit says little.")
+            notes.append(f"- {r['fingertip']}: slip is NOT graded ({r['graded_points']} points slipping more than "
+                         f"{ONSET_MM:g} mm while still held): the object holds, then lets go within one force step; "
+                         "the fit says little.")
     body = (f"Slip distance against pull force (onset: slip beyond {ONSET_MM:g} mm).\n\n{table}\n\n"
             + ("\n".join(notes) + "\n\n" if notes else "") + "![slip vs force](slip_vs_force.png)\n")
     report.write_summary(out_dir, experiment="slip", partial=result.partial, markdown_body=body, data=data,
