@@ -18,6 +18,7 @@ import contextlib
 import hashlib
 import importlib
 import multiprocessing
+import os
 import queue
 import signal
 import threading
@@ -104,8 +105,12 @@ class TrialInterrupted(Exception):
     """Ctrl-C arrived while trials were running; what finished is kept."""
 
 
-def _ignore_sigint() -> None:
+def _init_worker() -> None:
+    """A worker ignores Ctrl-C (the parent stops the pool) and keeps numeric libraries to one thread:
+    the workers are the parallelism, and oversubscribed cores only slow every trial down."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
 
 
 @contextlib.contextmanager
@@ -149,7 +154,7 @@ class TrialExecutor:
             if not isinstance(fn, str):
                 raise ValueError("with several workers the trial function must be named 'module:function'")
             ctx = multiprocessing.get_context("spawn")
-            self._pool = ctx.Pool(workers, initializer=_ignore_sigint)
+            self._pool = ctx.Pool(workers, initializer=_init_worker)
 
     @property
     def outstanding(self) -> int:
