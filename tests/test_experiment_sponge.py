@@ -68,3 +68,14 @@ def test_a_push_through_the_tree_detector_is_reproducible_from_its_seed() -> Non
     assert a.outcome == "detected"
     assert a.extra == b.extra
     assert 0.0 < a.extra["deformation_mm"] < SPONGE_THICKNESS_MM
+
+
+def test_host_latency_lets_the_sponge_be_pressed_further_before_detection() -> None:
+    kind = FingertipKind.WTS_FT
+    depths = []
+    for latency in (0.0, 0.1):
+        sensor = Sensor(0.0025, lambda contacts: np.array([contacts.total_n]), latency)
+        result = scene(kind, 10.0).push(20.0, sensor, lambda frame: frame.values[0] >= 1.0, kind)
+        depths.append(result.deformation_mm)
+    # nearly all of the plate's travel goes into the soft sponge, not the stiff skin
+    assert depths[1] - depths[0] == pytest.approx(20.0 * 0.1, rel=0.25)

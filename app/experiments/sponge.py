@@ -25,12 +25,16 @@ the sponge's deepest indentation: the largest pin compression (mm).
 
 The skin's contacts are read with the world's own ``drivers.sim.skin``, the
 frames come from the world's sensor models (``drivers.sim.biotac``,
-``drivers.sim.wts``) at each device's frame rate, and contact is decided by
-the tree's ``ContactDetector`` built from the task's fingertip profile.
+``drivers.sim.wts``) at each device's frame rate and reach the detector after
+the world's ``host_latency_s``, and contact is decided by the tree's
+``ContactDetector`` built from the task's fingertip profile. The deformation
+is read when the detecting frame arrives (what an observer would read off the
+sponge when the system reports contact).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -63,10 +67,12 @@ def patch_stiffness_n_mm(modulus_kpa: float) -> float:
 
 @dataclass(frozen=True)
 class Sensor:
-    """A fingertip's frames: ``frame(contacts)`` gives one frame's values, due every ``period_s``."""
+    """A fingertip's frames: ``frame(contacts)`` gives one frame's values, due every ``period_s``,
+    reaching the contact detector ``latency_s`` later (the host path the simulated world models)."""
 
     period_s: float
     frame: Callable[[Any], np.ndarray]
+    latency_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -164,19 +170,22 @@ class SpongeScene:
         steps = int(travel_m / (speed_mm_s / 1e3) / dt) + 1
         peak = 0.0
         next_frame = sensor.period_s
+        in_transit: deque[FingertipFrame] = deque()
         for i in range(steps):
             t = (i + 1) * dt
             d.mocap_pos[self.mocap] = self._plate0 - np.array([0.0, 0.0, speed_mm_s / 1e3 * t])
             mujoco.mj_step(m, d)
-            if t + 1e-9 < next_frame:
-                continue
-            next_frame += sensor.period_s
+            if t + 1e-9 >= next_frame:
+                next_frame += sensor.period_s
+                contacts = read_skins(m, d, [self.skin_geom], [self.skin_body], with_slip=False)[0]
+                in_transit.append(FingertipFrame(FINGER, kind, sensor.frame(contacts), t, t + sensor.latency_s))
             depth = self.deformation_mm
             peak = max(peak, depth)
-            contacts = read_skins(m, d, [self.skin_geom], [self.skin_body], with_slip=False)[0]
-            if detect(FingertipFrame(FINGER, kind, sensor.frame(contacts), t, t)):
-                return PushResult(True, depth, self.force_n, t, peak)
-            if depth >= SPONGE_THICKNESS_MM - 0.05:
+            # The detector sees a frame when it arrives; the sponge has gone on being pressed meanwhile.
+            while in_transit and in_transit[0].receive_time_s <= t + 1e-9:
+                if detect(in_transit.popleft()):
+                    return PushResult(True, depth, self.force_n, t, peak)
+            if depth >= SPONGE_THICKNESS_MM - 0.05 and not in_transit:
                 break
         return PushResult(False, None, None, steps * dt, peak)
 
@@ -225,12 +234,13 @@ def sim_sensor(document: Mapping[str, Any], kind: FingertipKind, rng: np.random.
     """The simulated world's own sensor model for ``kind`` at the device's frame rate
     (BioTac SP ≈ 81.5 frames/s, WTS-FT 400 frames/s)."""
     cfg = document["sim"]["fingertips"][kind.value]
+    latency = float(cfg.get("host_latency_s", 0.0))
     if kind is FingertipKind.BIOTAC_SP:
         from drivers.sim import biotac
 
         model = biotac.BiotacModel(cfg, rng)
-        return Sensor(biotac.FRAME_S, lambda contacts: model.frame(contacts, biotac.FRAME_S))
+        return Sensor(biotac.FRAME_S, lambda contacts: model.frame(contacts, biotac.FRAME_S), latency)
     from drivers.sim import wts
 
     wts_model = wts.WtsModel(cfg, rng)
-    return Sensor(wts.FRAME_S, wts_model.frame)
+    return Sensor(wts.FRAME_S, wts_model.frame, latency)
