@@ -1,9 +1,17 @@
-"""A progress bar for a protocol: trials done / total and an ETA (rich, on stderr)."""
+"""A progress bar for a protocol: trials done / total and an ETA (rich, on stderr).
+
+On a terminal it is a live bar; redirected to a file (a long sweep under
+nohup) it prints one line every ``LOG_EVERY_S`` instead.
+"""
 
 from __future__ import annotations
 
+import time
+
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+LOG_EVERY_S = 30.0
 
 
 class TrialProgress:
@@ -18,6 +26,9 @@ class TrialProgress:
         )
         self._task = self._progress.add_task(description, total=max(total, 1))
         self.done = 0
+        self._description, self._total = description, max(total, 1)
+        self._log = enabled and not self._progress.console.is_terminal
+        self._t0 = self._last_log = time.monotonic()
 
     def __enter__(self) -> TrialProgress:
         self._progress.start()
@@ -29,9 +40,18 @@ class TrialProgress:
     def advance(self, n: int = 1) -> None:
         self.done += n
         self._progress.update(self._task, advance=n)
+        now = time.monotonic()
+        if self._log and now - self._last_log >= LOG_EVERY_S:
+            self._last_log = now
+            elapsed = now - self._t0
+            eta = elapsed / self.done * max(self._total - self.done, 0)
+            self._progress.console.print(
+                f"{self._description}: {self.done}/{self._total} trials, {elapsed / 60:.1f} min, "
+                f"ETA {eta / 60:.1f} min", markup=False, highlight=False)
 
     def set_total(self, total: int) -> None:
-        self._progress.update(self._task, total=max(total, self.done, 1))
+        self._total = max(total, self.done, 1)
+        self._progress.update(self._task, total=self._total)
 
     def note(self, text: str) -> None:
         self._progress.update(self._task, description=text)
