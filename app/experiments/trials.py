@@ -135,10 +135,12 @@ class TrialExecutor:
 
     ``submit`` queues trials; ``next_done`` blocks until one finishes and
     returns its record; ``cancel`` drops queued trials that have not started.
-    Only ``2 × workers`` trials are handed to the pool at a time, so that a
-    cancelled trial costs nothing. Completion order depends on timing with
-    several workers: callers must make their decisions per trial key, never
-    on order.
+    Only ``workers`` trials are handed to the pool at a time, so that a
+    cancelled trial costs nothing, and the queued trial with the lowest
+    repetition number goes first: trials of different searches interleave,
+    so when one search's verdict is settled few of its later repetitions are
+    already running. Completion order depends on timing with several
+    workers: callers must make their decisions per trial key, never on order.
     """
 
     def __init__(self, fn: str | TrialFn, workers: int = 1) -> None:
@@ -171,11 +173,16 @@ class TrialExecutor:
         self._queue = [t for t in self._queue if not predicate(t)]
         return before - len(self._queue)
 
+    def _pop(self) -> Trial:
+        """The queued trial with the lowest repetition number (first queued among equals)."""
+        best = min(range(len(self._queue)), key=lambda i: (self._queue[i].rep, i))
+        return self._queue.pop(best)
+
     def _pump(self) -> None:
         if self._pool is None:
             return
-        while self._queue and self._in_flight < 2 * self.workers:
-            trial = self._queue.pop(0)
+        while self._queue and self._in_flight < self.workers:
+            trial = self._pop()
             self._in_flight += 1
             self._pool.apply_async(
                 _call, (self._fn, trial),
@@ -189,7 +196,7 @@ class TrialExecutor:
         if self.outstanding == 0:
             raise RuntimeError("no trial is outstanding")
         if self._pool is None:
-            return self._run_inline(self._queue.pop(0))
+            return self._run_inline(self._pop())
         # Ctrl-C only sets a flag here: a KeyboardInterrupt raised inside the queue's lock would leave
         # it held and deadlock the pool's result thread (and so pool.terminate()).
         interrupted = threading.Event()
