@@ -3,6 +3,10 @@
     python bench/bench_perturbation.py            # the full sweep (heavy: run it rarely)
     python bench/bench_perturbation.py --quick    # 2 objects, 2 reps, 1 oscillation per axis
 
+Throughput counts the trials the results rest on (a mass's repetitions after
+its verdict settled are not counted). Ctrl-C stops the sweep and still
+prints the throughput so far and runs the baseline.
+
 The full sweep is the study's: 5 objects × 2 fingertips, 10 reps, 10 g
 resolution (coarse-to-fine search), each object grasped with the pre-grasp
 of its known shape class (``--camera-pre-grasp`` to let vision choose). It runs once with 2 workers and once
@@ -74,7 +78,10 @@ def main() -> int:
 
         combos, overrides_of, _ = _prepare(config)
         by_combo = {(c.object, c.fingertip): c for c in combos}
-        wanted = sorted(two.records, key=lambda r: r.key)[: args.baseline_trials]
+        # an even sample of the sweep (its trials differ: drops end early, holds shake to the end)
+        ordered = sorted(two.records, key=lambda r: r.key)
+        stride = max(1, len(ordered) // args.baseline_trials)
+        wanted = ordered[::stride][: args.baseline_trials]
         trials = []
         for r in wanted:
             combo = by_combo[(r.object, r.fingertip)]
@@ -96,7 +103,9 @@ def main() -> int:
     print(f"1 worker:  {n1} trials in {wall1:.1f} s = {n1 / wall1:.2f} trials/s")
     speedup = (n2 / wall2) / (n1 / wall1)
     print(f"ratio 2 workers / 1 worker: {speedup:.2f}x trials/s; results identical: {'yes' if same else 'NO'}")
-    if not args.quick:
+    if two.partial:
+        print(f"the sweep was stopped (Ctrl-C) after {wall2 / 60:.1f} min: throughput only, no sweep time")
+    elif not args.quick:
         verdict = "within" if wall2 <= GOAL_S else "OVER"
         print(f"full sweep with 2 workers: {wall2 / 60:.1f} min ({verdict} the 20 min goal, "
               f"{wall2 / GOAL_S:.2f}x of it)")
