@@ -1,0 +1,148 @@
+"""Read a graspapp recording back, whole or cut short.
+
+The MCAP is read sequentially (not through its summary), so a file whose
+writer was killed reads back up to its last complete chunk; ``complete``
+says whether the file ended properly and ``problem`` what stopped the read.
+Messages are decoded with ``mcap_ros2.decoder.DecoderFactory``: what any
+ROS 2 tool would see.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import zlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
+
+from app.recording.recorder import MCAP_NAME, RESULT_NAME, TASK_NAME
+
+
+class RecordingError(Exception):
+    """A run folder or its recording cannot be read; the message names the file."""
+
+
+@dataclass
+class Recording:
+    """Decoded messages of one ``run.mcap``, per topic in file order."""
+
+    path: Path
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
+    """topic -> [(log_time_ns, decoded message)]"""
+    complete: bool = False
+    problem: str | None = None
+
+    @property
+    def info(self) -> dict[str, str]:
+        """The ``graspapp`` metadata record (task, seed, fingertip, units, time origin …)."""
+        return self.metadata.get("graspapp", {})
+
+    @property
+    def origin_ns(self) -> int:
+        return int(self.info.get("time_origin_unix_ns", "0"))
+
+    def t(self, log_time_ns: int) -> float:
+        """Task time (s since the run started) of a log time."""
+        return (log_time_ns - self.origin_ns) / 1e9
+
+    def topic(self, name: str) -> list[tuple[int, Any]]:
+        return self.messages.get(name, [])
+
+
+def read_recording(path: str | Path, topics: Iterable[str] | None = None) -> Recording:
+    """Read ``path`` (a ``run.mcap`` or a run folder). Only ``topics`` are decoded if given.
+
+    Raises RecordingError when the file is missing or is not an MCAP at all.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / MCAP_NAME
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such recording")
+    wanted = None if topics is None else set(topics)
+    rec = Recording(path)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    decoders: dict[int, Any] = {}
+    factory = DecoderFactory()
+    with open(path, "rb") as f:
+        reader = StreamReader(f, validate_crcs=True)
+        records = reader.records
+        try:
+            for record in records:
+                if isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is None or (wanted is not None and channel.topic not in wanted):
+                        continue
+                    decoder = decoders.get(record.channel_id)
+                    if decoder is None:
+                        decoder = factory.decoder_for(channel.message_encoding, schemas.get(channel.schema_id))
+                        if decoder is None:
+                            continue
+                        decoders[record.channel_id] = decoder
+                    rec.messages.setdefault(channel.topic, []).append((record.log_time, decoder(record.data)))
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Metadata):
+                    rec.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Attachment):
+                    rec.attachments[record.name] = record.data
+                elif isinstance(record, Footer):
+                    rec.complete = True
+        except (McapError, EOFError, struct.error, zlib.error, ValueError, IndexError) as exc:
+            # A killed writer leaves a partial chunk (or record) at the end.
+            rec.problem = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            nothing = not rec.messages and not rec.metadata and not schemas
+            if nothing and isinstance(exc, McapError) and "magic" in type(exc).__name__.lower():
+                raise RecordingError(f"{path}: not an MCAP file") from None
+    return rec
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    """One run folder: ``run.mcap``, ``result.json`` (absent if the run crashed), ``task.yaml``."""
+
+    path: Path
+
+    @property
+    def mcap(self) -> Path:
+        return self.path / MCAP_NAME
+
+    @property
+    def task_yaml(self) -> Path:
+        return self.path / TASK_NAME
+
+    def result(self) -> dict[str, Any] | None:
+        try:
+            return json.loads((self.path / RESULT_NAME).read_text())
+        except (OSError, ValueError):
+            return None
+
+
+def open_run(path: str | Path) -> RunFolder:
+    """The run folder at ``path`` (or holding the ``run.mcap`` at ``path``); RecordingError if none."""
+    path = Path(path)
+    if path.is_file() and path.name == MCAP_NAME:
+        path = path.parent
+    if not (path / MCAP_NAME).is_file():
+        raise RecordingError(f"{path}: not a run folder (no {MCAP_NAME})")
+    return RunFolder(path)
+
+
+def yaw_pitch(q: Any) -> tuple[float, float]:
+    """Yaw and pitch (rad) back from an ``Imu.orientation`` written as Rz(yaw)·Ry(pitch)."""
+    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))
+    return yaw, pitch

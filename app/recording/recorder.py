@@ -1,0 +1,428 @@
+"""The recorder: a run observer that writes ``run.mcap``, ``task.yaml`` and ``result.json``.
+
+Per tick it writes only what changed or what is sampled every tick (hand,
+arm, IMU), with the checking encoder of ``cdr.py``; it never reads the
+fingertips itself (the frames the tree polled are in ``GraspState.frames``).
+The MCAP is chunked: a chunk is closed and flushed to the OS every
+``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
+killed run leaves a file readable up to its last complete chunk
+(``reader.read_recording`` reads such a file).
+
+A recording problem (disk full, a message that does not validate) must not
+stop a robot mid-motion: the recorder logs it once, stops recording, and
+keeps ``error`` for the command to report. ``strict=True`` (tests) raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import re
+import subprocess
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import py_trees
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from app import __version__
+from app.recording import messages as m
+from app.recording.cdr import Encoder, Template, compile_encoder
+from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, CameraImage, FingertipKind
+from drivers.replay.format import fingertip_topic
+
+log = logging.getLogger(__name__)
+
+MCAP_NAME, RESULT_NAME, TASK_NAME = "run.mcap", "result.json", "task.yaml"
+_HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
+_GT_EVERY_TICKS = 10
+
+
+def default_run_dir(task: str, root: str | Path = "runs", now: datetime | None = None) -> Path:
+    """``<root>/<UTC time>-<task>/``, with a numeric suffix if that folder exists."""
+    now = now or datetime.now(UTC)
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", task) or "task"
+    base = Path(root) / f"{now:%Y%m%dT%H%M%SZ}-{safe}"
+    path, n = base, 2
+    while path.exists():
+        path, n = Path(f"{base}-{n}"), n + 1
+    return path
+
+
+def git_commit() -> str:
+    """The commit of the graspapp checkout, or '' when not in a git checkout."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=2, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def sensor_names(kind: FingertipKind, channels: list[str]) -> list[str]:
+    """Names of the sensors in the detector's activation order (see trees.numerics.filters)."""
+    if kind is FingertipKind.WTS_FT:
+        return [f"cell{i}" for i in range(32)]
+    names: list[str] = []
+    for ch in channels:
+        if ch == "electrodes":
+            names += [f"E{i}" for i in range(1, 25)]
+        else:
+            names.append(ch.upper())
+    return names
+
+
+def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
+    """Orientation q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    return {"x": -sy * sp, "y": cy * sp, "z": sy * cp, "w": cy * cp}
+
+
+def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
+    return {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}
+
+
+_STAMP = [("header", "stamp", "sec"), ("header", "stamp", "nanosec")]
+_FRAME_VARS = [*_STAMP, ("tick",), ("values",), ("device_time_s",), ("receive_time_s",)]
+_CONTACT_VARS = [*_STAMP, ("tick",), ("thumb",), ("index",), ("ring",)]
+_ACTIVATION_VARS = [*_STAMP, ("tick",), ("activation",), ("active",), ("contact",)]
+_JOINT_VARS = [*_STAMP, ("position",)]
+_COMMAND_VARS = [*_STAMP, ("tick",), ("targets",), ("hold",), ("min_detector",), ("complete",)]
+_IMU_VARS = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"), ("orientation", "w")]
+
+
+def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:
+    out, stack = [], [root]
+    while stack:
+        node = stack.pop()
+        out.append(node)
+        stack.extend(reversed(node.children))
+    return out
+
+
+class Recorder:
+    """Records one run into ``out_dir`` (created). Implements ``RunObserver``."""
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        strict: bool = False,
+        tree_status_hz: float = 2.0,
+        flush_every_s: float = 1.0,
+        chunk_size: int = 256 * 1024,
+        compression: CompressionType = CompressionType.ZSTD,
+    ) -> None:
+        self.out_dir = Path(out_dir)
+        self.strict = strict
+        self.tree_status_hz = tree_status_hz
+        self.flush_every_s = flush_every_s
+        self.chunk_size = chunk_size
+        self.compression = compression
+        self.error: str | None = None
+        self.finished = False
+        self._writer: Writer | None = None
+        self._file: IO[bytes] | None = None
+        self._restore: Callable[[], None] | None = None
+
+    @property
+    def mcap_path(self) -> Path:
+        return self.out_dir / MCAP_NAME
+
+    # -- RunObserver -------------------------------------------------------------------------
+    def on_start(self, loaded, rig, compiled) -> None:  # noqa: ANN001 - RunObserver protocol
+        try:
+            self._start(loaded, rig, compiled)
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+
+    def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001 - RunObserver protocol
+        if self._writer is None:
+            return
+        try:
+            self._tick_record(now_s, state)
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+
+    def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
+        try:
+            if self._writer is not None:
+                self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
+            (self.out_dir / RESULT_NAME).write_text(json.dumps(result.to_json(), indent=2) + "\n")
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+        self.close()
+
+    def close(self) -> None:
+        """Finish the MCAP (summary, index) and close it; safe to call more than once."""
+        if self._restore is not None:
+            self._restore()
+            self._restore = None
+        if self._writer is not None:
+            writer, self._writer = self._writer, None
+            try:
+                writer.finish()
+            except Exception as exc:  # noqa: BLE001
+                self._fail(exc)
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        self.finished = True
+
+    # -- setup -------------------------------------------------------------------------------
+    def _start(self, loaded, rig, compiled) -> None:  # noqa: ANN001
+        doc = loaded.document
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        (self.out_dir / TASK_NAME).write_text(yaml.safe_dump(loaded.resolved, sort_keys=False))
+        self._rig, self._state_ref = rig, compiled.state
+        self._clock0 = rig.clock.now()
+        self._origin_ns = time.time_ns()
+        self._tick = 0
+        tick_hz = doc.robot.control.tick_hz
+        self._tree_every = max(1, round(tick_hz / self.tree_status_hz)) if self.tree_status_hz > 0 else 0
+        self._file = open(self.mcap_path, "wb")  # noqa: SIM115 - closed in close()
+        writer = Writer(self._file, chunk_size=self.chunk_size, compression=self.compression)
+        writer.start(profile="ros2", library=f"graspapp {__version__}")
+        schema_ids = {name: writer.register_schema(name, "ros2msg", text.encode()) for name, text in m.SCHEMAS.items()}
+        self._encoders: dict[str, Encoder] = {name: compile_encoder(name, text) for name, text in m.SCHEMAS.items()}
+        self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind])
+                          for topic, kind in m.TOPICS.items()}
+        self._writer = writer
+        profile = doc.fingertip
+        det = compiled.detector
+        meta = {
+            "task": doc.task.name, "object": doc.task.object, "mass_g": f"{doc.task.mass_g:g}",
+            "fingertip": doc.task.fingertip.value, "seed": str(doc.task.seed), "backend": rig.backend,
+            "pre_grasp": str(doc.task.pre_grasp), "graspapp_version": __version__, "git_commit": git_commit(),
+            "task_file": str(loaded.path), "tick_s": repr(1.0 / tick_hz),
+            "time_origin_unix_ns": str(self._origin_ns), "clock_at_start_s": repr(self._clock0),
+            "zeta": repr(det.zeta), "psi": str(det.psi), "full_scale_counts": repr(det.full_scale),
+            "filter_p": "" if profile.filter is None else repr(profile.filter.p),
+            "channels": ",".join(c.value for c in profile.channels),
+            "sensors": ",".join(sensor_names(doc.task.fingertip, [c.value for c in profile.channels])),
+            "hand_joints": ",".join(HAND_JOINTS), "arm_joints": ",".join(ARM_JOINTS),
+            "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
+                                   "not rad: /hand/joint_states and /hand/targets position",
+            "arm_position_units": "rad",
+            "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
+                                      if doc.task.fingertip is FingertipKind.BIOTAC_SP
+                                      else "wts_ft: 8 rows x 4 columns, row-major",
+        }
+        writer.add_metadata("graspapp", meta)
+        task_yaml = (self.out_dir / TASK_NAME).read_bytes()
+        writer.add_attachment(self._origin_ns, self._origin_ns, TASK_NAME, "application/yaml", task_yaml)
+        # The tree: a flat node list with parent indices, built once.
+        self._nodes: list[py_trees.behaviour.Behaviour] = _preorder(compiled.root)
+        index = {id(n): i for i, n in enumerate(self._nodes)}
+        self._parents = [index.get(id(n.parent), -1) if n.parent is not None else -1 for n in self._nodes]
+        self._node_types = [type(n).__name__ for n in self._nodes]
+        # What was seen last, compared by identity: the tree assigns new objects when it acts.
+        self._last_frames: dict[str, Any] = {f: state_frames for f, state_frames in compiled.state.frames.items()}
+        self._last_contact = compiled.state.contact
+        self._last_targets: Any = None
+        self._last_command: Any = None
+        self._phase: str | None = None
+        self._n_phases = 0
+        self._zeta, self._psi = float(det.zeta), int(det.psi)
+        self._templates: dict[Any, Template] = {}
+        self._kind = doc.task.fingertip.value
+        self._hand_names, self._arm_names = list(HAND_JOINTS), list(ARM_JOINTS)
+        self._empty = np.zeros(0)
+        self._cov_none = np.array([-1.0] + [0.0] * 8)
+        self._cov_zero = np.zeros(9)
+        self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
+        self._next_flush = time.perf_counter() + self.flush_every_s
+        self._wrap_camera(rig)
+
+    def _wrap_camera(self, rig) -> None:  # noqa: ANN001
+        """Record every image the tree captures (the classifier's input), on the instance."""
+        camera = rig.camera
+        if camera is None:
+            return
+        original = camera.capture
+
+        def capture() -> CameraImage:
+            image = original()
+            if self._writer is not None:
+                try:
+                    self._image(image)
+                except Exception as exc:  # noqa: BLE001
+                    self._fail(exc)
+            return image
+
+        try:
+            camera.capture = capture
+        except AttributeError:
+            return
+
+        def restore() -> None:
+            with contextlib.suppress(AttributeError):
+                del camera.capture
+
+        self._restore = restore
+
+    # -- per tick ----------------------------------------------------------------------------
+    def _ns(self, t_s: float) -> int:
+        return self._origin_ns + round((t_s - self._clock0) * 1e9)
+
+    @staticmethod
+    def _header(ns: int, frame_id: str) -> dict[str, Any]:
+        return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": frame_id}
+
+    def _write(self, topic: str, kind: str, msg: dict[str, Any], ns: int) -> None:
+        assert self._writer is not None
+        self._writer.add_message(self._channels[topic], ns, self._encoders[kind](msg), ns)
+
+    def _fast(self, key: Any, topic: str, kind: str, build: Callable[[tuple], dict[str, Any]],
+              variable: list[tuple], values: tuple, ns: int) -> None:
+        """Write one message through its template (created from the first such message)."""
+        template = self._templates.get(key)
+        if template is None:
+            template = self._templates[key] = Template(kind, m.SCHEMAS[kind], build(values), variable)
+        data = template.encode(values)
+        if data is None:  # a value outside the fast path: the checking encoder decides
+            data = self._encoders[kind](build(values))
+        assert self._writer is not None
+        self._writer.add_message(self._channels[topic], ns, data, ns)
+
+    def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
+        tick = self._tick
+        self._tick += 1
+        ns = self._ns(now_s)
+        sec, nsec = divmod(ns, 1_000_000_000)
+        fast = self._fast
+        frames = state.frames
+        new_batch = []
+        for finger in FINGERS:
+            batch = frames[finger]
+            if batch is self._last_frames[finger]:
+                continue
+            self._last_frames[finger] = batch
+            new_batch.append(finger)
+            topic = fingertip_topic(finger)
+            for fr in batch:
+                t = self._ns(fr.receive_time_s)
+                kind = fr.kind.value
+                fast((topic, kind, len(fr.values)), topic, m.FINGERTIP_FRAME,
+                     lambda v, finger=finger, kind=kind: {
+                         "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind, "tick": v[2],
+                         "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
+                     _FRAME_VARS, (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values,
+                                   float(fr.device_time_s), float(fr.receive_time_s)), t)
+        if state.contact is not self._last_contact:
+            self._last_contact = c = state.contact
+            fast("contact", "/graspapp/contact", m.CONTACT, lambda v: {
+                "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5]},
+                _CONTACT_VARS, (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2])), ns)
+            for finger in new_batch:
+                if not frames[finger]:
+                    continue
+                act64 = state.activation[finger]
+                act = act64.astype(np.float32)
+                topic = m.activation_topic(finger)
+                fast((topic, len(act)), topic, m.ACTIVATION, lambda v, finger=finger: {
+                    "header": _hdr(v[0], v[1], finger), "tick": v[2], "finger": finger, "sensor_type": self._kind,
+                    "activation": v[3], "active": v[4], "zeta": self._zeta, "psi": self._psi, "contact": v[5]},
+                    _ACTIVATION_VARS, (sec, nsec, tick, act, int(np.count_nonzero(act64 >= self._zeta)),
+                                       bool(c[FINGERS.index(finger)])), ns)
+        rig = self._rig
+        fast("hand", "/hand/joint_states", m.JOINT_STATE, self._hand_state, _JOINT_VARS,
+             (sec, nsec, np.asarray(rig.hand.positions(), dtype=np.float64)), ns)
+        command = state.command
+        # Targets the controller chose are in its command message; only other moves go here.
+        if state.targets is not None and state.targets is not self._last_targets and (
+                command is None or state.targets is not command.targets):
+            self._last_targets = state.targets
+            fast("targets", "/hand/targets", m.JOINT_STATE, self._hand_state, _JOINT_VARS,
+                 (sec, nsec, np.asarray(state.targets, dtype=np.float64)), ns)
+        if command is not None and command is not self._last_command:
+            self._last_command = command
+            phase = state.phase or ""
+            fast(("command", phase), "/graspapp/grasp_command", m.GRASP_COMMAND, lambda v, phase=phase: {
+                "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "phase": phase, "joint_names": self._hand_names,
+                "targets": v[3], "hold": v[4], "min_detector": v[5], "complete": v[6]},
+                _COMMAND_VARS, (sec, nsec, tick, np.asarray(command.targets, dtype=np.float64),
+                                np.asarray(command.hold, dtype=np.float64),
+                                np.asarray(command.min_detector, dtype=bool), command.complete), ns)
+        fast("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state, _JOINT_VARS,
+             (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64)), ns)
+        if rig.imu is not None:
+            sample = rig.imu.read()
+            q = quaternion_from_yaw_pitch(float(sample.yaw_rad), float(sample.pitch_rad))
+            fast("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, (sec, nsec, q["x"], q["y"], q["z"], q["w"]), ns)
+        phase = state.phase
+        if len(state.phases) != self._n_phases:
+            # Several phases can begin in one tick (idle ends at once when a grasp is requested).
+            for span in state.phases[self._n_phases:]:
+                t = self._ns(span.start_s)
+                self._write("/graspapp/phase", m.PHASE_CHANGE, {
+                    "header": self._header(t, "task"), "tick": tick, "phase": span.name,
+                    "previous": self._phase or "", "task_time_s": span.start_s - self._clock0}, t)
+                self._phase = span.name
+            self._n_phases = len(state.phases)
+            self._tree_status(now_s, state)
+        elif self._tree_every and tick % self._tree_every == 0:
+            self._tree_status(now_s, state)
+        if rig.tracker is not None and phase in _HELD_PHASES and tick % _GT_EVERY_TICKS == 0:
+            truth = rig.tracker.read()
+            self._write("/graspapp/ground_truth", m.GROUND_TRUTH, {
+                "header": self._header(ns, "object"), "tick": tick, "slip_mm": float(truth.slip_mm),
+                "dropped": bool(truth.dropped)}, ns)
+        if tick % 16 == 0 and time.perf_counter() >= self._next_flush:
+            self._next_flush = time.perf_counter() + self.flush_every_s
+            assert self._writer is not None
+            self._writer.flush()
+
+    def _hand_state(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "hand"), "name": self._hand_names, "position": v[2],
+                "velocity": self._empty, "effort": self._empty}
+
+    def _arm_state(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "arm"), "name": self._arm_names, "position": v[2],
+                "velocity": self._empty, "effort": self._empty}
+
+    def _imu_msg(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "imu"), "orientation": {"x": v[2], "y": v[3], "z": v[4], "w": v[5]},
+                "orientation_covariance": self._cov_zero, "angular_velocity": self._zero3,
+                "angular_velocity_covariance": self._cov_none, "linear_acceleration": self._zero3,
+                "linear_acceleration_covariance": self._cov_none}
+
+    def _tree_status(self, now_s: float, state, final: bool = False) -> None:  # noqa: ANN001
+        ns = self._ns(now_s)
+        nodes = [{"name": n.name, "type": t, "parent": p, "status": n.status.value,
+                  "feedback": n.feedback_message or ""}
+                 for n, t, p in zip(self._nodes, self._node_types, self._parents, strict=True)]
+        self._write("/graspapp/tree", m.TREE_STATUS, {
+            "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
+            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
+
+    def _image(self, image: CameraImage) -> None:
+        ns = self._ns(self._rig.clock.now())
+        color = np.ascontiguousarray(image.color_bgr, dtype=np.uint8)
+        h, w = color.shape[:2]
+        self._write("/camera/color/image_raw", m.IMAGE, {
+            "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": "bgr8",
+            "is_bigendian": 0, "step": w * 3, "data": color.tobytes()}, ns)
+        depth = np.ascontiguousarray(image.depth_m, dtype="<f4")
+        dh, dw = depth.shape[:2]
+        self._write("/camera/depth/image_raw", m.IMAGE, {
+            "header": self._header(ns, "camera"), "height": dh, "width": dw, "encoding": "32FC1",
+            "is_bigendian": 0, "step": dw * 4, "data": depth.tobytes()}, ns)
+
+    def _fail(self, exc: Exception) -> None:
+        if self.strict:
+            raise exc
+        if self.error is None:
+            self.error = f"{type(exc).__name__}: {exc}"
+            log.error("recording to %s stopped: %s", self.out_dir, self.error)
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            with contextlib.suppress(Exception):  # the file keeps its complete chunks either way
+                writer.finish()
