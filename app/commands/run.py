@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 from app.progress import PhaseProgress
-from app.runner import RunOptions, RunResult, run_task
+from app.runner import RunObserver, RunOptions, RunResult, run_task
 from app.task_loader import load_task
 
 
@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--live", action="store_true", help="a live terminal view: phase, tree, contacts, activations")
+    p.add_argument("--out", metavar="DIR", help="write the recording into DIR (default runs/<UTC time>-<task>/)")
+    p.add_argument("--no-record", action="store_true", help="do not write a recording")
     p.set_defaults(func=run)
 
 
@@ -37,8 +40,32 @@ def task_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     loaded = load_task(args.task, overrides=task_overrides(args))
-    observers = [] if args.quiet or args.json else [PhaseProgress(sys.stderr)]
-    result = run_task(loaded, observers=observers, options=RunOptions(realtime=args.realtime))
+    observers: list[RunObserver] = []
+    if getattr(args, "live", False):
+        from app.recording.live import LiveView  # rich's Live only when asked for
+
+        observers.append(LiveView())
+    elif not (args.quiet or args.json):
+        observers.append(PhaseProgress(sys.stderr))
+    recorder = None
+    if not getattr(args, "no_record", False):
+        from app.recording import Recorder, default_run_dir
+
+        out = getattr(args, "out", None)
+        recorder = Recorder(out if out else default_run_dir(loaded.document.task.name))
+        observers.insert(0, recorder)
+    try:
+        result = run_task(loaded, observers=observers, options=RunOptions(realtime=args.realtime))
+    finally:
+        for observer in observers:  # a crash still leaves a finished file and a restored terminal
+            close = getattr(observer, "close", None)
+            if close is not None:
+                close()
+    if recorder is not None:
+        if recorder.error:
+            print(f"graspapp: recording incomplete: {recorder.error}", file=sys.stderr)
+        elif not args.quiet:
+            print(f"recorded  {recorder.out_dir}", file=sys.stderr)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
