@@ -146,3 +146,25 @@ def yaw_pitch(q: Any) -> tuple[float, float]:
     yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))
     return yaw, pitch
+
+
+def list_runs(root: str | Path) -> list[dict[str, str]]:
+    """One row of text per run folder under ``root``, oldest first (folder names start with UTC time)."""
+    rows = []
+    for path in sorted(Path(root).iterdir()):
+        if not (path / MCAP_NAME).is_file():
+            continue
+        result = RunFolder(path).result()
+        size = f"{(path / MCAP_NAME).stat().st_size / 1e6:.2f}"
+        if result is None:
+            rows.append({"run": path.name, "task": path.name.split("-", 1)[-1], "fingertip": "", "mass_g": "",
+                         "seed": "", "backend": "", "outcome": "incomplete", "slip_mm": "", "sim_s": "", "mb": size})
+            continue
+        slip = result.get("max_slip_mm")
+        rows.append({
+            "run": path.name, "task": str(result.get("task", "")), "fingertip": str(result.get("fingertip", "")),
+            "mass_g": f"{result.get('mass_g', 0):g}", "seed": str(result.get("seed", "")),
+            "backend": str(result.get("backend", "")), "outcome": str(result.get("outcome", "?")),
+            "slip_mm": "" if slip is None else f"{slip:.1f}", "sim_s": f"{result.get('sim_time_s', 0):.1f}",
+            "mb": size})
+    return rows

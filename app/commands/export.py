@@ -1,0 +1,52 @@
+"""``graspapp export RUN --format csv|npz``: a recording as flat tables for analysis."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="export a recording as CSV files or one .npz",
+                       description="Write the recording in RUN as flat tables: raw fingertip frames and "
+                       "activations per finger, the contact vector, hand positions and targets, the controller's "
+                       "commands, arm joints, IMU yaw/pitch, phases and (simulation) ground truth. Every table "
+                       "has time_s, seconds since the run started. csv: one file per table; npz: one structured "
+                       "array per table in export.npz.")
+    p.add_argument("run", metavar="RUN", help="a run folder (runs/<time>-<task>/)")
+    p.add_argument("--format", choices=["csv", "npz"], default="csv", help="output format (default csv)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default RUN/export/)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from app.recording import RecordingError, open_run, read_recording
+    from app.recording.tables import structured, tables, write_csv
+
+    try:
+        folder = open_run(args.run)
+        rec = read_recording(folder.mcap, topics=None)
+    except RecordingError as exc:
+        print(f"graspapp export: {exc}", file=sys.stderr)
+        return 2
+    rec.messages.pop("/camera/color/image_raw", None)
+    rec.messages.pop("/camera/depth/image_raw", None)
+    found = tables(rec)
+    if not found:
+        print(f"graspapp export: {folder.mcap}: no messages to export", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else folder.path / "export"
+    out.mkdir(parents=True, exist_ok=True)
+    if args.format == "csv":
+        for name, table in found.items():
+            write_csv(table, out / f"{name}.csv")
+        written = [f"{name}.csv" for name in found]
+    else:
+        np.savez_compressed(out / "export.npz", **{name: structured(t) for name, t in found.items()})
+        written = ["export.npz"]
+    note = "" if rec.complete else f" (recording cut short: {rec.problem})"
+    print(f"exported {len(found)} tables to {out}: {', '.join(written)}{note}")
+    return 0
