@@ -1,0 +1,49 @@
+"""``graspapp plot RUN``: the study's plots of a recorded run, as PNG files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="plot a recorded run (PNG files)",
+                       description="Draw the study's plots from the recording in RUN: per-finger sensor "
+                       "activation over time with the phases shaded, a hot colour map of each fingertip at "
+                       "chosen instants, IMU yaw and pitch, and hand joint targets against positions.")
+    p.add_argument("run", metavar="RUN", help="a run folder (runs/<time>-<task>/)")
+    p.add_argument("--at", metavar="T", type=float, nargs="+",
+                   help="instants for the fingertip heat maps, s since the run started (default: before contact, "
+                   "when the grasp closed, mid-shake)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default RUN/plots/)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from app.recording import RecordingError, open_run, read_recording
+    from app.recording.plots import write_plots
+
+    try:
+        folder = open_run(args.run)
+        rec = read_recording(folder.mcap, topics=_PLOT_TOPICS)
+    except RecordingError as exc:
+        print(f"graspapp plot: {exc}", file=sys.stderr)
+        return 2
+    if not rec.messages:
+        print(f"graspapp plot: {folder.mcap}: no messages to plot", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else folder.path / "plots"
+    written = write_plots(rec, out, args.at)
+    note = "" if rec.complete else f" (recording cut short: {rec.problem})"
+    print(f"wrote {len(written)} plots to {out}{note}")
+    for path in written:
+        print(f"  {path.name}")
+    return 0
+
+
+_PLOT_TOPICS = [
+    "/graspapp/phase", "/graspapp/contact", "/hand/joint_states", "/hand/targets", "/graspapp/grasp_command",
+    "/imu/data", *(f"/graspapp/fingertip/{f}/activation" for f in ("thumb", "index", "ring")),
+    *(f"/graspapp/fingertip/{f}/raw" for f in ("thumb", "index", "ring")),
+]

@@ -1,0 +1,190 @@
+"""The recorder on whole (stub) runs: what a run folder holds, Ctrl-C, crashes, the CLI flags,
+``graspapp runs`` and ``graspapp export``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from app.cli import main
+from app.recording import Recorder, open_run, read_recording
+from app.recording.messages import TOPICS
+from app.runner import Outcome, run_task
+from app.task_loader import load_task
+from drivers import registry
+from drivers.base import FINGERS, FingertipKind, ImuSample
+from drivers.stub import StubWorld, open_stub_rig
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = {"task.shake.amplitude_deg": 1.0,
+         "task.shake.oscillations": [{"axis": "horizontal", "joint": "right_j0", "count": 1}]}
+
+
+def _short_task(kind: str = "biotac_sp"):
+    return load_task(REPO / "tasks/can_850g.yaml", overrides={**SHORT, "task.fingertip": kind})
+
+
+def _record(tmp_path: Path, kind: str = "biotac_sp", observers=()):  # noqa: ANN001
+    recorder = Recorder(tmp_path / "run", strict=True)
+    result = run_task(_short_task(kind), rig=open_stub_rig(StubWorld(kind=FingertipKind(kind))),
+                      observers=[recorder, *observers])
+    return recorder, result
+
+
+@pytest.mark.parametrize("kind", ["biotac_sp", "wts_ft"])
+def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: str) -> None:
+    recorder, result = _record(tmp_path, kind)
+    folder = open_run(recorder.out_dir)
+    assert folder.result() == json.loads(json.dumps(result.to_json()))
+    task = yaml.safe_load(folder.task_yaml.read_text())
+    assert "include" not in task and task["task"]["fingertip"] == kind and "fingertips" in task
+    rec = read_recording(folder.mcap)
+    assert rec.complete and rec.problem is None
+    info = rec.info
+    assert info["task"] == "can_850g" and info["fingertip"] == kind and info["seed"] == "1"
+    assert info["mass_g"] == "850" and info["graspapp_version"] and "git_commit" in info
+    assert "Maestro" in info["hand_position_units"]
+    assert "task.yaml" in rec.attachments
+    # One raw frame per finger per tick (the stub sends one a tick), with its tick and raw values.
+    for finger in FINGERS:
+        frames = rec.topic(f"/graspapp/fingertip/{finger}/raw")
+        assert len(frames) == result.ticks
+        assert [msg.tick for _, msg in frames] == list(range(result.ticks))
+        assert len(frames[0][1].values) == (54 if kind == "biotac_sp" else 32)
+    contact = rec.topic("/graspapp/contact")
+    made = [(round(rec.t(ns), 6), f) for ns, msg in contact for f in FINGERS
+            if getattr(msg, f) and not getattr(contact[max(0, msg.tick - 1)][1], f)]
+    expected = [(round(e["time_s"], 6), e["finger"]) for e in result.contact_events if e["made"]]
+    assert made == expected
+    phases = [msg.phase for _, msg in rec.topic("/graspapp/phase")]
+    assert phases == [p["name"] for p in result.phases]
+    assert len(rec.topic("/hand/joint_states")) == result.ticks
+    assert len(rec.topic("/arm/joint_states")) == result.ticks
+    assert rec.topic("/graspapp/grasp_command")
+    final = rec.topic("/graspapp/tree")[-1][1]
+    assert final.header.frame_id == "final" and final.nodes[0].name == "graspapp"
+    assert final.nodes[0].status == "SUCCESS" and final.nodes[0].parent == -1
+
+
+def test_standard_readers_open_the_file(tmp_path: Path) -> None:
+    """The summary and index are valid: mcap's seeking reader decodes every message."""
+    recorder, _ = _record(tmp_path)
+    with open(recorder.mcap_path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        topics = {ch.topic for ch in summary.channels.values()}
+        assert topics == set(TOPICS)
+        count = sum(1 for _ in reader.iter_decoded_messages())
+    assert count == summary.statistics.message_count
+    assert summary.statistics.chunk_count >= 1
+
+
+def test_ctrl_c_finishes_the_file(tmp_path: Path) -> None:
+    class Interrupt:
+        def on_start(self, *a) -> None: ...
+        def on_finish(self, result) -> None: ...  # noqa: ANN001
+
+        def on_tick(self, now_s, state) -> None:  # noqa: ANN001
+            if now_s > 0.6:
+                raise KeyboardInterrupt
+
+    recorder, result = _record(tmp_path, observers=[Interrupt()])
+    assert result.outcome is Outcome.ABORTED
+    rec = read_recording(recorder.mcap_path)
+    assert rec.complete
+    assert open_run(recorder.out_dir).result()["outcome"] == "aborted"
+    assert rec.topic("/graspapp/tree")[-1][1].fault.startswith("interrupted")
+
+
+def test_a_crash_leaves_a_finished_file_without_result(tmp_path: Path) -> None:
+    class Crash:
+        def on_start(self, *a) -> None: ...
+        def on_finish(self, result) -> None: ...  # noqa: ANN001
+
+        def on_tick(self, now_s, state) -> None:  # noqa: ANN001
+            if now_s > 0.3:
+                raise RuntimeError("boom")
+
+    recorder = Recorder(tmp_path / "run", strict=True)
+    with pytest.raises(RuntimeError):
+        run_task(_short_task(), rig=open_stub_rig(StubWorld()), observers=[recorder, Crash()])
+    recorder.close()  # what `graspapp run` does in its finally
+    rec = read_recording(recorder.mcap_path)
+    assert rec.complete and len(rec.topic("/graspapp/contact")) == 30
+    assert open_run(recorder.out_dir).result() is None
+
+
+def test_a_recording_error_does_not_stop_the_run(tmp_path: Path) -> None:
+    recorder = Recorder(tmp_path / "run")  # not strict: the product's behaviour
+    world = StubWorld()
+    rig = open_stub_rig(world)
+
+    def broken_read():  # only the recorder reads the IMU on this rig
+        if world.tick > 50:
+            raise OSError("IMU read failed")
+        return ImuSample(world.clock.now(), 0.0, 0.0)
+
+    rig.imu.read = broken_read  # type: ignore[method-assign, union-attr]
+    result = run_task(_short_task(), rig=rig, observers=[recorder])
+    assert result.outcome is Outcome.HELD and result.ticks > 200
+    assert recorder.error is not None and "IMU read failed" in recorder.error
+    assert read_recording(recorder.mcap_path).complete
+
+
+@pytest.fixture
+def stub_sim(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the ``sim`` backend a stub world, so that the CLI runs in milliseconds."""
+    monkeypatch.setitem(registry._FACTORIES, "sim",
+                        lambda spec: open_stub_rig(StubWorld(kind=FingertipKind(spec.fingertip))))
+
+
+def _short_task_file(tmp_path: Path) -> Path:
+    doc = yaml.safe_load((REPO / "tasks/can_850g.yaml").read_text())
+    doc["include"] = [str(REPO / "tasks" / p) for p in doc["include"]]
+    doc["task"]["shake"]["amplitude_deg"] = 1.0
+    doc["task"]["shake"]["oscillations"] = [{"axis": "horizontal", "joint": "right_j0", "count": 1}]
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_cli_run_records_by_default_and_lists_and_exports(tmp_path: Path, stub_sim, monkeypatch, capsys) -> None:  # noqa: ANN001
+    task = _short_task_file(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", str(task), "--quiet"]) == 0
+    folders = list((tmp_path / "runs").iterdir())
+    assert len(folders) == 1 and folders[0].name.endswith("-can_850g")
+    assert {p.name for p in folders[0].iterdir()} == {"run.mcap", "result.json", "task.yaml"}
+    assert main(["run", str(task), "--quiet", "--no-record"]) == 0
+    assert len(list((tmp_path / "runs").iterdir())) == 1
+    assert main(["run", str(task), "--quiet", "--out", str(tmp_path / "mine"), "--fingertip", "wts_ft"]) == 0
+    assert json.loads((tmp_path / "mine" / "result.json").read_text())["fingertip"] == "wts_ft"
+    (tmp_path / "runs" / "20200101T000000Z-crashed").mkdir()
+    (tmp_path / "runs" / "20200101T000000Z-crashed" / "run.mcap").write_bytes(b"")
+    capsys.readouterr()
+    assert main(["runs"]) == 0
+    out = capsys.readouterr().out
+    assert "held" in out and "can_850g" in out and "incomplete" in out
+    assert out.index("crashed") < out.index(folders[0].name)  # oldest first
+    assert main(["runs", str(tmp_path / "nowhere")]) == 2
+
+    assert main(["export", str(folders[0]), "--format", "csv"]) == 0
+    export = folders[0] / "export"
+    contact = np.genfromtxt(export / "contact.csv", delimiter=",", names=True)
+    result = json.loads((folders[0] / "result.json").read_text())
+    assert len(contact) == result["ticks"] and contact["thumb"].max() == 1
+    header = (export / "frames_thumb.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time_s", "tick", "device_time_s", "receive_time_s"] and "E1" in header and "PAC27" in header
+    assert main(["export", str(tmp_path / "mine"), "--format", "npz", "--out", str(tmp_path / "npz")]) == 0
+    with np.load(tmp_path / "npz" / "export.npz") as data:  # structured arrays: no pickle needed
+        assert data["contact"].shape == (result["ticks"],)
+        assert list(data["phases"]["phase"]) == [p["name"] for p in result["phases"]]
+        assert "r7c3" in data["frames_ring"].dtype.names
+    assert main(["export", str(tmp_path / "nowhere")]) == 2

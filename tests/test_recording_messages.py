@@ -1,0 +1,191 @@
+"""Every message type of a recording: encoded by graspapp's checking encoder, byte-identical
+to mcap_ros2's, written to MCAP and read back with the mcap reader + mcap_ros2's DecoderFactory."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from mcap_ros2._dynamic import serialize_dynamic
+from mcap_ros2.decoder import DecoderFactory
+
+from app.recording import messages as m
+from app.recording.cdr import MessageValidationError, Template, compile_encoder
+from app.recording.reader import yaw_pitch
+from app.recording.recorder import quaternion_from_yaw_pitch
+
+
+def _hdr(frame: str = "hand") -> dict:
+    return {"stamp": {"sec": 1_765_000_000, "nanosec": 123_456_789}, "frame_id": frame}
+
+
+SAMPLES: dict[str, dict] = {
+    m.JOINT_STATE: {"header": _hdr(), "name": ["thumb_proximal", "thumb_distal"],
+                    "position": np.array([7950.0, 4200.5]), "velocity": np.zeros(0), "effort": np.zeros(0)},
+    m.IMU: {"header": _hdr("imu"), "orientation": quaternion_from_yaw_pitch(0.1, -0.2),
+            "orientation_covariance": np.zeros(9), "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "angular_velocity_covariance": np.array([-1.0] + [0.0] * 8),
+            "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
+            "linear_acceleration_covariance": np.array([-1.0] + [0.0] * 8)},
+    m.IMAGE: {"header": _hdr("camera"), "height": 2, "width": 3, "encoding": "bgr8", "is_bigendian": 0,
+              "step": 9, "data": bytes(range(18))},
+    m.FINGERTIP_FRAME: {"header": _hdr("thumb"), "finger": "thumb", "sensor_type": "biotac_sp", "tick": 7,
+                        "values": np.arange(54, dtype=np.uint16) * 75, "device_time_s": 0.123,
+                        "receive_time_s": 0.125},
+    m.ACTIVATION: {"header": _hdr("index"), "tick": 8, "finger": "index", "sensor_type": "wts_ft",
+                   "activation": np.linspace(0, 1, 32, dtype=np.float32), "active": 10, "zeta": 0.3, "psi": 3,
+                   "contact": True},
+    m.CONTACT: {"header": _hdr(), "tick": 9, "thumb": True, "index": False, "ring": True},
+    m.GRASP_COMMAND: {"header": _hdr(), "tick": 10, "phase": "grasp", "joint_names": ["a", "b", "c", "d", "e", "f"],
+                      "targets": np.array([6000.0, 6001, 6002, 6003, 6004, 6005]),
+                      "hold": np.array([6000.0, np.nan, np.nan, np.nan, 1.5, 2.5]),
+                      "min_detector": np.array([False, True, False]), "complete": False},
+    m.TREE_STATUS: {"header": _hdr("tree"), "tick": 11, "phase": "shake", "fault": "",
+                    "nodes": [{"name": "graspapp", "type": "Selector", "parent": -1, "status": "RUNNING",
+                               "feedback": ""},
+                              {"name": "close with Kp1", "type": "CloseGrasp", "parent": 0, "status": "SUCCESS",
+                               "feedback": "ok"}]},
+    m.PHASE_CHANGE: {"header": _hdr("task"), "tick": 12, "phase": "lift", "previous": "grasp", "task_time_s": 0.98},
+    m.GROUND_TRUTH: {"header": _hdr("object"), "tick": 13, "slip_mm": 1.25, "dropped": False},
+}
+
+
+def test_every_schema_has_a_sample() -> None:
+    assert set(SAMPLES) == set(m.SCHEMAS)
+    assert set(m.TOPICS.values()) <= set(m.SCHEMAS)
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_encoding_matches_mcap_ros2(name: str) -> None:
+    ours = compile_encoder(name, m.SCHEMAS[name])(SAMPLES[name])
+    reference = serialize_dynamic(name, m.SCHEMAS[name])[name](_plain(SAMPLES[name]))
+    assert ours == reference
+
+
+def _same(decoded, expected) -> None:
+    if isinstance(expected, dict):
+        for key, value in expected.items():
+            _same(getattr(decoded, key), value)
+    elif isinstance(expected, list) and expected and isinstance(expected[0], dict):
+        assert len(decoded) == len(expected)
+        for d, e in zip(decoded, expected, strict=True):
+            _same(d, e)
+    elif isinstance(expected, bytes):
+        assert bytes(decoded) == expected
+    elif isinstance(expected, list) and expected and isinstance(expected[0], str):
+        assert list(decoded) == expected
+    elif isinstance(expected, np.ndarray | list):
+        assert len(decoded) == len(expected)
+        np.testing.assert_allclose(np.asarray(decoded, dtype=float), np.asarray(expected, dtype=float),
+                                   rtol=1e-6, equal_nan=True)
+    elif isinstance(expected, float):
+        assert math.isclose(decoded, expected, rel_tol=1e-6)
+    else:
+        assert decoded == expected
+
+
+def test_round_trip_through_mcap() -> None:
+    buf = io.BytesIO()
+    writer = Writer(buf)
+    writer.start(profile="ros2", library="test")
+    channels = {}
+    for i, name in enumerate(sorted(SAMPLES)):
+        schema = writer.register_schema(name, "ros2msg", m.SCHEMAS[name].encode())
+        channels[name] = writer.register_channel(f"/t{i}", "cdr", schema)
+    for name, sample in SAMPLES.items():
+        data = compile_encoder(name, m.SCHEMAS[name])(sample)
+        writer.add_message(channels[name], 1000, data, 1000)
+    writer.finish()
+    buf.seek(0)
+    seen = {}
+    for schema, _channel, _message, decoded in make_reader(buf, decoder_factories=[DecoderFactory()]) \
+            .iter_decoded_messages():
+        seen[schema.name] = decoded
+    assert set(seen) == set(SAMPLES)
+    for name, sample in SAMPLES.items():
+        _same(seen[name], sample)
+
+
+def test_imu_orientation_round_trips_yaw_and_pitch() -> None:
+    class Q:
+        pass
+
+    q = Q()
+    for k, v in quaternion_from_yaw_pitch(0.3, -0.25).items():
+        setattr(q, k, v)
+    yaw, pitch = yaw_pitch(q)
+    assert yaw == pytest.approx(0.3) and pitch == pytest.approx(-0.25)
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_template_encoding_equals_full_encoding(name: str) -> None:
+    sample = SAMPLES[name]
+    numeric = [(k,) for k, v in sample.items() if isinstance(v, int | float | np.ndarray) and not isinstance(v, bool)]
+    numeric += [("header", "stamp", "sec"), ("header", "stamp", "nanosec")]
+    template = Template(name, m.SCHEMAS[name], sample, numeric)
+    values = tuple(_get(sample, p) for p in numeric)
+    assert template.encode(values) == compile_encoder(name, m.SCHEMAS[name])(sample)
+
+
+def _get(msg, path):
+    for p in path:
+        msg = msg[p]
+    return msg
+
+
+def test_template_falls_back_instead_of_writing_a_wrong_value() -> None:
+    sample = SAMPLES[m.FINGERTIP_FRAME]
+    t = Template(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME], sample, [("tick",), ("values",)])
+    assert t.encode((7, sample["values"].astype(np.int64))) is None  # other dtype: the full encoder decides
+    assert t.encode((-1, sample["values"])) is None  # out of uint32 range
+    assert t.encode((7, sample["values"][:10])) is None  # another length
+    assert t.encode((8, sample["values"])) is not None
+
+
+def _broken(name: str, path: tuple, value) -> dict:
+    import copy
+
+    msg = copy.deepcopy(SAMPLES[name])
+    target = msg
+    for p in path[:-1]:
+        target = target[p]
+    if value is KeyError:
+        del target[path[-1]]
+    else:
+        target[path[-1]] = value
+    return msg
+
+
+@pytest.mark.parametrize(("name", "path", "value", "expected"), [
+    (m.FINGERTIP_FRAME, ("tick",), KeyError, "FingertipFrame: missing field(s) tick"),
+    (m.FINGERTIP_FRAME, ("header", "stamp", "nanosec"), KeyError, "FingertipFrame.header.stamp: missing"),
+    (m.FINGERTIP_FRAME, ("values",), np.array([1, 70000]), "FingertipFrame.values: values out of range"),
+    (m.FINGERTIP_FRAME, ("values",), [1.5, 2.0], "FingertipFrame.values: expected integers"),
+    (m.FINGERTIP_FRAME, ("finger",), 3, "FingertipFrame.finger: expected a string"),
+    (m.FINGERTIP_FRAME, ("tick",), -1, "FingertipFrame.tick: -1 is out of range"),
+    (m.FINGERTIP_FRAME, ("device_time_s",), "0.1", "FingertipFrame.device_time_s: expected a float64"),
+    (m.CONTACT, ("thumb",), 1, "ContactVector.thumb: expected a bool"),
+    (m.GRASP_COMMAND, ("targets",), np.zeros(5), "GraspCommand.targets: expected exactly 6"),
+    (m.GRASP_COMMAND, ("min_detector",), np.array([1.0, 0.0, 0.0]), "GraspCommand.min_detector: expected bools"),
+    (m.TREE_STATUS, ("nodes", 1, "status"), None, "TreeStatus.nodes[1].status: expected a string"),
+    (m.IMU, ("orientation_covariance",), np.zeros(3), "Imu.orientation_covariance: expected exactly 9"),
+    (m.CONTACT, ("pinky",), True, "ContactVector: unknown field(s) pinky"),
+])
+def test_invalid_messages_are_refused_naming_the_field(name, path, value, expected) -> None:
+    with pytest.raises(MessageValidationError) as err:
+        compile_encoder(name, m.SCHEMAS[name])(_broken(name, path, value))
+    assert expected in str(err.value)
