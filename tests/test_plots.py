@@ -1,0 +1,92 @@
+"""``graspapp plot``: the PNGs of a short run, their sizes, and what the heat maps show."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.recording import Recorder, read_recording
+from app.recording.layouts import BIOTAC_ELECTRODE_XY_MM
+from app.recording.plots import DPI, FIGURE_PX, HOT, heatmap_figure
+from app.recording.tables import tables
+from app.runner import run_task
+from app.task_loader import load_task
+from drivers.base import WTS_COLS
+from drivers.stub import StubWorld, open_stub_rig
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = {"task.shake.amplitude_deg": 1.0,
+         "task.shake.oscillations": [{"axis": "horizontal", "joint": "right_j0", "count": 1}]}
+
+
+@pytest.fixture(scope="module", params=["wts_ft", "biotac_sp"])
+def run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("plots") / "run"
+    loaded = load_task(REPO / "tasks/can_850g.yaml", overrides={**SHORT, "task.fingertip": request.param})
+    run_task(loaded, rig=open_stub_rig(StubWorld(kind=loaded.document.task.fingertip)),
+             observers=[Recorder(out, strict=True)])
+    return out
+
+
+def test_plot_command_writes_pngs_of_the_expected_size(run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "plots"
+    assert main(["plot", str(run), "--at", "0.1", "1.5", "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["amplitude.png", "hand.png", "heatmap_0000.10s.png", "heatmap_0001.50s.png", "imu.png"]
+    for name in names:
+        kind = "heatmap" if name.startswith("heatmap") else name.removesuffix(".png")
+        height, width = matplotlib.image.imread(out / name).shape[:2]
+        assert (width, height) == FIGURE_PX[kind]
+
+
+def test_default_instants_and_default_folder(run: Path) -> None:
+    assert main(["plot", str(run)]) == 0
+    heatmaps = sorted((run / "plots").glob("heatmap_*.png"))
+    assert len(heatmaps) == 3  # before contact, grasp closed, mid-shake
+
+
+def test_plot_refuses_a_folder_without_recording(tmp_path: Path) -> None:
+    assert main(["plot", str(tmp_path)]) == 2
+
+
+def _pixel(fig, ax, xy: tuple[float, float], path: Path) -> np.ndarray:  # noqa: ANN001
+    """The RGB at data point ``xy`` of ``ax`` in the saved PNG."""
+    fig.savefig(path, dpi=DPI)
+    image = matplotlib.image.imread(path)[..., :3]
+    x, y = ax.transData.transform(xy)
+    return image[int(round(image.shape[0] - y)), int(round(x))]
+
+
+def test_a_pressed_cell_is_hot_and_an_idle_one_is_black(run: Path, tmp_path: Path) -> None:
+    rec = read_recording(run)
+    t = tables(rec)
+    kind = rec.info["fingertip"]
+    contact = t["contact"]
+    idle_s = float(contact["time_s"][0])
+    pressed_s = float(contact["time_s"][np.argmax(contact["thumb"])]) + 0.05
+    if kind == "wts_ft":
+        pressed_xy, quiet_xy = (12 % WTS_COLS, 12 // WTS_COLS), (0, 0)  # the stub presses cells 12..19
+    else:
+        pressed_xy, quiet_xy = tuple(BIOTAC_ELECTRODE_XY_MM[0]), tuple(BIOTAC_ELECTRODE_XY_MM[23])  # E1 / E24
+    colours = {}
+    for label, at in (("idle", idle_s), ("pressed", pressed_s)):
+        fig = heatmap_figure(rec, t, at)
+        ax = fig.axes[0]  # thumb
+        colours[label] = (_pixel(fig, ax, pressed_xy, tmp_path / f"{label}.png"),
+                          _pixel(fig, ax, quiet_xy, tmp_path / f"{label}.png"))
+    idle_cell, pressed_cell = colours["idle"][0], colours["pressed"][0]
+    assert idle_cell.sum() < 0.3  # black: nothing pressed yet
+    assert pressed_cell.sum() > 1.5 and pressed_cell[0] > 0.6  # hot: towards red/yellow/white
+    assert colours["pressed"][1].sum() < 0.3  # an untouched cell stays black while the others are pressed
+
+
+def test_hot_colormap_runs_from_black_through_red_to_white() -> None:
+    assert np.allclose(HOT(0.0)[:3], 0.0) and np.allclose(HOT(1.0)[:3], 1.0)
+    r, g, b, _ = HOT(0.4)
+    assert r > 0.6 and g < 0.3 and b < 0.3  # red
+    brightness = [sum(HOT(x)[:3]) for x in np.linspace(0, 1, 21)]
+    assert brightness[-1] > brightness[10] > brightness[0]
