@@ -36,7 +36,7 @@ def wts_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # The ring finger's surface moves away mid-carry: contact is lost and re-made, so the
     # controller re-closes that finger - decisions worth reproducing.
     return _record(tmp_path_factory.mktemp("replay"), "wts_ft",
-                   [StubEvent(tick=150, kind="move_surface", finger="ring", delta=300.0)])
+                   [StubEvent(tick=280, kind="move_surface", finger="ring", delta=100.0)])
 
 
 @pytest.fixture(scope="module")
