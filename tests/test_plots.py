@@ -90,3 +90,21 @@ def test_hot_colormap_runs_from_black_through_red_to_white() -> None:
     assert r > 0.6 and g < 0.3 and b < 0.3  # red
     brightness = [sum(HOT(x)[:3]) for x in np.linspace(0, 1, 21)]
     assert brightness[-1] > brightness[10] > brightness[0]
+
+
+def test_biotac_layout_is_two_mirrored_sides_of_ten_and_four_on_the_centre_line() -> None:
+    xy = BIOTAC_ELECTRODE_XY_MM
+    assert xy.shape == (24, 2) and len({tuple(p) for p in xy}) == 24
+    assert np.allclose(xy[10:20, 0], -xy[:10, 0]) and np.allclose(xy[10:20, 1], xy[:10, 1])
+    assert np.all(xy[:10, 0] > 0) and np.allclose(xy[20:, 0], 0.0)
+    assert np.all(np.diff(xy[20:, 1]) < 0)  # E21..E24 tip to base
+
+
+def test_biotac_layout_matches_the_simulated_fingertip() -> None:
+    biotac = pytest.importorskip("drivers.sim.biotac")
+    sim = biotac.electrode_positions()  # (24, 3) m, x along the finger, y across
+    centre = sim.mean(axis=0)
+    along = (sim[:, 0] - biotac.SKIN_CENTRE[0]) * 1000
+    across = (sim[:, 1] - biotac.SKIN_CENTRE[1]) * 1000
+    assert np.allclose(BIOTAC_ELECTRODE_XY_MM[:, 1], along, atol=1e-6) and centre is not None
+    assert np.allclose(BIOTAC_ELECTRODE_XY_MM[:, 0], across, atol=1e-6)

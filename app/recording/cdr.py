@@ -351,34 +351,43 @@ class Template:
         if bytes(buf) != full:
             raise AssertionError(f"{schema_name}: template layout disagrees with the encoder")  # a bug here
         self.template = full
-        self.slots: list[tuple[int, str, int | None, Any, str, int, int]] = []
-        for path in variable:
+        self.encode = self._compile(schema_name, leaves, variable)
+
+    def _compile(self, schema_name: str, leaves: dict[Path, tuple[int, str, int | None]],
+                 variable: list[Path]) -> Callable[[tuple[Any, ...]], bytearray | None]:
+        """Generate the packing code once: straight-line checks and ``pack_into`` per value.
+
+        The fast checks use exact types (``int``, ``float``, ``bool``, an ndarray of
+        the field's dtype and length); anything else returns None (see the class).
+        """
+        env: dict[str, Any] = {"T": self.template, "ndarray": np.ndarray}
+        names = [f"v{i}" for i in range(len(variable))]
+        body = [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = values"]
+        packs = []
+        for i, path in enumerate(variable):
             if path not in leaves:
                 raise ValueError(f"{schema_name}: {'.'.join(map(str, path))} is not a numeric field")
             offset, ros_type, n = leaves[path]
-            fmt, _, dtype, kind = _PRIMITIVES[ros_type]
-            lo, hi = _INT_RANGE.get(ros_type, (0, 0))
-            packer = struct.Struct(fmt).pack_into if n is None else np.dtype(dtype)
-            self.slots.append((offset, ros_type, n, packer, kind, lo, hi))
-
-    def encode(self, values: tuple[Any, ...]) -> bytes | None:
-        buf = bytearray(self.template)
-        for (offset, _, n, packer, kind, lo, hi), v in zip(self.slots, values, strict=True):
+            fmt, size, dtype, kind = _PRIMITIVES[ros_type]
+            v = names[i]
             if n is None:
+                env[f"P{i}"] = struct.Struct(fmt).pack_into
                 if kind == "f":
-                    if not isinstance(v, _FLOAT):
-                        return None
-                elif kind == "i":
-                    if isinstance(v, _BOOL) or not isinstance(v, int | np.integer) or not lo <= v <= hi:
-                        return None
-                elif not isinstance(v, _BOOL):
-                    return None
-                packer(buf, offset, v)
+                    body.append(f"    if type({v}) is not float: return None")
+                elif kind == "b":
+                    body.append(f"    if type({v}) is not bool: return None")
+                else:
+                    lo, hi = _INT_RANGE[ros_type]
+                    body.append(f"    if type({v}) is not int or not {lo} <= {v} <= {hi}: return None")
+                packs.append(f"    P{i}(buf, {offset}, {v})")
             else:
-                if not isinstance(v, np.ndarray) or v.dtype != packer or v.shape != (n,):
-                    return None
-                buf[offset:offset + v.nbytes] = v.tobytes()
-        return bytes(buf)
+                env[f"D{i}"] = np.dtype(dtype)
+                body.append(f"    if type({v}) is not ndarray or {v}.dtype != D{i} or {v}.shape != ({n},): return None")
+                packs.append(f"    buf[{offset}:{offset + n * size}] = {v}.tobytes()")
+        lines = ["def encode(values):", *body, "    buf = bytearray(T)", *packs, "    return buf"]
+        # The source is built above from a parsed schema and numbers only.
+        exec(compile("\n".join(lines) + "\n", f"<template {schema_name}>", "exec"), env)  # noqa: S102
+        return env["encode"]
 
 
 def _trace(defs: dict[str, list[FieldSpec]], type_name: str, msg: Mapping[str, Any], buf: bytearray,

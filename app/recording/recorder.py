@@ -23,6 +23,7 @@ import re
 import subprocess
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
@@ -83,6 +84,16 @@ def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
     """Orientation q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
     cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
     return {"x": -sy * sp, "y": cy * sp, "z": sy * cp, "w": cy * cp}
+
+
+@dataclass(frozen=True, slots=True)
+class _Fast:
+    """A topic's fast path: its template, channel, checking encoder and message builder."""
+
+    template: Template
+    channel: int
+    encoder: Encoder
+    build: Callable[[tuple], dict[str, Any]]
 
 
 def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
@@ -195,6 +206,7 @@ class Recorder:
         self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind])
                           for topic, kind in m.TOPICS.items()}
         self._writer = writer
+        self._add = writer.add_message
         profile = doc.fingertip
         det = compiled.detector
         meta = {
@@ -231,7 +243,7 @@ class Recorder:
         self._phase: str | None = None
         self._n_phases = 0
         self._zeta, self._psi = float(det.zeta), int(det.psi)
-        self._templates: dict[Any, Template] = {}
+        self._templates: dict[Any, _Fast] = {}
         self._kind = doc.task.fingertip.value
         self._hand_names, self._arm_names = list(HAND_JOINTS), list(ARM_JOINTS)
         self._empty = np.zeros(0)
@@ -280,83 +292,112 @@ class Recorder:
         assert self._writer is not None
         self._writer.add_message(self._channels[topic], ns, self._encoders[kind](msg), ns)
 
-    def _fast(self, key: Any, topic: str, kind: str, build: Callable[[tuple], dict[str, Any]],
-              variable: list[tuple], values: tuple, ns: int) -> None:
-        """Write one message through its template (created from the first such message)."""
-        template = self._templates.get(key)
-        if template is None:
-            template = self._templates[key] = Template(kind, m.SCHEMAS[kind], build(values), variable)
-        data = template.encode(values)
+    def _register(self, key: Any, topic: str, kind: str, build: Callable[[tuple], dict[str, Any]],
+                  variable: list[tuple], values: tuple) -> _Fast:
+        """The template for ``key``, made from its first message (validated in full)."""
+        entry = _Fast(Template(kind, m.SCHEMAS[kind], build(values), variable), self._channels[topic],
+                      self._encoders[kind], build)
+        self._templates[key] = entry
+        return entry
+
+    def _emit(self, entry: _Fast, values: tuple, ns: int) -> None:
+        data = entry.template.encode(values)
         if data is None:  # a value outside the fast path: the checking encoder decides
-            data = self._encoders[kind](build(values))
-        assert self._writer is not None
-        self._writer.add_message(self._channels[topic], ns, data, ns)
+            data = entry.encoder(entry.build(values))
+        self._add(entry.channel, ns, data, ns)
 
     def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
         tick = self._tick
         self._tick += 1
-        ns = self._ns(now_s)
+        origin, clock0 = self._origin_ns, self._clock0
+        ns = origin + round((now_s - clock0) * 1e9)
         sec, nsec = divmod(ns, 1_000_000_000)
-        fast = self._fast
+        templates, register, emit = self._templates, self._register, self._emit
         frames = state.frames
         new_batch = []
-        for finger in FINGERS:
+        for k, finger in enumerate(FINGERS):
             batch = frames[finger]
             if batch is self._last_frames[finger]:
                 continue
             self._last_frames[finger] = batch
-            new_batch.append(finger)
-            topic = fingertip_topic(finger)
+            new_batch.append(k)
             for fr in batch:
-                t = self._ns(fr.receive_time_s)
-                kind = fr.kind.value
-                fast((topic, kind, len(fr.values)), topic, m.FINGERTIP_FRAME,
-                     lambda v, finger=finger, kind=kind: {
-                         "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind, "tick": v[2],
-                         "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
-                     _FRAME_VARS, (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values,
-                                   float(fr.device_time_s), float(fr.receive_time_s)), t)
+                t = origin + round((fr.receive_time_s - clock0) * 1e9)
+                key = (finger, fr.kind, len(fr.values))
+                values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
+                          float(fr.receive_time_s))
+                entry = templates.get(key) or register(
+                    key, fingertip_topic(finger), m.FINGERTIP_FRAME,
+                    lambda v, finger=finger, kind=fr.kind.value: {
+                        "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind, "tick": v[2],
+                        "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
+                    _FRAME_VARS, values)
+                emit(entry, values, t)
         if state.contact is not self._last_contact:
             self._last_contact = c = state.contact
-            fast("contact", "/graspapp/contact", m.CONTACT, lambda v: {
+            flags = [bool(x) for x in c]
+            values = (sec, nsec, tick, *flags)
+            entry = templates.get("contact") or register("contact", "/graspapp/contact", m.CONTACT, lambda v: {
                 "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5]},
-                _CONTACT_VARS, (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2])), ns)
-            for finger in new_batch:
+                _CONTACT_VARS, values)
+            emit(entry, values, ns)
+            activation = state.activation
+            for k in new_batch:
+                finger = FINGERS[k]
                 if not frames[finger]:
                     continue
-                act64 = state.activation[finger]
+                act64 = activation[finger]
                 act = act64.astype(np.float32)
-                topic = m.activation_topic(finger)
-                fast((topic, len(act)), topic, m.ACTIVATION, lambda v, finger=finger: {
-                    "header": _hdr(v[0], v[1], finger), "tick": v[2], "finger": finger, "sensor_type": self._kind,
-                    "activation": v[3], "active": v[4], "zeta": self._zeta, "psi": self._psi, "contact": v[5]},
-                    _ACTIVATION_VARS, (sec, nsec, tick, act, int(np.count_nonzero(act64 >= self._zeta)),
-                                       bool(c[FINGERS.index(finger)])), ns)
+                values = (sec, nsec, tick, act, int(np.count_nonzero(act64 >= self._zeta)), flags[k])
+                key = ("activation", finger, len(act))
+                entry = templates.get(key) or register(
+                    key, m.activation_topic(finger), m.ACTIVATION, lambda v, finger=finger: {
+                        "header": _hdr(v[0], v[1], finger), "tick": v[2], "finger": finger,
+                        "sensor_type": self._kind, "activation": v[3], "active": v[4], "zeta": self._zeta,
+                        "psi": self._psi, "contact": v[5]},
+                    _ACTIVATION_VARS, values)
+                emit(entry, values, ns)
         rig = self._rig
-        fast("hand", "/hand/joint_states", m.JOINT_STATE, self._hand_state, _JOINT_VARS,
-             (sec, nsec, np.asarray(rig.hand.positions(), dtype=np.float64)), ns)
+        values = (sec, nsec, np.asarray(rig.hand.positions(), dtype=np.float64))
+        entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE, self._hand_state,
+                                                  _JOINT_VARS, values)
+        emit(entry, values, ns)
         command = state.command
         # Targets the controller chose are in its command message; only other moves go here.
-        if state.targets is not None and state.targets is not self._last_targets and (
-                command is None or state.targets is not command.targets):
-            self._last_targets = state.targets
-            fast("targets", "/hand/targets", m.JOINT_STATE, self._hand_state, _JOINT_VARS,
-                 (sec, nsec, np.asarray(state.targets, dtype=np.float64)), ns)
+        targets = state.targets
+        if targets is not None and targets is not self._last_targets and (
+                command is None or targets is not command.targets):
+            self._last_targets = targets
+            values = (sec, nsec, np.asarray(targets, dtype=np.float64))
+            entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
+                                                         self._hand_state, _JOINT_VARS, values)
+            emit(entry, values, ns)
         if command is not None and command is not self._last_command:
             self._last_command = command
             phase = state.phase or ""
-            fast(("command", phase), "/graspapp/grasp_command", m.GRASP_COMMAND, lambda v, phase=phase: {
-                "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "phase": phase, "joint_names": self._hand_names,
-                "targets": v[3], "hold": v[4], "min_detector": v[5], "complete": v[6]},
-                _COMMAND_VARS, (sec, nsec, tick, np.asarray(command.targets, dtype=np.float64),
-                                np.asarray(command.hold, dtype=np.float64),
-                                np.asarray(command.min_detector, dtype=bool), command.complete), ns)
-        fast("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state, _JOINT_VARS,
-             (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64)), ns)
+            hold = np.asarray(command.hold, dtype=np.float64)
+            min_detector = np.asarray(command.min_detector, dtype=bool)
+            # GraspCommand.complete, vectorised: joints are (proximal, distal) per finger in order.
+            complete = bool(((~np.isnan(hold)).reshape(3, 2).all(axis=1) | min_detector).all())
+            values = (sec, nsec, tick, np.asarray(command.targets, dtype=np.float64), hold, min_detector, complete)
+            key = ("command", phase)
+            entry = templates.get(key) or register(
+                key, "/graspapp/grasp_command", m.GRASP_COMMAND, lambda v, phase=phase: {
+                    "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "phase": phase,
+                    "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
+                    "complete": v[6]},
+                _COMMAND_VARS, values)
+            emit(entry, values, ns)
+        values = (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64))
+        entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
+                                                 _JOINT_VARS, values)
+        emit(entry, values, ns)
         if rig.imu is not None:
             sample = rig.imu.read()
             q = quaternion_from_yaw_pitch(float(sample.yaw_rad), float(sample.pitch_rad))
-            fast("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, (sec, nsec, q["x"], q["y"], q["z"], q["w"]), ns)
+            values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
+            entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
+            emit(entry, values, ns)
         phase = state.phase
         if len(state.phases) != self._n_phases:
             # Several phases can begin in one tick (idle ends at once when a grasp is requested).

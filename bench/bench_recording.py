@@ -1,0 +1,94 @@
+"""Recording overhead: a can_850g run with and without the recorder, in one process.
+
+    python bench/bench_recording.py [--repeat N] [--stub]
+
+Prints the wall time of each, their ratio (goal: <= 1.10x), the recorder's
+cost per tick, and the MCAP size per simulated second. Uses the simulation
+backend when it is available (``drivers.sim.rig``); otherwise (or with
+``--stub``) the stub rig, and says so: the stub's ticks cost far less than
+simulated physics, so its ratio is the worst case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from app.recording import Recorder  # noqa: E402
+from app.runner import rig_spec, run_task  # noqa: E402
+from app.task_loader import load_task  # noqa: E402
+from drivers.errors import DriverError  # noqa: E402
+from drivers.registry import open_rig  # noqa: E402
+from drivers.stub import StubWorld, open_stub_rig  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each kind (the median is reported)")
+    parser.add_argument("--stub", action="store_true", help="use the stub rig even if the simulation is there")
+    parser.add_argument("--task", default=str(REPO / "tasks/can_850g.yaml"))
+    args = parser.parse_args()
+    loaded = load_task(args.task)
+
+    def make_rig():  # noqa: ANN202
+        return open_stub_rig(StubWorld(kind=loaded.document.task.fingertip))
+
+    backend = "stub"
+    if not args.stub:
+        try:
+            open_rig(rig_spec(loaded)).close()
+        except DriverError as exc:
+            print(f"simulation not available ({exc}); using the stub rig")
+        else:
+            backend = "sim"
+
+            def make_rig():  # noqa: ANN202
+                return open_rig(rig_spec(loaded))
+
+    print(f"backend: {backend}  task: {loaded.document.task.name}")
+    plain: list[float] = []
+    recorded: list[float] = []
+    sizes: list[tuple[int, float, int]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):  # alternate, so that drifts in machine load hit both
+            rig = make_rig()
+            try:
+                t0 = time.perf_counter()
+                result = run_task(loaded, rig=rig)
+                plain.append(time.perf_counter() - t0)
+            finally:
+                rig.close()
+            rig = make_rig()
+            recorder = Recorder(Path(tmp) / f"run{i}")
+            try:
+                t0 = time.perf_counter()
+                result = run_task(loaded, rig=rig, observers=[recorder])
+                recorded.append(time.perf_counter() - t0)
+            finally:
+                rig.close()
+                recorder.close()
+            if recorder.error:
+                print(f"recording failed: {recorder.error}")
+                return 1
+            sizes.append((recorder.mcap_path.stat().st_size, result.sim_time_s, result.ticks))
+    base, rec = statistics.median(plain), statistics.median(recorded)
+    size, sim_s, ticks = sizes[-1]
+    print(f"without recording  {base:7.3f} s wall (median of {args.repeat})")
+    print(f"with recording     {rec:7.3f} s wall")
+    caveat = "; stub ticks are cheap, so this is the worst case" if backend == "stub" else ""
+    print(f"ratio              {rec / base:7.3f}x   (goal <= 1.10x{caveat})")
+    print(f"recorder per tick  {1e6 * (rec - base) / ticks:7.1f} us over {ticks} ticks")
+    print(f"MCAP size          {size / 1e6:7.3f} MB for {sim_s:.1f} s simulated "
+          f"= {size / 1e3 / sim_s:.1f} kB per simulated s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
