@@ -188,3 +188,30 @@ def test_cli_run_records_by_default_and_lists_and_exports(tmp_path: Path, stub_s
         assert list(data["phases"]["phase"]) == [p["name"] for p in result["phases"]]
         assert "r7c3" in data["frames_ring"].dtype.names
     assert main(["export", str(tmp_path / "nowhere")]) == 2
+
+
+def test_the_camera_frame_the_classifier_saw_is_recorded(tmp_path: Path) -> None:
+    import cv2
+
+    from drivers.base import CameraImage
+    from drivers.stub.world import StubCamera
+
+    depth = np.full((240, 320), 0.8, dtype=np.float32)
+    mask = np.zeros((240, 320), np.uint8)
+    cv2.fillPoly(mask, [np.array([[130, 90], [190, 90], [190, 150], [130, 150]])], 1)
+    depth[mask == 1] = 0.72
+    color = np.full((240, 320, 3), 120, np.uint8)
+    color[mask == 1] = (60, 110, 170)
+    camera = StubCamera(CameraImage(color, depth, (277.0, 277.0, 160.0, 120.0)))
+    loaded = load_task(REPO / "tasks/cube_box.yaml", overrides=SHORT)
+    recorder = Recorder(tmp_path / "run", strict=True)
+    result = run_task(loaded, rig=open_stub_rig(StubWorld(), camera=camera), observers=[recorder])
+    assert result.pre_grasp is not None and result.phases[1]["name"] == "detect"
+    assert "capture" not in vars(camera)  # the recorder's wrapper is gone after the run
+    rec = read_recording(recorder.mcap_path)
+    (_, col), = rec.topic("/camera/color/image_raw")
+    (_, dep), = rec.topic("/camera/depth/image_raw")
+    assert (col.encoding, col.height, col.width, col.step) == ("bgr8", 240, 320, 960)
+    assert np.array_equal(np.frombuffer(bytes(col.data), np.uint8).reshape(240, 320, 3), color)
+    assert dep.encoding == "32FC1"
+    assert np.array_equal(np.frombuffer(bytes(dep.data), "<f4").reshape(240, 320), depth)
