@@ -64,7 +64,13 @@ def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: 
     assert made == expected
     phases = [msg.phase for _, msg in rec.topic("/graspapp/phase")]
     assert phases == [p["name"] for p in result.phases]
-    assert len(rec.topic("/hand/joint_states")) == result.ticks
+    # Hand positions are the controller's own reads: one per controller step, at the same tick time.
+    hand_times = [ns for ns, _ in rec.topic("/hand/joint_states")]
+    command_times = [ns for ns, _ in rec.topic("/graspapp/grasp_command")]
+    assert set(command_times) <= set(hand_times)
+    # Two reads on the tick kp1 hands over to kp2; one more when the guard's last step is
+    # superseded by the release in the same tick (its command never reaches the state).
+    assert len(hand_times) == len(command_times) + 2
     assert len(rec.topic("/arm/joint_states")) == result.ticks
     assert rec.topic("/graspapp/grasp_command")
     final = rec.topic("/graspapp/tree")[-1][1]
@@ -215,3 +221,28 @@ def test_the_camera_frame_the_classifier_saw_is_recorded(tmp_path: Path) -> None
     assert np.array_equal(np.frombuffer(bytes(col.data), np.uint8).reshape(240, 320, 3), color)
     assert dep.encoding == "32FC1"
     assert np.array_equal(np.frombuffer(bytes(dep.data), "<f4").reshape(240, 320), depth)
+
+
+def test_recording_is_passive_even_with_noisy_feedback(tmp_path: Path) -> None:
+    """A hand whose every read draws noise (like the simulated one): the recorder must not read it
+    itself, or the controller would see other values than in a run without recording."""
+    from drivers.stub.world import StubHand
+
+    class NoisyHand(StubHand):
+        def positions(self) -> np.ndarray:
+            return super().positions() + self.rng.normal(0.0, 3.0, 6)
+
+    def run(observers) -> tuple:  # noqa: ANN001
+        world = StubWorld()
+        rig = open_stub_rig(world)
+        hand = NoisyHand(world)
+        hand.rng = np.random.default_rng(7)
+        world.hand = rig.hand = hand
+        result = run_task(_short_task(), rig=rig, observers=observers)
+        return result.contact_events, [c.tolist() for c in hand.commands]
+
+    recorder = Recorder(tmp_path / "run", strict=True)
+    assert run([recorder]) == run([])
+    from app.recording.replay import replay_run
+
+    assert replay_run(recorder.out_dir).identical  # and replay steps the controller with those same reads

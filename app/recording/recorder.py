@@ -1,8 +1,11 @@
 """The recorder: a run observer that writes ``run.mcap``, ``task.yaml`` and ``result.json``.
 
-Per tick it writes only what changed or what is sampled every tick (hand,
-arm, IMU), with the checking encoder of ``cdr.py``; it never reads the
-fingertips itself (the frames the tree polled are in ``GraspState.frames``).
+Per tick it writes what changed, the arm joints and the IMU, through the
+checking encoder of ``cdr.py`` (a generated fast path per topic). It is
+passive towards what the tree uses: the fingertip frames come from
+``GraspState.frames`` (what the tree polled), the hand positions and camera
+images are the very values the tree read (the recorder watches those calls
+instead of reading the devices again; see ``_wrap``).
 The MCAP is chunked: a chunk is closed and flushed to the OS every
 ``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
 killed run leaves a file readable up to its last complete chunk
@@ -141,7 +144,7 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._restore: Callable[[], None] | None = None
+        self._restores: list[Callable[[], None]] = []
 
     @property
     def mcap_path(self) -> Path:
@@ -173,9 +176,8 @@ class Recorder:
 
     def close(self) -> None:
         """Finish the MCAP (summary, index) and close it; safe to call more than once."""
-        if self._restore is not None:
-            self._restore()
-            self._restore = None
+        while self._restores:
+            self._restores.pop()()
         if self._writer is not None:
             writer, self._writer = self._writer, None
             try:
@@ -251,34 +253,45 @@ class Recorder:
         self._cov_zero = np.zeros(9)
         self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
         self._next_flush = time.perf_counter() + self.flush_every_s
-        self._wrap_camera(rig)
+        self._hand_reads: list[np.ndarray] = []
+        self._wrap(rig.hand, "positions", self._hand_read)
+        if rig.camera is not None:
+            self._wrap(rig.camera, "capture", self._image)
 
-    def _wrap_camera(self, rig) -> None:  # noqa: ANN001
-        """Record every image the tree captures (the classifier's input), on the instance."""
-        camera = rig.camera
-        if camera is None:
-            return
-        original = camera.capture
+    def _wrap(self, device: Any, method: str, seen: Callable[[Any], None]) -> None:
+        """Watch what the tree gets from ``device.method()`` without calling it ourselves.
 
-        def capture() -> CameraImage:
-            image = original()
+        Reading a device only to record it would not be passive: the simulated
+        hand draws feedback noise from its own generator on every read (an extra
+        read would change what the controller sees next), a camera renders, real
+        devices cost a serial round trip. So the recorder wraps the method on
+        this instance for the run (``close`` restores it) and notes each result.
+        """
+        original = getattr(device, method)
+
+        def watched(*args: Any, **kwargs: Any) -> Any:
+            value = original(*args, **kwargs)
             if self._writer is not None:
                 try:
-                    self._image(image)
-                except Exception as exc:  # noqa: BLE001
+                    seen(value)
+                except Exception as exc:  # noqa: BLE001 - see the module docstring
                     self._fail(exc)
-            return image
+            return value
 
         try:
-            camera.capture = capture
+            setattr(device, method, watched)
         except AttributeError:
+            log.warning("recording: cannot watch %s.%s; it is not recorded", type(device).__name__, method)
             return
 
         def restore() -> None:
             with contextlib.suppress(AttributeError):
-                del camera.capture
+                delattr(device, method)
 
-        self._restore = restore
+        self._restores.append(restore)
+
+    def _hand_read(self, positions: np.ndarray) -> None:
+        self._hand_reads.append(np.array(positions, dtype=np.float64))
 
     # -- per tick ----------------------------------------------------------------------------
     def _ns(self, t_s: float) -> int:
@@ -358,10 +371,13 @@ class Recorder:
                     _ACTIVATION_VARS, values)
                 emit(entry, values, ns)
         rig = self._rig
-        values = (sec, nsec, np.asarray(rig.hand.positions(), dtype=np.float64))
-        entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE, self._hand_state,
-                                                  _JOINT_VARS, values)
-        emit(entry, values, ns)
+        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
+            for positions in self._hand_reads:
+                values = (sec, nsec, positions)
+                entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
+                                                          self._hand_state, _JOINT_VARS, values)
+                emit(entry, values, ns)
+            self._hand_reads.clear()
         command = state.command
         # Targets the controller chose are in its command message; only other moves go here.
         targets = state.targets

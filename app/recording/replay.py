@@ -7,7 +7,7 @@ it reproduces the recorded contact vector on every tick.
 
 The controller is replayed *open loop*: on each tick where the run stepped
 it, ``control_step`` gets the replayed contact vector and the hand
-positions the run measured, with Kp1 during the recorded grasp phase and
+positions the controller read in the run (each step its own read), with Kp1 during the recorded grasp phase and
 Kp2 after it (the tick the grasp completed steps both, as the tree does).
 The arm and the phase schedule stay as recorded, so after the first
 difference the replayed targets say which way the decision goes, not what
@@ -186,7 +186,9 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
     grasp = doc.pre_grasps[pre_grasp]
     s_min, s_max = np.asarray(grasp.s_min, float), np.asarray(grasp.s_max, float)
     kp1, kp2 = _kp(doc.task.gains.kp1), _kp(doc.task.gains.kp2)
-    positions = {ns: np.asarray(msg.position, dtype=float) for ns, msg in rec.topic("/hand/joint_states")}
+    positions: dict[int, list[np.ndarray]] = {}  # the controller's reads, per tick time, in order
+    for ns, msg in rec.topic("/hand/joint_states"):
+        positions.setdefault(ns, []).append(np.asarray(msg.position, dtype=float))
     target_msgs = rec.topic("/hand/targets")
     detection_ticks = sorted(replayed_c)
 
@@ -205,8 +207,8 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
     last_phase: str | None = None
     for ns, msg in commands:
         tick, phase = msg.tick, msg.phase
-        actual = positions.get(ns)
-        if actual is None:
+        reads = positions.get(ns)
+        if not reads:
             continue
         contact = contact_at(tick)
         if phase == "grasp":
@@ -219,6 +221,7 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
             # The tick the grasp completed also runs the guard's first step.
             steps = [kp1, kp2] if last_phase in (None, "grasp") else [kp2]
         for i, kp in enumerate(steps):
+            actual = reads[min(i, len(reads) - 1)]
             previous = control_step(previous, actual, contact, kp, s_min, s_max)
             in_grasp = phase == "grasp" or (i == 0 and len(steps) == 2)
             if in_grasp and previous.complete and report.replayed_grasp_complete_s is None:
