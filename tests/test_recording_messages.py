@@ -120,15 +120,18 @@ def test_round_trip_through_mcap() -> None:
         _same(seen[name], sample)
 
 
-def test_imu_orientation_round_trips_yaw_and_pitch() -> None:
+@pytest.mark.parametrize(("yaw", "pitch"), [(0.3, -0.25), (0.0, 0.0), (-3.0, 1.2), (0.2, -math.pi / 2),
+                                            (1.0, math.pi / 2), (-0.01, -1.5707)])
+def test_imu_orientation_round_trips_yaw_and_pitch(yaw: float, pitch: float) -> None:
+    """Also at pitch ±90°, where the textbook Euler extraction loses yaw."""
     class Q:
         pass
 
     q = Q()
-    for k, v in quaternion_from_yaw_pitch(0.3, -0.25).items():
+    for k, v in quaternion_from_yaw_pitch(yaw, pitch).items():
         setattr(q, k, v)
-    yaw, pitch = yaw_pitch(q)
-    assert yaw == pytest.approx(0.3) and pitch == pytest.approx(-0.25)
+    got_yaw, got_pitch = yaw_pitch(q)
+    assert got_yaw == pytest.approx(yaw, abs=1e-9) and got_pitch == pytest.approx(pitch, abs=1e-9)
 
 
 @pytest.mark.parametrize("name", sorted(SAMPLES))

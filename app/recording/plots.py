@@ -7,7 +7,8 @@
   yellow → white) of each fingertip at one instant: the WTS-FT's 4 × 8 cells,
   or the BioTac's 24 electrodes on the layout of ``layouts.py``;
 - ``imu.png``: IMU yaw and pitch (deg);
-- ``hand.png``: per finger, the joint targets against the measured positions.
+- ``hand.png``: per finger, the joint targets against the measured positions
+  (the positions the controller read, so only while it runs).
 
 Figures are drawn on ``matplotlib.figure.Figure`` (no pyplot state), at the
 sizes in ``FIGURE_PX``.
@@ -196,13 +197,15 @@ def hand_figure(rec: Recording, t: dict[str, Table]) -> Figure:
     spans = _phase_spans(t, _end(t))
     hand = t.get("hand")
     tt, targets = hand_targets(t)
+    if len(tt):  # a target holds until the next one: draw the last to the end of the run
+        tt, targets = np.append(tt, max(_end(t), tt[-1])), np.vstack([targets, targets[-1]])
     for k, (ax, finger) in enumerate(zip(axes, FINGERS, strict=True)):
         _shade(ax, spans, label=k == 0)
         for j in (2 * k, 2 * k + 1):
             joint = HAND_JOINTS[j]
             colour = "C0" if j % 2 == 0 else "C1"
             if hand is not None:
-                ax.plot(hand["time_s"], hand[joint], color=colour, lw=1.2, label=f"{joint} position")
+                ax.plot(hand["time_s"], hand[joint], color=colour, lw=1.2, label=f"{joint} position (read)")
             if len(tt):
                 ax.step(tt, targets[:, j], where="post", color=colour, ls="--", lw=0.9, label=f"{joint} target")
         ax.set_ylabel(f"{finger}\nMaestro units")

@@ -142,10 +142,21 @@ def open_run(path: str | Path) -> RunFolder:
 
 
 def yaw_pitch(q: Any) -> tuple[float, float]:
-    """Yaw and pitch (rad) back from an ``Imu.orientation`` written as Rz(yaw)·Ry(pitch)."""
-    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))
-    return yaw, pitch
+    """Yaw and pitch (rad) back from an ``Imu.orientation`` written as Rz(yaw)·Ry(pitch), roll 0.
+
+    Such a quaternion is (w, x, y, z) = (cy·cp, −sy·sp, cy·sp, sy·cp) with c/s of the
+    half angles, so yaw/2 is the angle of (w, z) and of (y, −x) alike: the longer pair
+    is used, which keeps yaw exact at pitch ±90° where the usual Euler formula fails.
+    """
+    w, x, y, z = q.w, q.x, q.y, q.z
+    half_yaw = math.atan2(z, w) if w * w + z * z >= x * x + y * y else math.atan2(-x, y)
+    cy, sy = math.cos(half_yaw), math.sin(half_yaw)
+    pitch = 2.0 * math.atan2(y * cy - x * sy, w * cy + z * sy)
+    return _wrap_angle(2.0 * half_yaw), _wrap_angle(pitch)
+
+
+def _wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def list_runs(root: str | Path) -> list[dict[str, str]]:
