@@ -3,7 +3,8 @@
     python bench/bench_recording.py [--repeat N] [--stub]
 
 Prints the wall time of each, their ratio (goal: <= 1.10x), the recorder's
-cost per tick, and the MCAP size per simulated second. Uses the simulation
+cost per tick, the MCAP size per simulated second, and the ratio with the
+live view added (``graspapp run --live``, drawn to a null terminal). Uses the simulation
 backend when it is available (``drivers.sim.rig``); otherwise (or with
 ``--stub``) the stub rig, and says so: the stub's ticks cost far less than
 simulated physics, so its ratio is the worst case.
@@ -12,6 +13,7 @@ simulated physics, so its ratio is the worst case.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -21,7 +23,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from rich.console import Console  # noqa: E402
+
 from app.recording import Recorder  # noqa: E402
+from app.recording.live import LiveView  # noqa: E402
 from app.runner import rig_spec, run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
 from drivers.errors import DriverError  # noqa: E402
@@ -55,6 +60,7 @@ def main() -> int:
     print(f"backend: {backend}  task: {loaded.document.task.name}")
     plain: list[float] = []
     recorded: list[float] = []
+    live: list[float] = []
     sizes: list[tuple[int, float, int]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):  # alternate, so that drifts in machine load hit both
@@ -78,6 +84,18 @@ def main() -> int:
                 print(f"recording failed: {recorder.error}")
                 return 1
             sizes.append((recorder.mcap_path.stat().st_size, result.sim_time_s, result.ticks))
+            rig = make_rig()
+            recorder = Recorder(Path(tmp) / f"live{i}")
+            with open(os.devnull, "w") as null:
+                view = LiveView(console=Console(file=null, force_terminal=True, width=120))
+                try:
+                    t0 = time.perf_counter()
+                    run_task(loaded, rig=rig, observers=[recorder, view])
+                    live.append(time.perf_counter() - t0)
+                finally:
+                    rig.close()
+                    recorder.close()
+                    view.close()
     base, rec = statistics.median(plain), statistics.median(recorded)
     size, sim_s, ticks = sizes[-1]
     print(f"without recording  {base:7.3f} s wall (median of {args.repeat})")
@@ -85,6 +103,7 @@ def main() -> int:
     caveat = "; stub ticks are cheap, so this is the worst case" if backend == "stub" else ""
     print(f"ratio              {rec / base:7.3f}x   (goal <= 1.10x{caveat})")
     print(f"recorder per tick  {1e6 * (rec - base) / ticks:7.1f} us over {ticks} ticks")
+    print(f"+ live view        {statistics.median(live) / base:7.3f}x   (recording and --live together)")
     print(f"MCAP size          {size / 1e6:7.3f} MB for {sim_s:.1f} s simulated "
           f"= {size / 1e3 / sim_s:.1f} kB per simulated s")
     return 0

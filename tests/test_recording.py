@@ -51,6 +51,7 @@ def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: 
     assert info["mass_g"] == "850" and info["graspapp_version"] and "git_commit" in info
     assert "Maestro" in info["hand_position_units"]
     assert "task.yaml" in rec.attachments
+    assert json.loads(rec.metadata["graspapp_result"]["json"]) == folder.result()
     # One raw frame per finger per tick (the stub sends one a tick), with its tick and raw values.
     for finger in FINGERS:
         frames = rec.topic(f"/graspapp/fingertip/{finger}/raw")

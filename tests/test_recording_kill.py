@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from app.recording import read_recording
+from app.recording.reader import list_runs
 from app.recording.replay import replay_run
 from drivers.base import FINGERS
 
@@ -63,6 +64,9 @@ def test_sigkill_mid_run_leaves_a_readable_file(tmp_path: Path) -> None:
     for finger in FINGERS:
         assert len(rec.topic(f"/graspapp/fingertip/{finger}/raw")) >= len(ticks)
     assert not (out / "result.json").exists()
+    (row,) = list_runs(tmp_path)  # `graspapp runs` takes what it can from the file itself
+    assert (row["outcome"], row["task"], row["fingertip"], row["mass_g"]) == ("incomplete", "can_850g", "biotac_sp",
+                                                                             "850")
 
     # The cut file is still good for replay: the recorded contacts come back exactly.
     report = replay_run(out)

@@ -36,10 +36,10 @@ SAMPLES: dict[str, dict] = {
     m.FINGERTIP_FRAME: {"header": _hdr("thumb"), "finger": "thumb", "sensor_type": "biotac_sp", "tick": 7,
                         "values": np.arange(54, dtype=np.uint16) * 75, "device_time_s": 0.123,
                         "receive_time_s": 0.125},
-    m.ACTIVATION: {"header": _hdr("index"), "tick": 8, "finger": "index", "sensor_type": "wts_ft",
-                   "activation": np.linspace(0, 1, 32, dtype=np.float32), "active": 10, "zeta": 0.3, "psi": 3,
-                   "contact": True},
-    m.CONTACT: {"header": _hdr(), "tick": 9, "thumb": True, "index": False, "ring": True},
+    m.CONTACT: {"header": _hdr(), "tick": 9, "thumb": True, "index": False, "ring": True, "zeta": 0.3, "psi": 3,
+                "fingers": [{"finger": f, "sensor_type": "wts_ft", "updated": f != "ring",
+                             "activation": np.linspace(0, 1, 32, dtype=np.float32) * (k + 1), "active": 10 + k}
+                            for k, f in enumerate(("thumb", "index", "ring"))]},
     m.GRASP_COMMAND: {"header": _hdr(), "tick": 10, "phase": "grasp", "joint_names": ["a", "b", "c", "d", "e", "f"],
                       "targets": np.array([6000.0, 6001, 6002, 6003, 6004, 6005]),
                       "hold": np.array([6000.0, np.nan, np.nan, np.nan, 1.5, 2.5]),
@@ -139,6 +139,8 @@ def test_template_encoding_equals_full_encoding(name: str) -> None:
     sample = SAMPLES[name]
     numeric = [(k,) for k, v in sample.items() if isinstance(v, int | float | np.ndarray) and not isinstance(v, bool)]
     numeric += [("header", "stamp", "sec"), ("header", "stamp", "nanosec")]
+    if name == m.CONTACT:  # values inside an array of nested messages
+        numeric += [("fingers", 1, "activation"), ("fingers", 2, "updated"), ("fingers", 0, "active")]
     template = Template(name, m.SCHEMAS[name], sample, numeric)
     values = tuple(_get(sample, p) for p in numeric)
     assert template.encode(values) == compile_encoder(name, m.SCHEMAS[name])(sample)
@@ -182,6 +184,8 @@ def _broken(name: str, path: tuple, value) -> dict:
     (m.FINGERTIP_FRAME, ("tick",), -1, "FingertipFrame.tick: -1 is out of range"),
     (m.FINGERTIP_FRAME, ("device_time_s",), "0.1", "FingertipFrame.device_time_s: expected a float64"),
     (m.CONTACT, ("thumb",), 1, "ContactVector.thumb: expected a bool"),
+    (m.CONTACT, ("fingers",), [], "ContactVector.fingers: expected exactly 3 items"),
+    (m.CONTACT, ("fingers", 2, "active"), 70000, "ContactVector.fingers[2].active: 70000 is out of range"),
     (m.GRASP_COMMAND, ("targets",), np.zeros(5), "GraspCommand.targets: expected exactly 6"),
     (m.GRASP_COMMAND, ("min_detector",), np.array([1.0, 0.0, 0.0]), "GraspCommand.min_detector: expected bools"),
     (m.TREE_STATUS, ("nodes", 1, "status"), None, "TreeStatus.nodes[1].status: expected a string"),

@@ -44,6 +44,6 @@ def run(args: argparse.Namespace) -> int:
 
 _PLOT_TOPICS = [
     "/graspapp/phase", "/graspapp/contact", "/hand/joint_states", "/hand/targets", "/graspapp/grasp_command",
-    "/imu/data", *(f"/graspapp/fingertip/{f}/activation" for f in ("thumb", "index", "ring")),
+    "/imu/data",
     *(f"/graspapp/fingertip/{f}/raw" for f in ("thumb", "index", "ring")),
 ]

@@ -44,7 +44,6 @@ _HEADER_DEPS = (("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIM
 JOINT_STATE = "sensor_msgs/msg/JointState"
 IMU = "sensor_msgs/msg/Imu"
 IMAGE = "sensor_msgs/msg/Image"
-ACTIVATION = "graspapp_msgs/msg/Activation"
 CONTACT = "graspapp_msgs/msg/ContactVector"
 GRASP_COMMAND = "graspapp_msgs/msg/GraspCommand"
 TREE_STATUS = "graspapp_msgs/msg/TreeStatus"
@@ -80,26 +79,24 @@ uint32 step
 uint8[] data
 """, *_HEADER_DEPS),
     FINGERTIP_FRAME: _with(FINGERTIP_FRAME_MSG, *_HEADER_DEPS),
-    ACTIVATION: _with("""\
-# Contact detection for one finger after one tick: each counted sensor's activation.
-std_msgs/Header header
-uint32 tick
-string finger
-string sensor_type
-float32[] activation     # fraction of the profile's full_scale_counts, in the detector's sensor order
-uint16 active            # sensors with activation >= zeta
-float32 zeta
-uint16 psi
-bool contact             # active >= psi
-""", *_HEADER_DEPS),
     CONTACT: _with("""\
-# The contact vector C after one tick of contact detection.
+# Contact detection after one tick: the contact vector C and the activations it came from.
 std_msgs/Header header
 uint32 tick
-bool thumb
-bool index
-bool ring
-""", *_HEADER_DEPS),
+bool thumb               # C[0]
+bool index               # C[1]
+bool ring                # C[2]
+float32 zeta             # activation threshold, fraction of full scale
+uint16 psi               # activated sensors needed for contact
+graspapp_msgs/Activation[3] fingers   # thumb, index, ring
+""", ("graspapp_msgs/Activation", """\
+# One finger's contact detection.
+string finger
+string sensor_type       # biotac_sp or wts_ft
+bool updated             # new frames arrived this tick (otherwise the values are the previous ones)
+float32[] activation     # each counted sensor, fraction of full_scale_counts, detector order (metadata 'sensors')
+uint16 active            # sensors with activation >= zeta
+"""), *_HEADER_DEPS),
     GRASP_COMMAND: _with("""\
 # What the adaptive grasp controller chose on one tick (Maestro units, quarter-us).
 std_msgs/Header header
@@ -156,9 +153,4 @@ TOPICS: dict[str, str] = {
     "/graspapp/phase": PHASE_CHANGE,
     "/graspapp/ground_truth": GROUND_TRUTH,
     **{fingertip_topic(f): FINGERTIP_FRAME for f in FINGERS},
-    **{f"/graspapp/fingertip/{f}/activation": ACTIVATION for f in FINGERS},
 }
-
-
-def activation_topic(finger: str) -> str:
-    return f"/graspapp/fingertip/{finger}/activation"

@@ -159,6 +159,21 @@ def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def read_info(path: str | Path) -> dict[str, str]:
+    """The ``graspapp`` metadata of a recording, read from the start of the file only
+    (it is written before any message), or {} when there is none."""
+    try:
+        with open(path, "rb") as f:
+            for i, record in enumerate(StreamReader(f).records):
+                if isinstance(record, Metadata) and record.name == "graspapp":
+                    return dict(record.metadata)
+                if i > 200 or isinstance(record, Message):
+                    break
+    except (OSError, McapError, EOFError, struct.error, zlib.error, ValueError, IndexError):
+        pass
+    return {}
+
+
 def list_runs(root: str | Path) -> list[dict[str, str]]:
     """One row of text per run folder under ``root``, oldest first (folder names start with UTC time)."""
     rows = []
@@ -167,9 +182,12 @@ def list_runs(root: str | Path) -> list[dict[str, str]]:
             continue
         result = RunFolder(path).result()
         size = f"{(path / MCAP_NAME).stat().st_size / 1e6:.2f}"
-        if result is None:
-            rows.append({"run": path.name, "task": path.name.split("-", 1)[-1], "fingertip": "", "mass_g": "",
-                         "seed": "", "backend": "", "outcome": "incomplete", "slip_mm": "", "sim_s": "", "mb": size})
+        if result is None:  # crashed or killed: what the recording itself says
+            info = read_info(path / MCAP_NAME)
+            rows.append({"run": path.name, "task": info.get("task", path.name.split("-", 1)[-1]),
+                         "fingertip": info.get("fingertip", ""), "mass_g": info.get("mass_g", ""),
+                         "seed": info.get("seed", ""), "backend": info.get("backend", ""), "outcome": "incomplete",
+                         "slip_mm": "", "sim_s": "", "mb": size})
             continue
         slip = result.get("max_slip_mm")
         rows.append({

@@ -105,8 +105,9 @@ def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
 
 _STAMP = [("header", "stamp", "sec"), ("header", "stamp", "nanosec")]
 _FRAME_VARS = [*_STAMP, ("tick",), ("values",), ("device_time_s",), ("receive_time_s",)]
-_CONTACT_VARS = [*_STAMP, ("tick",), ("thumb",), ("index",), ("ring",)]
-_ACTIVATION_VARS = [*_STAMP, ("tick",), ("activation",), ("active",), ("contact",)]
+_CONTACT_VARS = [*_STAMP, ("tick",), ("thumb",), ("index",), ("ring",),
+                 *[path for k in range(3) for path in (("fingers", k, "updated"), ("fingers", k, "activation"),
+                                                       ("fingers", k, "active"))]]
 _JOINT_VARS = [*_STAMP, ("position",)]
 _COMMAND_VARS = [*_STAMP, ("tick",), ("targets",), ("hold",), ("min_detector",), ("complete",)]
 _IMU_VARS = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"), ("orientation", "w")]
@@ -167,9 +168,12 @@ class Recorder:
 
     def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
         try:
+            summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
                 self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
-            (self.out_dir / RESULT_NAME).write_text(json.dumps(result.to_json(), indent=2) + "\n")
+                # The file stands alone too: the result as metadata next to the task attachment.
+                self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
+            (self.out_dir / RESULT_NAME).write_text(summary + "\n")
         except Exception as exc:  # noqa: BLE001 - see the module docstring
             self._fail(exc)
         self.close()
@@ -348,28 +352,16 @@ class Recorder:
                 emit(entry, values, t)
         if state.contact is not self._last_contact:
             self._last_contact = c = state.contact
-            flags = [bool(x) for x in c]
-            values = (sec, nsec, tick, *flags)
-            entry = templates.get("contact") or register("contact", "/graspapp/contact", m.CONTACT, lambda v: {
-                "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5]},
-                _CONTACT_VARS, values)
-            emit(entry, values, ns)
             activation = state.activation
-            for k in new_batch:
-                finger = FINGERS[k]
-                if not frames[finger]:
-                    continue
+            values: tuple = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]))
+            for k, finger in enumerate(FINGERS):
                 act64 = activation[finger]
-                act = act64.astype(np.float32)
-                values = (sec, nsec, tick, act, int(np.count_nonzero(act64 >= self._zeta)), flags[k])
-                key = ("activation", finger, len(act))
-                entry = templates.get(key) or register(
-                    key, m.activation_topic(finger), m.ACTIVATION, lambda v, finger=finger: {
-                        "header": _hdr(v[0], v[1], finger), "tick": v[2], "finger": finger,
-                        "sensor_type": self._kind, "activation": v[3], "active": v[4], "zeta": self._zeta,
-                        "psi": self._psi, "contact": v[5]},
-                    _ACTIVATION_VARS, values)
-                emit(entry, values, ns)
+                values += (k in new_batch and bool(frames[finger]), act64.astype(np.float32),
+                           int(np.count_nonzero(act64 >= self._zeta)))
+            key = ("contact", len(activation[FINGERS[0]]))
+            entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
+                                                   _CONTACT_VARS, values)
+            emit(entry, values, ns)
         rig = self._rig
         if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
             for positions in self._hand_reads:
@@ -436,6 +428,12 @@ class Recorder:
             self._next_flush = time.perf_counter() + self.flush_every_s
             assert self._writer is not None
             self._writer.flush()
+
+    def _contact_msg(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
+                "zeta": self._zeta, "psi": self._psi,
+                "fingers": [{"finger": f, "sensor_type": self._kind, "updated": v[6 + 3 * k],
+                             "activation": v[7 + 3 * k], "active": v[8 + 3 * k]} for k, f in enumerate(FINGERS)]}
 
     def _hand_state(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "name": self._hand_names, "position": v[2],

@@ -55,14 +55,18 @@ def tables(rec: Recording) -> dict[str, Table]:
             for j, name in enumerate(frame_columns(first.sensor_type, values.shape[1])):
                 table[name] = values[:, j].astype(np.uint16)
             out[f"frames_{finger}"] = table
-        msgs = rec.topic(f"/graspapp/fingertip/{finger}/activation")
+    contact = rec.topic("/graspapp/contact")
+    for k, finger in enumerate(FINGERS):
+        msgs = [(ns, x.fingers[k]) for ns, x in contact if x.fingers[k].updated]
         if msgs:
-            act = _matrix([np.asarray(x.activation, dtype=float) for _, x in msgs], len(msgs[0][1].activation))
+            act = _matrix([np.asarray(a.activation, dtype=float) for _, a in msgs], len(msgs[0][1].activation))
             names = sensors if len(sensors) == act.shape[1] else [f"s{j}" for j in range(act.shape[1])]
+            ticks = [x.tick for _, x in contact if x.fingers[k].updated]
+            flags = [bool(getattr(x, finger)) for _, x in contact if x.fingers[k].updated]
             table = {"time_s": np.array([rec.t(ns) for ns, _ in msgs]),
-                     "tick": np.array([x.tick for _, x in msgs], dtype=np.int64),
-                     "active": np.array([x.active for _, x in msgs], dtype=np.int64),
-                     "contact": np.array([x.contact for _, x in msgs], dtype=bool)}
+                     "tick": np.array(ticks, dtype=np.int64),
+                     "active": np.array([a.active for _, a in msgs], dtype=np.int64),
+                     "contact": np.array(flags, dtype=bool)}
             for j, name in enumerate(names):
                 table[name] = act[:, j]
             out[f"activation_{finger}"] = table
