@@ -72,7 +72,7 @@ def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: 
     # Two reads on the tick kp1 hands over to kp2; one more when the guard's last step is
     # superseded by the release in the same tick (its command never reaches the state).
     assert len(hand_times) == len(command_times) + 2
-    assert len(rec.topic("/arm/joint_states")) == result.ticks
+    assert len(rec.topic("/arm/joint_states")) == (result.ticks + 1) // 2  # every other tick by default
     assert rec.topic("/graspapp/grasp_command")
     final = rec.topic("/graspapp/tree")[-1][1]
     assert final.header.frame_id == "final" and final.nodes[0].name == "graspapp"

@@ -130,7 +130,8 @@ class Recorder:
         out_dir: str | Path,
         *,
         strict: bool = False,
-        tree_status_hz: float = 2.0,
+        tree_status_hz: float = 1.0,
+        sample_every_ticks: int = 2,
         flush_every_s: float = 1.0,
         chunk_size: int = 256 * 1024,
         compression: CompressionType = CompressionType.ZSTD,
@@ -138,6 +139,8 @@ class Recorder:
         self.out_dir = Path(out_dir)
         self.strict = strict
         self.tree_status_hz = tree_status_hz
+        self.sample_every_ticks = max(1, int(sample_every_ticks))
+        """Arm joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
         self.flush_every_s = flush_every_s
         self.chunk_size = chunk_size
         self.compression = compression
@@ -229,6 +232,7 @@ class Recorder:
             "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
                                    "not rad: /hand/joint_states and /hand/targets position",
             "arm_position_units": "rad",
+            "arm_imu_every_ticks": str(self.sample_every_ticks),
             "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
                                       if doc.task.fingertip is FingertipKind.BIOTAC_SP
                                       else "wts_ft: 8 rows x 4 columns, row-major",
@@ -340,9 +344,9 @@ class Recorder:
             new_batch.append(k)
             for fr in batch:
                 t = origin + round((fr.receive_time_s - clock0) * 1e9)
-                key = (finger, fr.kind, len(fr.values))
                 values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
                           float(fr.receive_time_s))
+                key = (finger, fr.kind, len(fr.values))
                 entry = templates.get(key) or register(
                     key, fingertip_topic(finger), m.FINGERTIP_FRAME,
                     lambda v, finger=finger, kind=fr.kind.value: {
@@ -396,11 +400,13 @@ class Recorder:
                     "complete": v[6]},
                 _COMMAND_VARS, values)
             emit(entry, values, ns)
-        values = (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64))
-        entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
-                                                 _JOINT_VARS, values)
-        emit(entry, values, ns)
-        if rig.imu is not None:
+        sampled = tick % self.sample_every_ticks == 0
+        if sampled:
+            values = (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64))
+            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
+                                                     _JOINT_VARS, values)
+            emit(entry, values, ns)
+        if sampled and rig.imu is not None:
             sample = rig.imu.read()
             q = quaternion_from_yaw_pitch(float(sample.yaw_rad), float(sample.pitch_rad))
             values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
