@@ -61,3 +61,32 @@ def test_run_live_flag(stub_sim, tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["run", str(REPO / "tasks/can_850g.yaml"), "--live", "--no-record"]) == 0
     captured = capsys.readouterr()
     assert "HELD" in captured.out  # the summary still goes to stdout
+
+
+def test_a_broken_view_does_not_stop_the_run() -> None:
+    console, _ = _console()
+    view = LiveView(console=console, refresh_s=0.0)
+
+    def broken() -> None:
+        raise RuntimeError("terminal gone")
+
+    result = run_task(load_task(REPO / "tasks/can_850g.yaml", overrides=SHORT), rig=open_stub_rig(StubWorld()),
+                      observers=[_BreakAfterStart(view, broken)])
+    assert result.outcome.value == "held"
+
+
+class _BreakAfterStart:
+    """Starts the view normally, then makes every redraw fail."""
+
+    def __init__(self, view: LiveView, broken) -> None:  # noqa: ANN001
+        self.view, self.broken = view, broken
+
+    def on_start(self, *args) -> None:  # noqa: ANN002
+        self.view.on_start(*args)
+        self.view._draw = self.broken  # noqa: SLF001
+
+    def on_tick(self, now_s, state) -> None:  # noqa: ANN001
+        self.view.on_tick(now_s, state)
+
+    def on_finish(self, result) -> None:  # noqa: ANN001
+        self.view.on_finish(result)

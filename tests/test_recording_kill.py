@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from app.recording import read_recording
 from app.recording.reader import list_runs
 from app.recording.replay import replay_run
@@ -68,7 +69,9 @@ def test_sigkill_mid_run_leaves_a_readable_file(tmp_path: Path) -> None:
     assert (row["outcome"], row["task"], row["fingertip"], row["mass_g"]) == ("incomplete", "can_850g", "biotac_sp",
                                                                              "850")
 
-    # The cut file is still good for replay: the recorded contacts come back exactly.
+    # The cut file still plots and exports, and replays: the recorded contacts come back exactly.
+    assert main(["plot", str(out), "--at", "5"]) == 0 and (out / "plots" / "heatmap_0005.00s.png").is_file()
+    assert main(["export", str(out), "--format", "npz"]) == 0
     report = replay_run(out)
     assert report.detection_ticks == len(ticks) and not report.contact_spans
     assert report.problem is not None

@@ -9,6 +9,7 @@ knows it (simulation), and simulated against wall time.
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Any
 
@@ -19,6 +20,8 @@ from rich.text import Text
 from rich.tree import Tree
 
 from drivers.base import FINGERS
+
+log = logging.getLogger(__name__)
 
 _STATUS_STYLE = {"RUNNING": "bold yellow", "SUCCESS": "green", "FAILURE": "bold red", "INVALID": "dim"}
 _HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
@@ -50,11 +53,18 @@ class LiveView:
 
     def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001 - RunObserver protocol
         wall = time.perf_counter()
-        if wall < self._next:
+        if wall < self._next or self._live is None:
             return
         self._next = wall + self.refresh_s
         self._now = now_s
-        self._draw()
+        self._safe_draw()
+
+    def _safe_draw(self) -> None:
+        try:
+            self._draw()
+        except Exception:  # noqa: BLE001 - a display problem must never stop the robot
+            log.exception("the live view failed; the run goes on without it")
+            self.close()
 
     def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
         if self._live is not None:
@@ -62,7 +72,7 @@ class LiveView:
             self._outcome = result.outcome.value
             if result.max_slip_mm is not None:  # the runner's own maximum, sampled more often than we redraw
                 self._max_slip = result.max_slip_mm
-            self._draw()
+            self._safe_draw()
         self.close()
 
     def close(self) -> None:
