@@ -13,11 +13,9 @@ import logging
 import time
 from typing import Any
 
-from rich.console import Console, Group
+from rich.console import Console
 from rich.live import Live
-from rich.table import Table
 from rich.text import Text
-from rich.tree import Tree
 
 from drivers.base import FINGERS
 
@@ -86,7 +84,8 @@ class LiveView:
         self._live.update(self.render(), refresh=True)
         self.renders += 1
 
-    def render(self) -> Group:
+    def render(self) -> Text:
+        """One styled Text: rich's Table and Tree widgets cost milliseconds to lay out each redraw."""
         state, rig = self._state, self._rig
         if rig.tracker is not None and state.phase in _HELD_PHASES:
             slip = rig.tracker.read().slip_mm
@@ -94,51 +93,47 @@ class LiveView:
         sim = self._now - self._clock0
         wall = time.perf_counter() - self._wall0
         t = self._task
-        head = Text.assemble(
+        out = Text.assemble(
             (f"{t.name}", "bold"), f"  {t.object} {t.mass_g:g} g, {t.fingertip.value}, {rig.backend}   ",
             ("phase ", "dim"), (f"{state.phase or '-'}", "bold cyan"),
             f"   sim {sim:6.2f} s  wall {wall:5.1f} s  ({sim / max(wall, 1e-9):.1f}x)",
         )
         if getattr(self, "_outcome", None):
-            head.append(f"   outcome {self._outcome.upper()}", style="bold")
+            out.append(f"   outcome {self._outcome.upper()}", style="bold")
         if state.fault:
-            head.append(f"\n{state.fault}", style="red")
-        return Group(head, self._contacts(), self._tree())
-
-    def _contacts(self) -> Table:
-        table = Table(box=None, pad_edge=False, show_header=True, header_style="dim")
-        table.add_column("finger")
-        table.add_column("C")
-        table.add_column(f"sensors >= {self._zeta:g} (psi {self._psi})")
-        table.add_column("max")
-        state = self._state
+            out.append(f"\n{state.fault}", style="red")
+        out.append(f"\nfinger  C  sensors >= {self._zeta:g} (psi {self._psi})", style="dim")
+        out.append(" " * max(1, _BAR - 14) + "max", style="dim")
         for k, finger in enumerate(FINGERS):
             act = state.activation.get(finger)
             n = 0 if act is None else int((act >= self._zeta).sum())
             peak = 0.0 if act is None or len(act) == 0 else float(act.max())
             filled = min(_BAR, round(_BAR * n / max(2 * self._psi, 1)))
-            bar = Text("█" * filled, style="green" if state.contact[k] else "yellow")
-            bar.append("·" * (_BAR - filled), style="dim")
-            bar.append(f" {n}")
-            table.add_row(finger, Text("●", "bold green") if state.contact[k] else Text("○", "dim"), bar,
-                          f"{100 * peak:5.1f} %")
+            touching = bool(state.contact[k])
+            out.append(f"\n{finger:<7} ")
+            out.append("●" if touching else "○", style="bold green" if touching else "dim")
+            out.append("  ")
+            out.append("█" * filled, style="green" if touching else "yellow")
+            out.append("·" * (_BAR - filled), style="dim")
+            out.append(f" {n:2d}  {100 * peak:5.1f} %")
         slip = "n/a" if self._max_slip is None else f"{self._max_slip:.1f} mm"
-        table.add_row("slip", "", slip, "")
-        return table
+        out.append(f"\nslip       {slip}\n")
+        self._tree_lines(out)
+        out.no_wrap, out.overflow = True, "crop"  # long lines are cut, not re-flowed: cheaper and steadier
+        return out
 
-    def _tree(self) -> Tree:
-        def label(node: Any) -> Text:
-            status = node.status.value
-            text = Text(f"{node.name} ", style=_STATUS_STYLE.get(status, ""))
-            text.append(status.lower(), style="dim")
-            if node.feedback_message:
-                text.append(f"  {node.feedback_message}", style="italic")
-            return text
-
-        root = Tree(label(self._root))
-        stack = [(self._root, root)]
+    def _tree_lines(self, out: Text) -> None:
+        """The tree as ``graspapp tree`` draws it, each node with its status."""
+        stack: list[tuple[Any, str, str]] = [(self._root, "", "")]
         while stack:
-            node, branch = stack.pop()
-            for child in node.children:
-                stack.append((child, branch.add(label(child))))
-        return root
+            node, lead, branch = stack.pop()
+            status = node.status.value
+            out.append(f"\n{lead}{branch}", style="dim")
+            out.append(f"{node.name} ", style=_STATUS_STYLE.get(status, ""))
+            out.append(status.lower(), style="dim")
+            if node.feedback_message:
+                out.append(f"  {node.feedback_message}", style="italic")
+            children = list(node.children)
+            inner = lead + ("" if not branch else ("    " if branch == "└── " else "│   "))
+            for i, child in reversed(list(enumerate(children))):
+                stack.append((child, inner, "└── " if i == len(children) - 1 else "├── "))
