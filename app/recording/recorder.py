@@ -357,12 +357,13 @@ class Recorder:
         if state.contact is not self._last_contact:
             self._last_contact = c = state.contact
             activation = state.activation
-            values: tuple = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]))
-            for k, finger in enumerate(FINGERS):
-                act64 = activation[finger]
-                values += (k in new_batch and bool(frames[finger]), act64.astype(np.float32),
-                           int(np.count_nonzero(act64 >= self._zeta)))
-            key = ("contact", len(activation[FINGERS[0]]))
+            zeta = self._zeta
+            a0, a1, a2 = activation["thumb"], activation["index"], activation["ring"]
+            values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
+                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), int((a0 >= zeta).sum()),
+                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), int((a1 >= zeta).sum()),
+                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), int((a2 >= zeta).sum()))
+            key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
             emit(entry, values, ns)
