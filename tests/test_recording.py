@@ -110,6 +110,29 @@ def test_ctrl_c_finishes_the_file(tmp_path: Path) -> None:
     assert rec.topic("/graspapp/tree")[-1][1].fault.startswith("interrupted")
 
 
+def test_ctrl_c_while_a_record_is_written_waits_for_the_record(tmp_path: Path) -> None:
+    """SIGINT arriving inside the recorder is delivered after its tick, not mid-record."""
+    import os
+    import signal
+
+    recorder = Recorder(tmp_path / "run", strict=True)
+    original = recorder._tick_record  # noqa: SLF001
+
+    def tick_with_sigint(now_s, state) -> None:  # noqa: ANN001
+        if recorder._tick == 60:  # noqa: SLF001
+            os.kill(os.getpid(), signal.SIGINT)  # the handler runs at once, in the middle of this tick
+        original(now_s, state)
+
+    recorder._tick_record = tick_with_sigint  # noqa: SLF001
+    result = run_task(_short_task(), rig=open_stub_rig(StubWorld()), observers=[recorder])
+    assert result.outcome is Outcome.ABORTED and result.reason.startswith("interrupted")
+    assert result.ticks == 61  # the interrupt stopped the run right after that tick
+    rec = read_recording(recorder.mcap_path)
+    assert rec.complete
+    assert [msg.tick for _, msg in rec.topic("/graspapp/contact")][-1] == 60  # tick 60 fully recorded
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_a_crash_leaves_a_finished_file_without_result(tmp_path: Path) -> None:
     class Crash:
         def on_start(self, *a) -> None: ...

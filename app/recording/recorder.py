@@ -1,7 +1,10 @@
 """The recorder: a run observer that writes ``run.mcap``, ``task.yaml`` and ``result.json``.
 
-Per tick it writes what changed, the arm joints and the IMU, through the
-checking encoder of ``cdr.py`` (a generated fast path per topic). It is
+Per tick it writes what changed (fingertip frames, the contact vector with
+its activations, the controller's command and the hand positions it read,
+hand targets, phases), the arm joints and the IMU every ``sample_every_ticks``
+ticks, and the tree's status at phase changes and ``tree_status_hz``, through
+the checking encoder of ``cdr.py`` (a generated fast path per topic). It is
 passive towards what the tree uses: the fingertip frames come from
 ``GraspState.frames`` (what the tree polled), the hand positions and camera
 images are the very values the tree read (the recorder watches those calls
@@ -9,7 +12,9 @@ instead of reading the devices again; see ``_wrap``).
 The MCAP is chunked: a chunk is closed and flushed to the OS every
 ``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
 killed run leaves a file readable up to its last complete chunk
-(``reader.read_recording`` reads such a file).
+(``reader.read_recording`` reads such a file). Ctrl-C is held back while a
+record is being written (see ``_defer_sigint``), so an interrupted run ends
+with a finished file.
 
 A recording problem (disk full, a message that does not validate) must not
 stop a robot mid-motion: the recorder logs it once, stops recording, and
@@ -23,7 +28,9 @@ import json
 import logging
 import math
 import re
+import signal
 import subprocess
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -149,6 +156,8 @@ class Recorder:
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
         self._restores: list[Callable[[], None]] = []
+        self._writing = False
+        self._interrupted = False
 
     @property
     def mcap_path(self) -> Path:
@@ -164,12 +173,19 @@ class Recorder:
     def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001 - RunObserver protocol
         if self._writer is None:
             return
+        self._writing = True
         try:
             self._tick_record(now_s, state)
         except Exception as exc:  # noqa: BLE001 - see the module docstring
             self._fail(exc)
+        finally:
+            self._writing = False
+        if self._interrupted:  # Ctrl-C came while a record was half written: deliver it now
+            self._interrupted = False
+            raise KeyboardInterrupt
 
     def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
+        self._writing = True  # a second Ctrl-C waits until the file is finished
         try:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
@@ -180,21 +196,28 @@ class Recorder:
         except Exception as exc:  # noqa: BLE001 - see the module docstring
             self._fail(exc)
         self.close()
+        if self._interrupted:
+            self._interrupted = False
+            raise KeyboardInterrupt
 
     def close(self) -> None:
         """Finish the MCAP (summary, index) and close it; safe to call more than once."""
-        while self._restores:
-            self._restores.pop()()
-        if self._writer is not None:
-            writer, self._writer = self._writer, None
-            try:
-                writer.finish()
-            except Exception as exc:  # noqa: BLE001
-                self._fail(exc)
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        self.finished = True
+        self._writing = True
+        try:
+            if self._writer is not None:
+                writer, self._writer = self._writer, None
+                try:
+                    writer.finish()
+                except Exception as exc:  # noqa: BLE001
+                    self._fail(exc)
+        finally:
+            if self._file is not None:
+                self._file.close()
+                self._file = None
+            while self._restores:  # the watched device methods and the SIGINT handler
+                self._restores.pop()()
+            self._writing = False
+            self.finished = True
 
     # -- setup -------------------------------------------------------------------------------
     def _start(self, loaded, rig, compiled) -> None:  # noqa: ANN001
@@ -261,10 +284,39 @@ class Recorder:
         self._cov_zero = np.zeros(9)
         self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
         self._next_flush = time.perf_counter() + self.flush_every_s
+        self._defer_sigint()
         self._hand_reads: list[np.ndarray] = []
         self._wrap(rig.hand, "positions", self._hand_read)
         if rig.camera is not None:
             self._wrap(rig.camera, "capture", self._image)
+
+    def _defer_sigint(self) -> None:
+        """Make Ctrl-C wait while a record is being written, so the file never ends in a torn record.
+
+        Python's default SIGINT handler raises KeyboardInterrupt wherever the main thread is,
+        possibly inside the MCAP writer. While the recorder writes, this handler only notes the
+        interrupt; ``on_tick`` raises it right after (the runner then stops safely and calls
+        ``on_finish``). Elsewhere it raises at once, as the default does. Only installed from the
+        main thread over the default handler; ``close`` puts that back.
+        """
+        if threading.current_thread() is not threading.main_thread():
+            return
+        if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+            return
+
+        def handler(signum: int, frame: Any) -> None:
+            if self._writing:
+                self._interrupted = True
+            else:
+                raise KeyboardInterrupt
+
+        signal.signal(signal.SIGINT, handler)
+
+        def restore() -> None:
+            if signal.getsignal(signal.SIGINT) is handler:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+
+        self._restores.append(restore)
 
     def _wrap(self, device: Any, method: str, seen: Callable[[Any], None]) -> None:
         """Watch what the tree gets from ``device.method()`` without calling it ourselves.
