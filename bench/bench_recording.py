@@ -2,7 +2,9 @@
 
     python bench/bench_recording.py [--repeat N] [--stub]
 
-Prints the wall time of each, their ratio (goal: <= 1.10x), the recorder's
+Prints the CPU time of each (this process only, the fastest of ``--repeat``
+runs: the machine may be shared, and time spent descheduled is not the
+recorder's), their ratio (goal: <= 1.10x), the recorder's
 cost per tick, the MCAP size per simulated second, and the ratio with the
 live view added (``graspapp run --live``, drawn to a null terminal). Uses the simulation
 backend when it is available (``drivers.sim.rig``); otherwise (or with
@@ -14,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -66,17 +67,17 @@ def main() -> int:
         for i in range(args.repeat):  # alternate, so that drifts in machine load hit both
             rig = make_rig()
             try:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 result = run_task(loaded, rig=rig)
-                plain.append(time.perf_counter() - t0)
+                plain.append(time.process_time() - t0)
             finally:
                 rig.close()
             rig = make_rig()
             recorder = Recorder(Path(tmp) / f"run{i}")
             try:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 result = run_task(loaded, rig=rig, observers=[recorder])
-                recorded.append(time.perf_counter() - t0)
+                recorded.append(time.process_time() - t0)
             finally:
                 rig.close()
                 recorder.close()
@@ -89,21 +90,21 @@ def main() -> int:
             with open(os.devnull, "w") as null:
                 view = LiveView(console=Console(file=null, force_terminal=True, width=120))
                 try:
-                    t0 = time.perf_counter()
+                    t0 = time.process_time()
                     run_task(loaded, rig=rig, observers=[recorder, view])
-                    live.append(time.perf_counter() - t0)
+                    live.append(time.process_time() - t0)
                 finally:
                     rig.close()
                     recorder.close()
                     view.close()
-    base, rec = statistics.median(plain), statistics.median(recorded)
+    base, rec = min(plain), min(recorded)
     size, sim_s, ticks = sizes[-1]
-    print(f"without recording  {base:7.3f} s wall (median of {args.repeat})")
-    print(f"with recording     {rec:7.3f} s wall")
+    print(f"without recording  {base:7.3f} s CPU (fastest of {args.repeat})")
+    print(f"with recording     {rec:7.3f} s CPU")
     caveat = "; stub ticks are cheap, so this is the worst case" if backend == "stub" else ""
     print(f"ratio              {rec / base:7.3f}x   (goal <= 1.10x{caveat})")
     print(f"recorder per tick  {1e6 * (rec - base) / ticks:7.1f} us over {ticks} ticks")
-    print(f"+ live view        {statistics.median(live) / base:7.3f}x   (recording and --live together)")
+    print(f"+ live view        {min(live) / base:7.3f}x   (recording and --live together)")
     print(f"MCAP size          {size / 1e6:7.3f} MB for {sim_s:.1f} s simulated "
           f"= {size / 1e3 / sim_s:.1f} kB per simulated s")
     return 0
