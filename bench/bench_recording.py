@@ -40,8 +40,11 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="runs of each kind (the median is reported)")
     parser.add_argument("--stub", action="store_true", help="use the stub rig even if the simulation is there")
     parser.add_argument("--task", default=str(REPO / "tasks/can_850g.yaml"))
+    parser.add_argument("--short", action="store_true", help="one 2-degree oscillation instead of the full shake")
     args = parser.parse_args()
-    loaded = load_task(args.task)
+    short = {"task.shake.amplitude_deg": 2.0,
+             "task.shake.oscillations": [{"axis": "horizontal", "joint": "right_j0", "count": 1}]}
+    loaded = load_task(args.task, overrides=short if args.short else None)
 
     def make_rig():  # noqa: ANN202
         return open_stub_rig(StubWorld(kind=loaded.document.task.fingertip))

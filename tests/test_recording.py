@@ -73,7 +73,14 @@ def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: 
     # superseded by the release in the same tick (its command never reaches the state).
     assert len(hand_times) == len(command_times) + 2
     assert len(rec.topic("/arm/joint_states")) == (result.ticks + 1) // 2  # every other tick by default
-    assert rec.topic("/graspapp/grasp_command")
+    commands = [msg for _, msg in rec.topic("/graspapp/grasp_command")]
+    assert commands
+    from trees.numerics.controller import GraspCommand
+
+    for msg in commands:  # the recorded flag is the controller's own definition of complete
+        again = GraspCommand(np.asarray(msg.targets), np.asarray(msg.hold), np.asarray(msg.min_detector, bool))
+        assert msg.complete == again.complete
+    assert not commands[0].complete and commands[-1].complete
     final = rec.topic("/graspapp/tree")[-1][1]
     assert final.header.frame_id == "final" and final.nodes[0].name == "graspapp"
     assert final.nodes[0].status == "SUCCESS" and final.nodes[0].parent == -1

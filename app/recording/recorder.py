@@ -140,6 +140,7 @@ class Recorder:
         tree_status_hz: float = 1.0,
         sample_every_ticks: int = 2,
         flush_every_s: float = 1.0,
+        batch_ticks: int = 16,
         chunk_size: int = 256 * 1024,
         compression: CompressionType = CompressionType.ZSTD,
     ) -> None:
@@ -149,6 +150,7 @@ class Recorder:
         self.sample_every_ticks = max(1, int(sample_every_ticks))
         """Arm joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
         self.flush_every_s = flush_every_s
+        self.batch_ticks = max(1, int(batch_ticks))
         self.chunk_size = chunk_size
         self.compression = compression
         self.error: str | None = None
@@ -156,6 +158,7 @@ class Recorder:
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
         self._restores: list[Callable[[], None]] = []
+        self._pending: list[tuple[_Fast, tuple, int]] = []
         self._writing = False
         self._interrupted = False
 
@@ -189,6 +192,7 @@ class Recorder:
         try:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
+                self._drain()
                 self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
                 self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
@@ -204,6 +208,11 @@ class Recorder:
         """Finish the MCAP (summary, index) and close it; safe to call more than once."""
         self._writing = True
         try:
+            if self._writer is not None:
+                try:
+                    self._drain()
+                except Exception as exc:  # noqa: BLE001
+                    self._fail(exc)
             if self._writer is not None:
                 writer, self._writer = self._writer, None
                 try:
@@ -223,7 +232,8 @@ class Recorder:
     def _start(self, loaded, rig, compiled) -> None:  # noqa: ANN001
         doc = loaded.document
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        (self.out_dir / TASK_NAME).write_text(yaml.safe_dump(loaded.resolved, sort_keys=False))
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: 20x faster than Python's
+        (self.out_dir / TASK_NAME).write_text(yaml.dump(loaded.resolved, Dumper=dumper, sort_keys=False))
         self._rig, self._state_ref = rig, compiled.state
         self._clock0 = rig.clock.now()
         self._origin_ns = time.time_ns()
@@ -286,6 +296,7 @@ class Recorder:
         self._next_flush = time.perf_counter() + self.flush_every_s
         self._defer_sigint()
         self._hand_reads: list[np.ndarray] = []
+        self._frame_entries: list[tuple[Any, int, _Fast] | None] = [None, None, None]
         self._wrap(rig.hand, "positions", self._hand_read)
         if rig.camera is not None:
             self._wrap(rig.camera, "capture", self._image)
@@ -374,10 +385,22 @@ class Recorder:
         return entry
 
     def _emit(self, entry: _Fast, values: tuple, ns: int) -> None:
-        data = entry.template.encode(values)
-        if data is None:  # a value outside the fast path: the checking encoder decides
-            data = entry.encoder(entry.build(values))
-        self._add(entry.channel, ns, data, ns)
+        """Queue one message; ``_drain`` encodes and writes the queue every ``batch_ticks``.
+
+        Why batch: between two ticks the simulation runs its physics, and the encoder and
+        the MCAP writer, run once per message in between, ran about three times slower
+        (cold caches) than the same work done for many messages in one go.
+        """
+        self._pending.append((entry, values, ns))
+
+    def _drain(self) -> None:
+        pending, self._pending = self._pending, []
+        add = self._add
+        for entry, values, ns in pending:
+            data = entry.template.encode(values)
+            if data is None:  # a value outside the fast path: the checking encoder decides
+                data = entry.encoder(entry.build(values))
+            add(entry.channel, ns, data, ns)
 
     def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
         tick = self._tick
@@ -388,33 +411,39 @@ class Recorder:
         templates, register, emit = self._templates, self._register, self._emit
         frames = state.frames
         new_batch = []
+        last = self._last_frames
         for k, finger in enumerate(FINGERS):
             batch = frames[finger]
-            if batch is self._last_frames[finger]:
+            if batch is last[finger]:
                 continue
-            self._last_frames[finger] = batch
+            last[finger] = batch
             new_batch.append(k)
             for fr in batch:
                 t = origin + round((fr.receive_time_s - clock0) * 1e9)
                 values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
                           float(fr.receive_time_s))
-                key = (finger, fr.kind, len(fr.values))
-                entry = templates.get(key) or register(
-                    key, fingertip_topic(finger), m.FINGERTIP_FRAME,
-                    lambda v, finger=finger, kind=fr.kind.value: {
-                        "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind, "tick": v[2],
-                        "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
-                    _FRAME_VARS, values)
+                cached = self._frame_entries[k]
+                if cached is not None and cached[0] is fr.kind and cached[1] == len(fr.values):
+                    entry = cached[2]
+                else:  # the first frame of this finger (or another layout): find or make its template
+                    key = (finger, fr.kind, len(fr.values))
+                    entry = templates.get(key) or register(
+                        key, fingertip_topic(finger), m.FINGERTIP_FRAME,
+                        lambda v, finger=finger, kind=fr.kind.value: {
+                            "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
+                            "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
+                        _FRAME_VARS, values)
+                    self._frame_entries[k] = (fr.kind, len(fr.values), entry)
                 emit(entry, values, t)
         if state.contact is not self._last_contact:
             self._last_contact = c = state.contact
             activation = state.activation
-            zeta = self._zeta
+            zeta, count = self._zeta, np.count_nonzero
             a0, a1, a2 = activation["thumb"], activation["index"], activation["ring"]
             values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
-                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), int((a0 >= zeta).sum()),
-                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), int((a1 >= zeta).sum()),
-                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), int((a2 >= zeta).sum()))
+                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), count(a0 >= zeta),
+                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), count(a1 >= zeta),
+                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), count(a2 >= zeta))
             key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
@@ -433,18 +462,19 @@ class Recorder:
         if targets is not None and targets is not self._last_targets and (
                 command is None or targets is not command.targets):
             self._last_targets = targets
-            values = (sec, nsec, np.asarray(targets, dtype=np.float64))
+            values = (sec, nsec, np.array(targets, dtype=np.float64))
             entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
                                                          self._hand_state, _JOINT_VARS, values)
             emit(entry, values, ns)
         if command is not None and command is not self._last_command:
             self._last_command = command
             phase = state.phase or ""
-            hold = np.asarray(command.hold, dtype=np.float64)
-            min_detector = np.asarray(command.min_detector, dtype=bool)
-            # GraspCommand.complete, vectorised: joints are (proximal, distal) per finger in order.
-            complete = bool(((~np.isnan(hold)).reshape(3, 2).all(axis=1) | min_detector).all())
-            values = (sec, nsec, tick, np.asarray(command.targets, dtype=np.float64), hold, min_detector, complete)
+            hold, min_detector = command.hold, command.min_detector
+            # GraspCommand.complete in plain Python (cheaper than its numpy property for six values):
+            # each finger holds with both joints (not NaN: x == x) or is at its limit.
+            h, md = hold.tolist(), min_detector.tolist()
+            complete = all((h[2 * k] == h[2 * k] and h[2 * k + 1] == h[2 * k + 1]) or md[k] for k in range(3))
+            values = (sec, nsec, tick, command.targets, hold, min_detector, complete)
             key = ("command", phase)
             entry = templates.get(key) or register(
                 key, "/graspapp/grasp_command", m.GRASP_COMMAND, lambda v, phase=phase: {
@@ -455,7 +485,7 @@ class Recorder:
             emit(entry, values, ns)
         sampled = tick % self.sample_every_ticks == 0
         if sampled:
-            values = (sec, nsec, np.asarray(rig.arm.joint_positions(), dtype=np.float64))
+            values = (sec, nsec, np.array(rig.arm.joint_positions(), dtype=np.float64))  # a copy: written later
             entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
                                                      _JOINT_VARS, values)
             emit(entry, values, ns)
@@ -483,10 +513,12 @@ class Recorder:
             self._write("/graspapp/ground_truth", m.GROUND_TRUTH, {
                 "header": self._header(ns, "object"), "tick": tick, "slip_mm": float(truth.slip_mm),
                 "dropped": bool(truth.dropped)}, ns)
-        if tick % 16 == 0 and time.perf_counter() >= self._next_flush:
-            self._next_flush = time.perf_counter() + self.flush_every_s
-            assert self._writer is not None
-            self._writer.flush()
+        if tick % self.batch_ticks == 0:
+            self._drain()
+            if time.perf_counter() >= self._next_flush:
+                self._next_flush = time.perf_counter() + self.flush_every_s
+                assert self._writer is not None
+                self._writer.flush()
 
     def _contact_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
@@ -536,6 +568,7 @@ class Recorder:
         if self.error is None:
             self.error = f"{type(exc).__name__}: {exc}"
             log.error("recording to %s stopped: %s", self.out_dir, self.error)
+        self._pending = []
         writer, self._writer = self._writer, None
         if writer is not None:
             with contextlib.suppress(Exception):  # the file keeps its complete chunks either way
