@@ -23,21 +23,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from app.recording import RecordingError, open_run, read_recording
+    from app.recording import RecordingError
+    from app.recording.messages import IMAGE, TOPICS
+    from app.recording.reader import cut_note, read_run
     from app.recording.tables import structured, tables, write_csv
 
-    try:
-        folder = open_run(args.run)
-        rec = read_recording(folder.mcap, topics=None)
+    try:  # camera images are not tables: they are not even decoded
+        folder, rec = read_run(args.run, topics=[t for t, kind in TOPICS.items() if kind != IMAGE])
     except RecordingError as exc:
         print(f"graspapp export: {exc}", file=sys.stderr)
         return 2
-    rec.messages.pop("/camera/color/image_raw", None)
-    rec.messages.pop("/camera/depth/image_raw", None)
     found = tables(rec)
-    if not found:
-        print(f"graspapp export: {folder.mcap}: no messages to export", file=sys.stderr)
-        return 2
     out = Path(args.out) if args.out else folder.path / "export"
     out.mkdir(parents=True, exist_ok=True)
     if args.format == "csv":
@@ -47,6 +43,5 @@ def run(args: argparse.Namespace) -> int:
     else:
         np.savez_compressed(out / "export.npz", **{name: structured(t) for name, t in found.items()})
         written = ["export.npz"]
-    note = "" if rec.complete else f" (recording cut short: {rec.problem})"
-    print(f"exported {len(found)} tables to {out}: {', '.join(written)}{note}")
+    print(f"exported {len(found)} tables to {out}: {', '.join(written)}{cut_note(rec)}")
     return 0

@@ -21,22 +21,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.recording import RecordingError, open_run, read_recording
+    from app.recording import RecordingError
     from app.recording.plots import write_plots
+    from app.recording.reader import cut_note, read_run
 
     try:
-        folder = open_run(args.run)
-        rec = read_recording(folder.mcap, topics=_PLOT_TOPICS)
+        folder, rec = read_run(args.run, topics=_PLOT_TOPICS)
     except RecordingError as exc:
         print(f"graspapp plot: {exc}", file=sys.stderr)
         return 2
-    if not rec.messages:
-        print(f"graspapp plot: {folder.mcap}: no messages to plot", file=sys.stderr)
-        return 2
     out = Path(args.out) if args.out else folder.path / "plots"
     written = write_plots(rec, out, args.at)
-    note = "" if rec.complete else f" (recording cut short: {rec.problem})"
-    print(f"wrote {len(written)} plots to {out}{note}")
+    print(f"wrote {len(written)} plots to {out}{cut_note(rec)}")
     for path in written:
         print(f"  {path.name}")
     return 0

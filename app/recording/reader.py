@@ -141,6 +141,23 @@ def open_run(path: str | Path) -> RunFolder:
     return RunFolder(path)
 
 
+def read_run(path: str | Path, topics: Iterable[str] | None = None) -> tuple[RunFolder, Recording]:
+    """The run folder at ``path`` and its decoded recording (only ``topics`` if given).
+
+    Raises RecordingError when there is no run folder or it holds no messages.
+    """
+    folder = open_run(path)
+    rec = read_recording(folder.mcap, topics=topics)
+    if not rec.messages:
+        raise RecordingError(f"{folder.mcap}: no messages" + (f" ({rec.problem})" if rec.problem else ""))
+    return folder, rec
+
+
+def cut_note(rec: Recording) -> str:
+    """'' for a finished recording, else a note saying where it was cut short."""
+    return "" if rec.complete else f" (recording cut short: {rec.problem})"
+
+
 def yaw_pitch(q: Any) -> tuple[float, float]:
     """Yaw and pitch (rad) back from an ``Imu.orientation`` written as Rz(yaw)·Ry(pitch), roll 0.
 
