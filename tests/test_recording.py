@@ -203,6 +203,7 @@ def test_cli_run_records_by_default_and_lists_and_exports(tmp_path: Path, stub_s
     assert len(list((tmp_path / "runs").iterdir())) == 1
     assert main(["run", str(task), "--quiet", "--out", str(tmp_path / "mine"), "--fingertip", "wts_ft"]) == 0
     assert json.loads((tmp_path / "mine" / "result.json").read_text())["fingertip"] == "wts_ft"
+    assert main(["run", str(task), "--quiet", "--out", str(tmp_path / "mine")]) == 2  # never overwrites a run
     (tmp_path / "runs" / "20200101T000000Z-crashed").mkdir()
     (tmp_path / "runs" / "20200101T000000Z-crashed" / "run.mcap").write_bytes(b"")
     capsys.readouterr()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from app.progress import PhaseProgress
@@ -53,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
         from app.recording import Recorder, default_run_dir
 
         out = getattr(args, "out", None)
+        if out and (Path(out) / "run.mcap").exists():
+            print(f"graspapp run: {out} already holds a recording; choose another --out", file=sys.stderr)
+            return 2
         recorder = Recorder(out if out else default_run_dir(loaded.document.task.name))
         observers.insert(0, recorder)
     try:
