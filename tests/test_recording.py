@@ -40,6 +40,7 @@ def _record(tmp_path: Path, kind: str = "biotac_sp", observers=()):  # noqa: ANN
 @pytest.mark.parametrize("kind", ["biotac_sp", "wts_ft"])
 def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: str) -> None:
     recorder, result = _record(tmp_path, kind)
+    assert recorder.slow_messages == 0  # every per-tick message took its generated fast path
     folder = open_run(recorder.out_dir)
     assert folder.result() == json.loads(json.dumps(result.to_json()))
     task = yaml.safe_load(folder.task_yaml.read_text())

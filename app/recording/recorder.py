@@ -154,6 +154,8 @@ class Recorder:
         self.chunk_size = chunk_size
         self.compression = compression
         self.error: str | None = None
+        self.slow_messages = 0
+        """Messages that missed their fast path (a value of another type): correct, but slower."""
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
@@ -400,6 +402,7 @@ class Recorder:
             data = entry.template.encode(values)
             if data is None:  # a value outside the fast path: the checking encoder decides
                 data = entry.encoder(entry.build(values))
+                self.slow_messages += 1
             add(entry.channel, ns, data, ns)
 
     def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
@@ -441,9 +444,9 @@ class Recorder:
             zeta, count = self._zeta, np.count_nonzero
             a0, a1, a2 = activation["thumb"], activation["index"], activation["ring"]
             values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
-                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), count(a0 >= zeta),
-                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), count(a1 >= zeta),
-                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), count(a2 >= zeta))
+                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), int(count(a0 >= zeta)),
+                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), int(count(a1 >= zeta)),
+                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), int(count(a2 >= zeta)))
             key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
