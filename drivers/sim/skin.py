@@ -1,0 +1,120 @@
+"""Where and how hard each fingertip skin is touched, read from MuJoCo's contacts.
+
+The sensor models (``biotac``, ``wts``) only see this: contact points and
+normals in the skin body's own frame, normal forces (N), and how fast the
+touched surface slides over the skin (m/s).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from drivers.base import Fingertip, FingertipFrame, FingertipKind
+
+
+@dataclass(frozen=True, slots=True)
+class SkinContacts:
+    """Contacts on one skin. Positions (m) and outward normals in the skin body frame."""
+
+    pos: np.ndarray
+    normal: np.ndarray
+    force_n: np.ndarray
+    slip_m_s: np.ndarray
+    other: np.ndarray
+    """The geom id touching the skin at each contact."""
+
+    @property
+    def total_n(self) -> float:
+        return float(self.force_n.sum())
+
+
+EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
+
+
+def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
+               skin_bodies: Sequence[int], with_slip: bool = False) -> list[SkinContacts]:
+    """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds."""
+    ncon = data.ncon
+    if ncon == 0:
+        return [EMPTY for _ in skin_geoms]
+    contact = data.contact
+    geom = contact.geom[:ncon]
+    addr = contact.efc_address[:ncon]
+    elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    active = addr >= 0
+    g0, g1 = geom[:, 0], geom[:, 1]
+    out: list[SkinContacts] = []
+    for g, b in zip(skin_geoms, skin_bodies, strict=True):
+        first = g0 == g
+        idx = np.flatnonzero((first | (g1 == g)) & active)
+        if idx.size == 0:
+            out.append(EMPTY)
+            continue
+        frames = contact.frame[idx]
+        sign = np.where(first[idx], 1.0, -1.0)
+        # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
+        normal_w = frames[:, :3] * sign[:, None]
+        rows = addr[idx]
+        if elliptic:
+            force = data.efc_force[rows]
+        else:
+            force = np.empty(idx.size)
+            wrench = np.zeros(6)
+            for k, i in enumerate(idx):
+                mujoco.mj_contactForce(model, data, int(i), wrench)
+                force[k] = wrench[0]
+        rot = data.xmat[b].reshape(3, 3)
+        pos = (contact.pos[idx] - data.xpos[b]) @ rot
+        normal = normal_w @ rot
+        if with_slip and elliptic:
+            # The contact's tangential constraint rows hold the sliding velocity (m/s)
+            # of one surface over the other in the contact frame.
+            slip = np.hypot(data.efc_vel[rows + 1], data.efc_vel[rows + 2])
+        else:
+            slip = np.zeros(idx.size)
+        other = np.where(first[idx], geom[idx, 1], geom[idx, 0])
+        out.append(SkinContacts(pos, normal, np.maximum(force, 0.0), slip, other))
+    return out
+
+
+class FrameQueue(Fingertip):
+    """A simulated fingertip: frames are pushed by the world as sim time passes and
+    reach the host ``latency_s`` after they were sampled (the transport and
+    forwarding delay of the real acquisition chain)."""
+
+    def __init__(self, finger: str, kind: FingertipKind, latency_s: float, clock: Callable[[], float]) -> None:
+        self.finger = finger
+        self.kind = kind
+        self._latency = float(latency_s)
+        self._now = clock
+        # Bounded like a driver's receive buffer: nobody polling must not grow memory.
+        self._frames: deque[FingertipFrame] = deque(maxlen=4096)
+        self._last: float | None = None
+        self._closed = False
+
+    def push(self, values: np.ndarray, t: float) -> None:
+        if self._closed:
+            return
+        self._frames.append(FingertipFrame(self.finger, self.kind, values, t, t + self._latency))
+
+    def poll(self) -> list[FingertipFrame]:
+        """Frames whose host receive time has come (sampled ``latency_s`` earlier)."""
+        now = self._now() + 1e-9
+        frames: list[FingertipFrame] = []
+        while self._frames and self._frames[0].receive_time_s <= now:
+            frames.append(self._frames.popleft())
+        if frames:
+            self._last = frames[-1].receive_time_s
+        return frames
+
+    def last_receive_time(self) -> float | None:
+        return self._last
+
+    def close(self) -> None:
+        self._closed = True
+        self._frames.clear()
