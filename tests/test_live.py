@@ -42,7 +42,7 @@ def test_view_shows_phase_tree_contacts_and_outcome() -> None:
 def test_view_redraws_mid_run_and_shows_a_fault() -> None:
     console, buf = _console()
     view = LiveView(console=console, refresh_s=0.0)  # redraw at every chance: still bounded by the ticks
-    world = StubWorld(events=[StubEvent(tick=120, kind="stop_stream", finger="index")])
+    world = StubWorld(events=[StubEvent(tick=250, kind="stop_stream", finger="index")])
     result = run_task(load_task(REPO / "tasks/can_850g.yaml", overrides=SHORT), rig=open_stub_rig(world),
                       observers=[view])
     assert result.outcome.value == "aborted"
