@@ -238,7 +238,8 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
     report.target_spans = _spans(sorted(recorded_t), ctimes, recorded_t, replayed_t, _targets_text)
 
 
-def format_report(r: ReplayReport) -> str:
+def format_report(r: ReplayReport, limit: int = 20) -> str:
+    """The report as text; at most ``limit`` spans per section (``--json`` has them all)."""
     s, rs = r.settings, r.recorded_settings
     changed = ", ".join(f"{k} {rs[k]} -> {s[k]}" for k in s if s[k] != rs[k]) or "as recorded"
     lines = [f"replay    {changed}",
@@ -247,14 +248,14 @@ def format_report(r: ReplayReport) -> str:
         lines.append(f"note      recording cut short: {r.problem}")
     if r.identical:
         lines.append("result    contacts and controller targets are identical to the recording")
-    lines.append(f"contacts  {len(r.contact_spans)} difference(s)")
-    for sp in r.contact_spans:
-        lines.append(f"  {sp.start_s:7.2f} s .. {sp.end_s:7.2f} s  {sp.finger:<6} recorded {sp.recorded:<8} "
-                     f"replayed {sp.replayed}  ({sp.ticks} ticks)")
-    lines.append(f"targets   {len(r.target_spans)} difference(s)")
-    for sp in r.target_spans:
-        lines.append(f"  {sp.start_s:7.2f} s .. {sp.end_s:7.2f} s  {sp.finger:<6} recorded {sp.recorded} "
-                     f"replayed {sp.replayed}  ({sp.ticks} ticks)")
+    for title, spans in (("contacts", r.contact_spans), ("targets", r.target_spans)):
+        per_finger = ", ".join(f"{f} {sum(s.ticks for s in spans if s.finger == f)} ticks" for f in FINGERS)
+        lines.append(f"{title:<9} {len(spans)} difference(s)" + (f" ({per_finger})" if spans else ""))
+        for sp in spans[:limit]:
+            lines.append(f"  {sp.start_s:7.2f} s .. {sp.end_s:7.2f} s  {sp.finger:<6} recorded {sp.recorded:<8} "
+                         f"replayed {sp.replayed}  ({sp.ticks} ticks)")
+        if len(spans) > limit:
+            lines.append(f"  ... {len(spans) - limit} more (--json lists them all)")
 
     def when(t: float | None) -> str:
         return "never" if t is None else f"{t:.2f} s"
