@@ -160,7 +160,7 @@ class Recorder:
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
         self._restores: list[Callable[[], None]] = []
-        self._pending: list[tuple[_Fast, tuple, int]] = []
+        self._ticks: list[tuple] = []
         self._writing = False
         self._interrupted = False
 
@@ -386,17 +386,86 @@ class Recorder:
         self._templates[key] = entry
         return entry
 
-    def _emit(self, entry: _Fast, values: tuple, ns: int) -> None:
-        """Queue one message; ``_drain`` encodes and writes the queue every ``batch_ticks``.
+    def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
+        """Capture this tick: references to what the tree made new, copies of what may change.
 
-        Why batch: between two ticks the simulation runs its physics, and the encoder and
-        the MCAP writer, run once per message in between, ran about three times slower
-        (cold caches) than the same work done for many messages in one go.
+        Everything else (timestamps, templates, encoding, writing) happens in ``_drain``, once
+        every ``batch_ticks``: between two ticks the simulation runs its physics, and the same
+        Python work done in one go for many ticks ran several times faster than spread out
+        (the interpreter's caches stay warm).
         """
-        self._pending.append((entry, values, ns))
+        tick = self._tick
+        self._tick += 1
+        frames = state.frames
+        last = self._last_frames
+        new = None
+        for k, finger in enumerate(FINGERS):
+            batch = frames[finger]
+            if batch is not last[finger]:
+                last[finger] = batch
+                if new is None:
+                    new = [None, None, None]
+                new[k] = batch
+        detection = None
+        if state.contact is not self._last_contact:
+            self._last_contact = state.contact
+            a = state.activation  # copied: a detector may update its arrays in place
+            detection = (state.contact, a["thumb"].copy(), a["index"].copy(), a["ring"].copy())
+        reads = None
+        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
+            reads, self._hand_reads = self._hand_reads, []
+        command = state.command
+        # Targets the controller chose are in its command message; only other moves go here.
+        targets = state.targets
+        if targets is not None and targets is not self._last_targets and (
+                command is None or targets is not command.targets):
+            self._last_targets = targets
+            targets = np.array(targets, dtype=np.float64)
+        else:
+            targets = None
+        if command is not None and command is not self._last_command:
+            self._last_command = command
+        else:
+            command = None
+        rig = self._rig
+        arm = imu = None
+        if tick % self.sample_every_ticks == 0:
+            arm = np.array(rig.arm.joint_positions(), dtype=np.float64)
+            if rig.imu is not None:
+                imu = rig.imu.read()
+        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu))
+        if len(state.phases) != self._n_phases:
+            # Several phases can begin in one tick (idle ends at once when a grasp is requested).
+            for span in state.phases[self._n_phases:]:
+                t = self._ns(span.start_s)
+                self._write("/graspapp/phase", m.PHASE_CHANGE, {
+                    "header": self._header(t, "task"), "tick": tick, "phase": span.name,
+                    "previous": self._phase or "", "task_time_s": span.start_s - self._clock0}, t)
+                self._phase = span.name
+            self._n_phases = len(state.phases)
+            self._tree_status(now_s, state)
+        elif self._tree_every and tick % self._tree_every == 0:
+            self._tree_status(now_s, state)
+        if rig.tracker is not None and state.phase in _HELD_PHASES and tick % _GT_EVERY_TICKS == 0:
+            truth = rig.tracker.read()
+            ns = self._ns(now_s)
+            self._write("/graspapp/ground_truth", m.GROUND_TRUTH, {
+                "header": self._header(ns, "object"), "tick": tick, "slip_mm": float(truth.slip_mm),
+                "dropped": bool(truth.dropped)}, ns)
+        if tick % self.batch_ticks == 0:
+            self._drain()
+            if time.perf_counter() >= self._next_flush:
+                self._next_flush = time.perf_counter() + self.flush_every_s
+                assert self._writer is not None
+                self._writer.flush()
 
     def _drain(self) -> None:
-        pending, self._pending = self._pending, []
+        """Turn the captured ticks into messages, encode and write them."""
+        ticks, self._ticks = self._ticks, []
+        pending: list[tuple[_Fast, tuple, int]] = []
+        emit = pending.append
+        for captured in ticks:
+            self._expand(captured, emit)
         add = self._add
         for entry, values, ns in pending:
             data = entry.template.encode(values)
@@ -405,73 +474,58 @@ class Recorder:
                 self.slow_messages += 1
             add(entry.channel, ns, data, ns)
 
-    def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
-        tick = self._tick
-        self._tick += 1
+    def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
+        tick, now_s, new, detection, reads, targets, command, phase, arm, imu = captured
         origin, clock0 = self._origin_ns, self._clock0
         ns = origin + round((now_s - clock0) * 1e9)
         sec, nsec = divmod(ns, 1_000_000_000)
-        templates, register, emit = self._templates, self._register, self._emit
-        frames = state.frames
-        new_batch = []
-        last = self._last_frames
-        for k, finger in enumerate(FINGERS):
-            batch = frames[finger]
-            if batch is last[finger]:
-                continue
-            last[finger] = batch
-            new_batch.append(k)
-            for fr in batch:
-                t = origin + round((fr.receive_time_s - clock0) * 1e9)
-                values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
-                          float(fr.receive_time_s))
-                cached = self._frame_entries[k]
-                if cached is not None and cached[0] is fr.kind and cached[1] == len(fr.values):
-                    entry = cached[2]
-                else:  # the first frame of this finger (or another layout): find or make its template
-                    key = (finger, fr.kind, len(fr.values))
-                    entry = templates.get(key) or register(
-                        key, fingertip_topic(finger), m.FINGERTIP_FRAME,
-                        lambda v, finger=finger, kind=fr.kind.value: {
-                            "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
-                            "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
-                        _FRAME_VARS, values)
-                    self._frame_entries[k] = (fr.kind, len(fr.values), entry)
-                emit(entry, values, t)
-        if state.contact is not self._last_contact:
-            self._last_contact = c = state.contact
-            activation = state.activation
+        templates, register = self._templates, self._register
+        if new is not None:
+            for k, batch in enumerate(new):
+                if not batch:
+                    continue
+                finger = FINGERS[k]
+                for fr in batch:
+                    t = origin + round((fr.receive_time_s - clock0) * 1e9)
+                    values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
+                              float(fr.receive_time_s))
+                    cached = self._frame_entries[k]
+                    if cached is not None and cached[0] is fr.kind and cached[1] == len(fr.values):
+                        entry = cached[2]
+                    else:  # the first frame of this finger (or another layout): find or make its template
+                        key = (finger, fr.kind, len(fr.values))
+                        entry = templates.get(key) or register(
+                            key, fingertip_topic(finger), m.FINGERTIP_FRAME,
+                            lambda v, finger=finger, kind=fr.kind.value: {
+                                "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
+                                "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
+                            _FRAME_VARS, values)
+                        self._frame_entries[k] = (fr.kind, len(fr.values), entry)
+                    emit((entry, values, t))
+        if detection is not None:
+            c, a0, a1, a2 = detection
             zeta, count = self._zeta, np.count_nonzero
-            a0, a1, a2 = activation["thumb"], activation["index"], activation["ring"]
+            updated = [False, False, False] if new is None else [bool(b) for b in new]
             values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
-                      0 in new_batch and bool(frames["thumb"]), a0.astype(np.float32), int(count(a0 >= zeta)),
-                      1 in new_batch and bool(frames["index"]), a1.astype(np.float32), int(count(a1 >= zeta)),
-                      2 in new_batch and bool(frames["ring"]), a2.astype(np.float32), int(count(a2 >= zeta)))
+                      updated[0], a0.astype(np.float32), int(count(a0 >= zeta)),
+                      updated[1], a1.astype(np.float32), int(count(a1 >= zeta)),
+                      updated[2], a2.astype(np.float32), int(count(a2 >= zeta)))
             key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
-            emit(entry, values, ns)
-        rig = self._rig
-        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
-            for positions in self._hand_reads:
+            emit((entry, values, ns))
+        if reads is not None:
+            for positions in reads:
                 values = (sec, nsec, positions)
                 entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
                                                           self._hand_state, _JOINT_VARS, values)
-                emit(entry, values, ns)
-            self._hand_reads.clear()
-        command = state.command
-        # Targets the controller chose are in its command message; only other moves go here.
-        targets = state.targets
-        if targets is not None and targets is not self._last_targets and (
-                command is None or targets is not command.targets):
-            self._last_targets = targets
-            values = (sec, nsec, np.array(targets, dtype=np.float64))
+                emit((entry, values, ns))
+        if targets is not None:
+            values = (sec, nsec, targets)
             entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
                                                          self._hand_state, _JOINT_VARS, values)
-            emit(entry, values, ns)
-        if command is not None and command is not self._last_command:
-            self._last_command = command
-            phase = state.phase or ""
+            emit((entry, values, ns))
+        if command is not None:
             hold, min_detector = command.hold, command.min_detector
             # GraspCommand.complete in plain Python (cheaper than its numpy property for six values):
             # each finger holds with both joints (not NaN: x == x) or is at its limit.
@@ -485,43 +539,17 @@ class Recorder:
                     "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
                     "complete": v[6]},
                 _COMMAND_VARS, values)
-            emit(entry, values, ns)
-        sampled = tick % self.sample_every_ticks == 0
-        if sampled:
-            values = (sec, nsec, np.array(rig.arm.joint_positions(), dtype=np.float64))  # a copy: written later
+            emit((entry, values, ns))
+        if arm is not None:
+            values = (sec, nsec, arm)
             entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
                                                      _JOINT_VARS, values)
-            emit(entry, values, ns)
-        if sampled and rig.imu is not None:
-            sample = rig.imu.read()
-            q = quaternion_from_yaw_pitch(float(sample.yaw_rad), float(sample.pitch_rad))
+            emit((entry, values, ns))
+        if imu is not None:
+            q = quaternion_from_yaw_pitch(float(imu.yaw_rad), float(imu.pitch_rad))
             values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
             entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
-            emit(entry, values, ns)
-        phase = state.phase
-        if len(state.phases) != self._n_phases:
-            # Several phases can begin in one tick (idle ends at once when a grasp is requested).
-            for span in state.phases[self._n_phases:]:
-                t = self._ns(span.start_s)
-                self._write("/graspapp/phase", m.PHASE_CHANGE, {
-                    "header": self._header(t, "task"), "tick": tick, "phase": span.name,
-                    "previous": self._phase or "", "task_time_s": span.start_s - self._clock0}, t)
-                self._phase = span.name
-            self._n_phases = len(state.phases)
-            self._tree_status(now_s, state)
-        elif self._tree_every and tick % self._tree_every == 0:
-            self._tree_status(now_s, state)
-        if rig.tracker is not None and phase in _HELD_PHASES and tick % _GT_EVERY_TICKS == 0:
-            truth = rig.tracker.read()
-            self._write("/graspapp/ground_truth", m.GROUND_TRUTH, {
-                "header": self._header(ns, "object"), "tick": tick, "slip_mm": float(truth.slip_mm),
-                "dropped": bool(truth.dropped)}, ns)
-        if tick % self.batch_ticks == 0:
-            self._drain()
-            if time.perf_counter() >= self._next_flush:
-                self._next_flush = time.perf_counter() + self.flush_every_s
-                assert self._writer is not None
-                self._writer.flush()
+            emit((entry, values, ns))
 
     def _contact_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
@@ -571,7 +599,7 @@ class Recorder:
         if self.error is None:
             self.error = f"{type(exc).__name__}: {exc}"
             log.error("recording to %s stopped: %s", self.out_dir, self.error)
-        self._pending = []
+        self._ticks = []
         writer, self._writer = self._writer, None
         if writer is not None:
             with contextlib.suppress(Exception):  # the file keeps its complete chunks either way
