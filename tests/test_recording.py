@@ -82,6 +82,11 @@ def test_a_run_folder_holds_mcap_result_and_resolved_task(tmp_path: Path, kind: 
         again = GraspCommand(np.asarray(msg.targets), np.asarray(msg.hold), np.asarray(msg.min_detector, bool))
         assert msg.complete == again.complete
     assert not commands[0].complete and commands[-1].complete
+    # Ground truth: exactly what the runner read (every 5th tick while the object should be held).
+    truth_ticks = [msg.tick for _, msg in rec.topic("/graspapp/ground_truth")]
+    held = {p["name"]: p for p in result.phases}
+    assert truth_ticks and all((t + 1) % 5 == 0 for t in truth_ticks[:-1])
+    assert held["lift"]["start_s"] <= rec.t(rec.topic("/graspapp/ground_truth")[0][0]) <= held["drop_off"]["end_s"]
     final = rec.topic("/graspapp/tree")[-1][1]
     assert final.header.frame_id == "final" and final.nodes[0].name == "graspapp"
     assert final.nodes[0].status == "SUCCESS" and final.nodes[0].parent == -1

@@ -52,8 +52,6 @@ from drivers.replay.format import fingertip_topic
 log = logging.getLogger(__name__)
 
 MCAP_NAME, RESULT_NAME, TASK_NAME = "run.mcap", "result.json", "task.yaml"
-_HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
-_GT_EVERY_TICKS = 10
 
 
 def default_run_dir(task: str, root: str | Path = "runs", now: datetime | None = None) -> Path:
@@ -117,6 +115,7 @@ _CONTACT_VARS = [*_STAMP, ("tick",), ("thumb",), ("index",), ("ring",),
                                                        ("fingers", k, "active"))]]
 _JOINT_VARS = [*_STAMP, ("position",)]
 _COMMAND_VARS = [*_STAMP, ("tick",), ("targets",), ("hold",), ("min_detector",), ("complete",)]
+_TRUTH_VARS = [*_STAMP, ("tick",), ("slip_mm",), ("dropped",)]
 _IMU_VARS = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"), ("orientation", "w")]
 
 
@@ -300,6 +299,9 @@ class Recorder:
         self._hand_reads: list[np.ndarray] = []
         self._frame_entries: list[tuple[Any, int, _Fast] | None] = [None, None, None]
         self._wrap(rig.hand, "positions", self._hand_read)
+        self._truths: list[Any] = []
+        if rig.tracker is not None:  # reading the simulation's ground truth costs; the runner reads it anyway
+            self._wrap(rig.tracker, "read", self._truths.append)
         if rig.camera is not None:
             self._wrap(rig.camera, "capture", self._image)
 
@@ -433,7 +435,12 @@ class Recorder:
             arm = np.array(rig.arm.joint_positions(), dtype=np.float64)
             if rig.imu is not None:
                 imu = rig.imu.read()
-        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu))
+        truths = None
+        if self._truths:  # the ground truth the runner read (it samples slip every few ticks)
+            truths = self._truths[:]
+            self._truths.clear()
+        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu,
+                            truths))
         if len(state.phases) != self._n_phases:
             # Several phases can begin in one tick (idle ends at once when a grasp is requested).
             for span in state.phases[self._n_phases:]:
@@ -446,12 +453,6 @@ class Recorder:
             self._tree_status(now_s, state)
         elif self._tree_every and tick % self._tree_every == 0:
             self._tree_status(now_s, state)
-        if rig.tracker is not None and state.phase in _HELD_PHASES and tick % _GT_EVERY_TICKS == 0:
-            truth = rig.tracker.read()
-            ns = self._ns(now_s)
-            self._write("/graspapp/ground_truth", m.GROUND_TRUTH, {
-                "header": self._header(ns, "object"), "tick": tick, "slip_mm": float(truth.slip_mm),
-                "dropped": bool(truth.dropped)}, ns)
         if tick % self.batch_ticks == 0:
             self._drain()
             if time.perf_counter() >= self._next_flush:
@@ -475,7 +476,7 @@ class Recorder:
             add(entry.channel, ns, data, ns)
 
     def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
-        tick, now_s, new, detection, reads, targets, command, phase, arm, imu = captured
+        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truths = captured
         origin, clock0 = self._origin_ns, self._clock0
         ns = origin + round((now_s - clock0) * 1e9)
         sec, nsec = divmod(ns, 1_000_000_000)
@@ -550,6 +551,14 @@ class Recorder:
             values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
             entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
             emit((entry, values, ns))
+        if truths is not None:
+            for truth in truths:
+                values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
+                entry = templates.get("truth") or register(
+                    "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
+                        "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
+                    _TRUTH_VARS, values)
+                emit((entry, values, ns))
 
     def _contact_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
