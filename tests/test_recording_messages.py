@@ -196,3 +196,9 @@ def test_invalid_messages_are_refused_naming_the_field(name, path, value, expect
     with pytest.raises(MessageValidationError) as err:
         compile_encoder(name, m.SCHEMAS[name])(_broken(name, path, value))
     assert expected in str(err.value)
+
+
+def test_a_template_without_variable_fields_repeats_its_prototype() -> None:
+    sample = SAMPLES[m.PHASE_CHANGE]
+    template = Template(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE], sample, [])
+    assert template.encode(()) == compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)

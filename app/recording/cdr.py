@@ -362,7 +362,7 @@ class Template:
         """
         env: dict[str, Any] = {"T": self.template, "ndarray": np.ndarray}
         names = [f"v{i}" for i in range(len(variable))]
-        body = [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = values"]
+        body = [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = values"] if names else []
         packs = []
         for i, path in enumerate(variable):
             if path not in leaves:
