@@ -38,8 +38,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-_PLOT_TOPICS = [
-    "/graspapp/phase", "/graspapp/contact", "/hand/joint_states", "/hand/targets", "/graspapp/grasp_command",
-    "/imu/data",
-    *(f"/graspapp/fingertip/{f}/raw" for f in ("thumb", "index", "ring")),
-]
+# Activations come with the contact vector: the raw frames are not needed (nor decoded).
+_PLOT_TOPICS = ["/graspapp/phase", "/graspapp/contact", "/hand/joint_states", "/hand/targets",
+                "/graspapp/grasp_command", "/imu/data"]
