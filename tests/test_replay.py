@@ -123,3 +123,23 @@ def test_replay_command(biotac_run: Path, capsys: pytest.CaptureFixture[str]) ->
     assert main(["replay", str(biotac_run), "--filter-p", "0.5"]) == 0
     assert main(["replay", str(biotac_run), "--zeta", "2"]) == 2  # outside (0, 1]: the task file check says so
     assert main(["replay", str(biotac_run.parent / "nowhere")]) == 2
+
+
+def test_a_run_that_ends_in_a_safe_stop_replays_exactly(tmp_path: Path) -> None:
+    """Nothing to grasp: closing reaches every limit and fails; its last step was Kp1 alone."""
+    out = tmp_path / "run"
+    loaded = load_task(REPO / "tasks/can_850g.yaml", overrides=SHORT)
+    world = StubWorld(surface={f: None for f in FINGERS})
+    result = run_task(loaded, rig=open_stub_rig(world), observers=[Recorder(out, strict=True)])
+    assert [p["name"] for p in result.phases][-2:] == ["grasp", "safe_stop"]
+    report = replay_run(out)
+    assert report.identical and report.command_ticks > 10 and report.replayed_grasp_complete_s is None
+
+
+def test_a_dropped_object_replays_exactly(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    loaded = load_task(REPO / "tasks/can_850g.yaml", overrides=SHORT)
+    world = StubWorld(events=[StubEvent(tick=260, kind="drop")])
+    result = run_task(loaded, rig=open_stub_rig(world), observers=[Recorder(out, strict=True)])
+    assert result.outcome.value == "dropped"
+    assert replay_run(out).identical

@@ -211,24 +211,29 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
         if not reads:
             continue
         contact = contact_at(tick)
+        after_grasp = last_phase in (None, "grasp")
         if phase == "grasp":
-            if previous is None or last_phase not in (None, "grasp"):
+            if previous is None or not after_grasp:
                 previous = initial_command(start_targets(ns))
             steps = [kp1]
-        else:
+        elif phase in _HELD:
             if previous is None:
                 previous = initial_command(start_targets(ns))
             # The tick the grasp completed also runs the guard's first step.
-            steps = [kp1, kp2] if last_phase in (None, "grasp") else [kp2]
+            steps = [kp1, kp2] if after_grasp else [kp2]
+        else:  # the step that ended in a safe-stop: closing (Kp1) or the guard's (Kp2)
+            if previous is None:
+                previous = initial_command(start_targets(ns))
+            steps = [kp1] if after_grasp else [kp2]
         for i, kp in enumerate(steps):
             actual = reads[min(i, len(reads) - 1)]
             previous = control_step(previous, actual, contact, kp, s_min, s_max)
-            in_grasp = phase == "grasp" or (i == 0 and len(steps) == 2)
+            in_grasp = kp is kp1
             if in_grasp and previous.complete and report.replayed_grasp_complete_s is None:
                 report.replayed_grasp_complete_s = rec.t(ns)
             if not in_grasp and previous.min_detector.all() and report.replayed_object_lost_s is None:
                 report.replayed_object_lost_s = rec.t(ns)
-        if phase != "grasp" and last_phase in (None, "grasp") and report.recorded_grasp_complete_s is None:
+        if phase in _HELD and after_grasp and report.recorded_grasp_complete_s is None:
             report.recorded_grasp_complete_s = rec.t(ns)
         last_phase = phase
         recorded_t[tick] = np.asarray(msg.targets, dtype=float)
