@@ -134,6 +134,7 @@ def test_a_run_that_ends_in_a_safe_stop_replays_exactly(tmp_path: Path) -> None:
     assert [p["name"] for p in result.phases][-2:] == ["grasp", "safe_stop"]
     report = replay_run(out)
     assert report.identical and report.command_ticks > 10 and report.replayed_grasp_complete_s is None
+    assert report.replayed_object_lost_s == pytest.approx(result.phases[-1]["start_s"])
 
 
 def test_a_dropped_object_replays_exactly(tmp_path: Path) -> None:

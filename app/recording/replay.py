@@ -228,11 +228,13 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
         for i, kp in enumerate(steps):
             actual = reads[min(i, len(reads) - 1)]
             previous = control_step(previous, actual, contact, kp, s_min, s_max)
-            in_grasp = kp is kp1
-            if in_grasp and previous.complete and report.replayed_grasp_complete_s is None:
-                report.replayed_grasp_complete_s = rec.t(ns)
-            if not in_grasp and previous.min_detector.all() and report.replayed_object_lost_s is None:
+            # As CloseGrasp and the guard decide: every finger at its limit without contact fails
+            # (no object, or it is gone); otherwise closing is done once complete.
+            lost = bool(previous.min_detector.all())
+            if lost and report.replayed_object_lost_s is None:
                 report.replayed_object_lost_s = rec.t(ns)
+            if kp is kp1 and not lost and previous.complete and report.replayed_grasp_complete_s is None:
+                report.replayed_grasp_complete_s = rec.t(ns)
         if phase in _HELD and after_grasp and report.recorded_grasp_complete_s is None:
             report.recorded_grasp_complete_s = rec.t(ns)
         last_phase = phase
@@ -268,7 +270,8 @@ def format_report(r: ReplayReport, limit: int = 20) -> str:
     lines.append(f"grasp     complete: recorded {when(r.recorded_grasp_complete_s)}, "
                  f"replayed {when(r.replayed_grasp_complete_s)}")
     if r.replayed_object_lost_s is not None:
-        lines.append(f"guard     the replayed guard would report the object lost at {r.replayed_object_lost_s:.2f} s")
+        lines.append(f"lost      the replayed controller would find every finger at its limit without contact "
+                     f"(no object / object lost) at {r.replayed_object_lost_s:.2f} s")
     return "\n".join(lines)
 
 
