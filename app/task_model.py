@@ -247,6 +247,7 @@ class SimWorld(Strict):
     placement_offset_mm: Annotated[float, Field(ge=0, le=50)]
     placement_yaw_deg: Annotated[float, Field(ge=0, le=45)]
     drop_below_table_m: Annotated[float, Field(ge=0)]
+    imu_noise_deg: Annotated[float, Field(ge=0, le=10)]
 
 
 class SimHand(Strict):
@@ -255,6 +256,7 @@ class SimHand(Strict):
     servo_stiffness_nm_per_rad: Positive
     servo_damping_nms_per_rad: Positive
     torque_limit_nm: Annotated[list[Positive], Field(min_length=2, max_length=2)]
+    holding_torque_nm: Annotated[list[Positive], Field(min_length=2, max_length=2)]
     armature_kgm2: Positive
     feedback_slope: float
     feedback_intercept: float

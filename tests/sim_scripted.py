@@ -71,7 +71,7 @@ def scripted_grasp(task: str = "can_850g", overrides: dict[str, Any] | None = No
     rig.tracker.mark_grasp_closed()
     z0 = world.object_pos()[2]
     if lift:
-        rig.arm.move_to(np.asarray(doc.robot.poses["lift"], float), 0.5)
+        rig.arm.move_to(np.asarray(doc.robot.poses["lift"], float), doc.robot.arm.speed_fraction)
         while rig.arm.motion_state() is MotionState.MOVING:
             tick(doc.task.gains.kp2)
         if shake_s > 0:

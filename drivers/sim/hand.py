@@ -3,11 +3,15 @@
 Chain of a real joint: the Maestro moves its output pulse toward the target
 at most ``speed`` units per 10 ms, changing that rate by at most
 ``acceleration`` units per 10 ms per 80 ms (Pololu's definitions), and the
-linear servo drives the joint to the angle its pulse encodes. The servo is a
-lead screw: it cannot be back-driven, so it is modelled as a stiff position
-servo (``servo_stiffness_nm_per_rad``) whose torque saturates at the stall
-torque; holding the measured position therefore keeps whatever squeeze is
-already in a soft fingertip.
+linear servo drives the joint toward the angle the pulse encodes: a stiff
+position servo (``servo_stiffness_nm_per_rad``) whose torque saturates at
+the motor's stall torque (``torque_limit_nm``). The lead screw cannot be
+back-driven: a ratchet brake (``drivers.sim.world``, actuator ``*_lock``)
+follows the joint while it closes and, unless the Maestro commands the
+joint open, resists any push that would open it, up to
+``holding_torque_nm``. Holding the measured position therefore keeps
+whatever squeeze is already in a soft fingertip, and a finger pushed by
+the object stays where its screw is.
 
 Pulse ↔ angle: 7950 (open) is 0 rad and 4200 the joint's full range, linear.
 Feedback: the joint's potentiometer reads ``raw = (u − intercept) / slope``
@@ -25,6 +29,7 @@ from drivers.errors import DriverError
 
 MAESTRO_UPDATE_S = 0.01
 """Period at which the Maestro moves its pulse toward the target."""
+
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
 
 

@@ -5,7 +5,7 @@ standing at the table's grasp region, ``grasp_height_m`` above the table,
 fingers pointing away from the robot and the palm facing +y (the hand
 comes from the robot's side of the object, so the joint-space move from
 ``home`` never sweeps through it); ``lift`` is the same hand 15 cm higher;
-``drop_off`` sets the object down 25 cm to the right and 5 cm nearer.
+``drop_off`` sets the object down 25 cm to the right and 5 cm nearer, from 1 cm up.
 tests/test_sim_poses.py checks that tasks/library/robot.yaml holds these.
 """
 
@@ -22,6 +22,7 @@ HAND_ROTATION = np.column_stack([(1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0
 """Hand frame in the arm base frame for the side grasp: fingers +x, palm normal +y."""
 LIFT_M = 0.15
 DROP_OFFSET_M = np.array([-0.05, -0.25])
+DROP_ABOVE_M = 0.01
 
 
 def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
@@ -32,7 +33,9 @@ def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
     return {
         "pick_up": np.array([x, y, z]),
         "lift": np.array([x, y, z + LIFT_M]),
-        "drop_off": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + 0.003]),
+        # 1 cm higher than it was picked up: an object that slid a little in the hand
+        # is set down rather than pushed into the table.
+        "drop_off": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + DROP_ABOVE_M]),
     }
 
 

@@ -109,6 +109,8 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
+        self._lock = angles.copy()
+        d.ctrl[h.lock_actuators] = angles
         mujoco.mj_forward(self.model, d)
         for _ in range(int(round(SETTLE_S / self.dt))):
             self._write_arm(0.0, self.dt)
@@ -142,6 +144,7 @@ class SimWorld:
             if self._next_pulse <= self._next_frame:
                 self._step_until(event)
                 angle, rate = self.hand.update_pulse()
+                self._update_lock(angle)
                 # Servo damping acts on the tracking error's rate: feed the pulse's rate forward.
                 self.data.ctrl[self.h.hand_actuators] = angle + self._kv_over_kp * rate
                 self._next_pulse += MAESTRO_UPDATE_S
@@ -151,6 +154,13 @@ class SimWorld:
             self._next_frame += self.frame_s
         self._step_until(end)
         self._observe_hand()
+
+    def _update_lock(self, pulse_angle: np.ndarray) -> None:
+        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
+        q = self.data.qpos[self.h.hand_qpos]
+        opening = pulse_angle < self._lock - 1e-3
+        self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
+        self.data.ctrl[self.h.lock_actuators] = self._lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
@@ -286,7 +296,7 @@ def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.nd
         hand=world.hand,
         arm=world.arm,
         camera=_camera(world, spec.seed),
-        imu=SimImu(world, noise_rad=np.deg2rad(0.05), rng=world._rng[6]),
+        imu=SimImu(world, noise_rad=np.deg2rad(world.cfg["world"]["imu_noise_deg"]), rng=world._rng[6]),
         tracker=SimTracker(world),
         advance_fn=advance,
         close_fn=world.close,

@@ -73,6 +73,7 @@ HAND_IN_FLANGE = np.column_stack([(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 
 """H axes in the flange frame: fingers along the flange z, palm normal along flange x."""
 HAND_OFFSET_FLANGE = np.array([0.0, 0.0, 0.0])
 IMU_POS_H = np.array([0.08, 0.0, -0.022])
+FLOOR_BELOW_TABLE_M = 0.75
 
 
 def hand_tool() -> tuple[np.ndarray, np.ndarray]:
@@ -89,6 +90,7 @@ class WorldHandles:
     hand_qpos: np.ndarray
     hand_dof: np.ndarray
     hand_actuators: np.ndarray
+    lock_actuators: np.ndarray
     skin_qpos: np.ndarray
     skin_dof: np.ndarray
     skin_bodies: np.ndarray
@@ -204,15 +206,21 @@ def _hand_xml(kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, A
 
 
 def _actuators_xml(hand: Mapping[str, Any]) -> str:
+    """Per joint: the servo drive (stall-limited) and the lead screw's ratchet brake."""
     kp = hand["servo_stiffness_nm_per_rad"]
     kv = hand["servo_damping_nms_per_rad"]
-    limits = hand["torque_limit_nm"]
+    stall, hold = hand["torque_limit_nm"], hand["holding_torque_nm"]
     out = []
     for name in HAND_JOINTS:
-        lim = limits[0] if name.endswith("proximal") else limits[1]
+        k = 0 if name.endswith("proximal") else 1
         # timeconst: the servo's own controller smooths the 10 ms steps of the Maestro pulse.
-        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" kv="{kv}" timeconst="0.01" forcelimited="true" '
-                   f'forcerange="{-lim} {lim}" ctrllimited="false"/>')
+        out.append(f'<position name="{name}" joint="{name}" kp="{kp}" kv="{kv}" timeconst="0.01" '
+                   f'forcelimited="true" forcerange="{-stall[k]} {stall[k]}" ctrllimited="false"/>')
+    for name in HAND_JOINTS:
+        k = 0 if name.endswith("proximal") else 1
+        # Pushes towards closing only (the screw resists being opened, never pulls).
+        out.append(f'<position name="{name}_lock" joint="{name}" kp="{kp}" forcelimited="true" '
+                   f'forcerange="0 {hold[k]}" ctrllimited="false"/>')
     return "<actuator>" + "".join(out) + "</actuator>"
 
 
@@ -280,6 +288,9 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
         '<light pos="0.6 0 2" dir="0 0 -1" directional="true"/>'
         f'<geom name="table" type="box" size="0.45 0.6 0.02" pos="{gx} {gy} {table_z - 0.02}" '
         f'rgba=".55 .45 .35 1" {_attrs(_WORLD)}/>'
+        # The floor catches whatever falls off the table.
+        f'<geom name="floor" type="plane" size="3 3 0.1" pos="0 0 {table_z - FLOOR_BELOW_TABLE_M}" '
+        f'rgba=".3 .3 .3 1" {_attrs(_WORLD)}/>'
         f'{arm_open}{_hand_xml(kind, hand, tips)}{arm_close}'
         f'<body name="object" pos="{object_pose[0][0]} {object_pose[0][1]} {table_z}" '
         f'quat="{np.cos(object_pose[1] / 2)} 0 0 {np.sin(object_pose[1] / 2)}">'
@@ -360,6 +371,8 @@ def _handles(model: mujoco.MjModel, object_names: list[str], height: float, half
         arm_qpos=model.jnt_qposadr[arm].copy(), arm_dof=model.jnt_dofadr[arm].copy(),
         hand_qpos=model.jnt_qposadr[hand].copy(), hand_dof=model.jnt_dofadr[hand].copy(),
         hand_actuators=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+                                 for n in HAND_JOINTS]),
+        lock_actuators=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_lock")
                                  for n in HAND_JOINTS]),
         skin_qpos=model.jnt_qposadr[skins].copy(), skin_dof=model.jnt_dofadr[skins].copy(),
         skin_bodies=np.array([bid(f"{f}_tip") for f in FINGERS]),

@@ -18,13 +18,15 @@ sim:
     grasp_height_m: 0.055               # height of the hand's grasp centre above the table
     placement_offset_mm: 4              # seeded offset, uniform in a disc of this radius
     placement_yaw_deg: 5                # seeded rotation about the vertical, ±
-    drop_below_table_m: 0.02            # object centre lower than table top + half height + this → dropped
+    drop_below_table_m: 0.02            # object lower than the table top by this → dropped (fell off)
+    imu_noise_deg: 0.05                 # IMU yaw/pitch noise (std), a MEMS IMU's orientation jitter
   hand:
     proximal_range_rad: 1.6             # joint angle at Maestro 4200 (0 at 7950)
     distal_range_rad: 1.6
     servo_stiffness_nm_per_rad: 2000    # lead-screw servo: stiff, not backdrivable
     servo_damping_nms_per_rad: 9
     torque_limit_nm: [0.35, 0.22]       # [proximal, distal] stall torque of the linear servos
+    holding_torque_nm: [1.0, 0.66]      # what the self-locking lead screws hold before giving way
     armature_kgm2: 0.01                 # reflected lead-screw inertia
     feedback_slope: -6.3                # target = intercept + slope · raw (protocols.md)
     feedback_intercept: 8250
@@ -33,7 +35,7 @@ sim:
   fingertips:
     biotac_sp:
       skin: silicone
-      host_latency_s: 0.03              # SPI adapter → host → contact detection
+      host_latency_s: 0.05              # SPI adapter → sensors PC → ROS → grasp node
       mass_g: 9.5
       skin_stiffness_n_per_mm: 1.0      # fluid-filled skin over the core
       skin_travel_mm: 2.2               # then the skin touches the core
@@ -64,7 +66,7 @@ sim:
       core_heat_rate_per_s: 0.05        # 1/time constant of skin temperature back to the core's
     wts_ft:
       skin: rubber
-      host_latency_s: 0.03              # serial → forwarding board → host
+      host_latency_s: 0.05              # serial → forwarding board → Ethernet → grasp node
       mass_g: 28
       size_mm: [38, 22, 12]             # length along the finger, width, thickness
       skin_stiffness_n_per_mm: 4.0      # thin rubber cover on a rigid pad
@@ -73,7 +75,7 @@ sim:
       patch_radius_mm: 3
       cell_pitch_mm: 3.4
       cell_threshold_kpa: 1.5           # below this a cell reads 0
-      cell_counts_per_kpa: 260
+      cell_counts_per_kpa: 500
       cell_spread_mm: 2.5               # pressure spread of one contact point (Gaussian σ)
       face_angle_deg: 35                # contacts whose normal is further off the face normal give nothing
       cell_noise_counts: 6
