@@ -67,11 +67,13 @@ def perturb(task: str, kind: FingertipKind, mass_g: float, seed: int) -> tuple[s
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", nargs="*", default=["touch", "perturb"], choices=["touch", "perturb"])
+    parser.add_argument("what", nargs="*", default=["touch", "perturb"], help="touch and/or perturb")
     parser.add_argument("--masses", default="300,400,500,850")
     parser.add_argument("--seeds", default="1")
     parser.add_argument("--tasks", default="can_850g,tea_cup")
     args = parser.parse_args()
+    if not set(args.what) <= {"touch", "perturb"}:
+        parser.error(f"unknown check(s) {args.what}; choose touch and/or perturb")
     seeds = [int(s) for s in args.seeds.split(",")]
     if "touch" in args.what:
         print(f"touch sensitivity: sponge {SPONGE_N_PER_MM} N/mm pushed at {PUSH_MM_S} mm/s")

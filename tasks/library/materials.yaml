@@ -12,8 +12,8 @@ materials:
       wood:           {mu: 0.9, source: "calibrated; rubber on wood 0.6-0.95 (Engineering ToolBox)"}
     rubber:                        # WTS-FT cover (hard rubber-like elastomer)
       polypropylene:  {mu: 0.5, source: "calibrated; hard rubber on plastics 0.4-0.8"}
-      glazed_ceramic: {mu: 0.55, source: "calibrated; hard rubber on glass 0.5-0.9"}
-      foil_plastic:   {mu: 0.5, source: "calibrated; hard rubber on plastics 0.4-0.8"}
+      glazed_ceramic: {mu: 0.65, source: "calibrated; hard rubber on glass 0.5-0.9"}
+      foil_plastic:   {mu: 0.6, source: "calibrated; hard rubber on plastics 0.4-0.8"}
       pet_plastic:    {mu: 0.5, source: "calibrated; hard rubber on plastics 0.4-0.8"}
       wood:           {mu: 0.6, source: "calibrated; rubber on wood 0.6-0.95 (Engineering ToolBox)"}
     hand_plastic:                  # AR10 printed/moulded links and palm

@@ -35,7 +35,7 @@ sim:
   fingertips:
     biotac_sp:
       skin: silicone
-      host_latency_s: 0.05              # SPI adapter → sensors PC → ROS → grasp node
+      host_latency_s: 0.08              # SPI adapter → sensors PC → ROS → grasp node
       mass_g: 9.5
       skin_stiffness_n_per_mm: 1.0      # fluid-filled skin over the core
       skin_travel_mm: 2.2               # then the skin touches the core
@@ -66,7 +66,7 @@ sim:
       core_heat_rate_per_s: 0.05        # 1/time constant of skin temperature back to the core's
     wts_ft:
       skin: rubber
-      host_latency_s: 0.05              # serial → forwarding board → Ethernet → grasp node
+      host_latency_s: 0.04              # serial → forwarding board → Ethernet → grasp node
       mass_g: 28
       size_mm: [38, 22, 12]             # length along the finger, width, thickness
       skin_stiffness_n_per_mm: 4.0      # thin rubber cover on a rigid pad
