@@ -9,7 +9,9 @@ Runs the whole task through graspapp's runner (tree, rig, sensors) on the
 - the trial's wall time per simulated second against a bare ``mj_step``
   loop on the same model, stepped from the state the trial had when the
   shake began (object in hand, same contacts) for as many simulated
-  seconds (goal ≤ 2×); and how much of the trial was spent inside MuJoCo.
+  seconds (goal ≤ 2×); how much of the trial was spent inside MuJoCo, and
+  the rig's own cost (``advance``: physics, sensor models, drivers) against
+  the MuJoCo time inside it — the part of the overhead this backend owns.
 """
 
 from __future__ import annotations
@@ -72,6 +74,17 @@ def main() -> int:
         inner["s"] += time.perf_counter() - t0
 
     sim_rig.mujoco.mj_step = timed_step  # type: ignore[assignment]
+    # And the time spent in the rig (physics, sensors, hand, arm), without the tree.
+    advance = rig.advance_fn
+    in_rig = {"s": 0.0}
+
+    def timed_advance(dt: float) -> None:
+        t0 = time.perf_counter()
+        assert advance is not None
+        advance(dt)
+        in_rig["s"] += time.perf_counter() - t0
+
+    rig.advance_fn = timed_advance
     snapshot = _Snapshot(world)
     try:
         t0 = time.perf_counter()
@@ -83,7 +96,9 @@ def main() -> int:
     print(f"trial: {loaded.document.task.name} ({world.kind.value}), outcome {result.outcome.value}, "
           f"max slip {result.max_slip_mm if result.max_slip_mm is not None else float('nan'):.1f} mm")
     print(f"  {sim_s:.1f} s simulated in {wall:.2f} s wall: {sim_s / wall:.1f}x real time (goal >= 20x)")
-    print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial)")
+    print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial); "
+          f"in the rig (physics + sensor models + drivers): {in_rig['s']:.2f} s, "
+          f"{in_rig['s'] / inner['s']:.2f}x its mj_step time; the rest is the tree and runner")
 
     if snapshot.state is None:
         print("  (the trial never reached the shake: no bare-stepping baseline)")

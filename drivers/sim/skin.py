@@ -40,45 +40,46 @@ def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[
                skin_bodies: Sequence[int], with_slip: bool = False) -> list[SkinContacts]:
     """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds."""
     ncon = data.ncon
+    n_skins = len(skin_geoms)
     if ncon == 0:
-        return [EMPTY for _ in skin_geoms]
+        return [EMPTY] * n_skins
     contact = data.contact
     geom = contact.geom[:ncon]
     addr = contact.efc_address[:ncon]
-    elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-    active = addr >= 0
-    g0, g1 = geom[:, 0], geom[:, 1]
+    lut = np.full(model.ngeom, -1)
+    lut[np.asarray(skin_geoms)] = np.arange(n_skins)
+    s0, s1 = lut[geom[:, 0]], lut[geom[:, 1]]
+    idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
+    if idx.size == 0:
+        return [EMPTY] * n_skins
+    first = s0[idx] >= 0
+    finger = np.where(first, s0[idx], s1[idx])
+    rows = addr[idx]
+    # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
+    normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
+    if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
+        force = np.maximum(data.efc_force[rows], 0.0)
+        # The contact's tangential constraint rows hold the sliding velocity (m/s)
+        # of one surface over the other in the contact frame.
+        slip = np.hypot(data.efc_vel[rows + 1], data.efc_vel[rows + 2]) if with_slip else np.zeros(idx.size)
+    else:
+        force = np.empty(idx.size)
+        wrench = np.zeros(6)
+        for k, i in enumerate(idx):
+            mujoco.mj_contactForce(model, data, int(i), wrench)
+            force[k] = max(wrench[0], 0.0)
+        slip = np.zeros(idx.size)
+    pos_w = contact.pos[idx]
+    other = np.where(first, geom[idx, 1], geom[idx, 0])
     out: list[SkinContacts] = []
-    for g, b in zip(skin_geoms, skin_bodies, strict=True):
-        first = g0 == g
-        idx = np.flatnonzero((first | (g1 == g)) & active)
-        if idx.size == 0:
+    for k, body in enumerate(skin_bodies):
+        sel = finger == k
+        if not sel.any():
             out.append(EMPTY)
             continue
-        frames = contact.frame[idx]
-        sign = np.where(first[idx], 1.0, -1.0)
-        # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
-        normal_w = frames[:, :3] * sign[:, None]
-        rows = addr[idx]
-        if elliptic:
-            force = data.efc_force[rows]
-        else:
-            force = np.empty(idx.size)
-            wrench = np.zeros(6)
-            for k, i in enumerate(idx):
-                mujoco.mj_contactForce(model, data, int(i), wrench)
-                force[k] = wrench[0]
-        rot = data.xmat[b].reshape(3, 3)
-        pos = (contact.pos[idx] - data.xpos[b]) @ rot
-        normal = normal_w @ rot
-        if with_slip and elliptic:
-            # The contact's tangential constraint rows hold the sliding velocity (m/s)
-            # of one surface over the other in the contact frame.
-            slip = np.hypot(data.efc_vel[rows + 1], data.efc_vel[rows + 2])
-        else:
-            slip = np.zeros(idx.size)
-        other = np.where(first[idx], geom[idx, 1], geom[idx, 0])
-        out.append(SkinContacts(pos, normal, np.maximum(force, 0.0), slip, other))
+        rot = data.xmat[body].reshape(3, 3)
+        out.append(SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel],
+                                slip[sel], other[sel]))
     return out
 
 

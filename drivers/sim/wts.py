@@ -31,6 +31,7 @@ from drivers.sim.skin import SkinContacts
 
 FRAME_S = 1.0 / 400.0
 _LINE_SAMPLES = 12
+_LINE_S = np.linspace(0.0, 1.0, _LINE_SAMPLES)[:, None]
 INSET_X_M, INSET_Z_M = 0.004, 0.002
 """The pad box starts this far behind the skin body origin along x and below it along z."""
 
@@ -81,25 +82,26 @@ class WtsModel:
             return pressure
         pts, f, other = contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask]
         loads: list[tuple[np.ndarray, np.ndarray]] = []  # point loads: positions (k, 2), forces (k,)
-        for g in np.unique(other):
-            sel = other == g
-            if sel.sum() >= 3:
+        groups = other.tolist()
+        for g in set(groups):
+            sel = other == g if len(groups) > 1 else np.ones(1, dtype=bool)
+            count = int(sel.sum())
+            if count >= 3:
                 lo, hi = pts[sel].min(axis=0), pts[sel].max(axis=0)
                 area = float(np.prod(np.maximum(hi - lo, 1e-3)))
                 inside = np.all((self._cells >= lo - 1e-4) & (self._cells <= hi + 1e-4), axis=1)
                 pressure[inside] += f[sel].sum() / area
-            elif sel.sum() == 2:
+            elif count == 2:
                 a, b = pts[sel]
-                s = np.linspace(0.0, 1.0, _LINE_SAMPLES)[:, None]
-                loads.append((a + s * (b - a), np.full(_LINE_SAMPLES, f[sel].sum() / _LINE_SAMPLES)))
+                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, f[sel].sum() / _LINE_SAMPLES)))
             else:
                 loads.append((pts[sel], f[sel]))
         if loads:
-            where = np.concatenate([p for p, _ in loads])
-            force = np.concatenate([q for _, q in loads])
+            where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
+            force = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
             d2 = ((self._cells[:, None, :] - where[None, :, :]) ** 2).sum(axis=2)
-            density = np.exp(-d2 / self._sigma2) / (np.pi * self._sigma2)  # 1/m², integrates to 1
-            pressure += (density * force[None, :]).sum(axis=1)
+            # Gaussian density (1/m², integrates to 1) times each load.
+            pressure += np.exp(-d2 / self._sigma2) @ force / (np.pi * self._sigma2)
         return pressure / 1000.0
 
     def frame(self, contacts: SkinContacts) -> np.ndarray:
