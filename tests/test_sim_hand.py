@@ -68,6 +68,9 @@ def test_targets_are_clamped_and_bad_commands_refused() -> None:
         rig.hand.set_targets(np.zeros(5))
     with pytest.raises(DriverError):
         rig.hand.set_speed(-1, 0)
+    rig.hand.set_limits(np.full(6, 5000.0), np.full(6, 7000.0))
+    rig.hand.set_targets(np.array([4300, 7900, 6000, 6000, 6000, 6000], float))
+    assert rig.hand.targets()[0] == 5000 and rig.hand.targets()[1] == 7000
 
 
 def test_feedback_reads_on_the_potentiometer_grid() -> None:

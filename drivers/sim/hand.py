@@ -43,6 +43,7 @@ class SimHand(Hand):
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
+        self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
@@ -57,10 +58,17 @@ class SimHand(Hand):
         t = np.asarray(targets, dtype=float)
         if t.shape != (6,) or not np.all(np.isfinite(t)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        self._targets = np.clip(np.round(t), MAESTRO_MIN, MAESTRO_MAX)
+        self._targets = np.clip(np.round(t), self._lo, self._hi)
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
+
+    def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
+        lo, hi = np.asarray(s_min, dtype=float), np.asarray(s_max, dtype=float)
+        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
+            raise DriverError(f"sim hand: limits must be two 6-vectors with s_min <= s_max, got {lo!r}, {hi!r}")
+        self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
+        self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
 
     def positions(self) -> np.ndarray:
         units = self.angle_to_units(self._joint_angles)
