@@ -62,6 +62,9 @@ class WtsModel:
         self._face_half = np.array([length / 2.0, width / 2.0])
         self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
         self._sigma2 = 2.0 * (cfg["cell_spread_mm"] / 1000.0) ** 2
+        self._gain = float(cfg["cell_counts_per_kpa"])
+        self._threshold = float(cfg["cell_threshold_kpa"])
+        self._noise = float(cfg["cell_noise_counts"])
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides)."""
@@ -105,8 +108,12 @@ class WtsModel:
         return pressure / 1000.0
 
     def frame(self, contacts: SkinContacts) -> np.ndarray:
-        cfg = self._cfg
+        if contacts.force_n.size == 0:
+            return np.zeros(len(self._cells), dtype=np.uint16)  # below threshold everywhere: no noise
         p = self.pressures_kpa(contacts)
-        counts = cfg["cell_counts_per_kpa"] * np.maximum(p - cfg["cell_threshold_kpa"], 0.0)
-        counts = np.where(counts > 0, counts + self._rng.normal(0.0, cfg["cell_noise_counts"], counts.size), 0.0)
+        counts = self._gain * np.maximum(p - self._threshold, 0.0)
+        lit = counts > 0
+        if not lit.any():
+            return np.zeros(len(self._cells), dtype=np.uint16)
+        counts[lit] += self._rng.standard_normal(int(lit.sum())) * self._noise
         return np.clip(np.round(counts), 0, 4095).astype(np.uint16)
