@@ -38,7 +38,9 @@ def test_frames_arrive_at_the_device_rate_in_the_device_format(kind: str, rate_h
             frames[f] += rig.fingertips[f].poll()
     assert rig.clock.now() == pytest.approx(1.0)
     for f in FINGERS:
-        got = frames[f]
+        # The streams already run when the task starts: the first poll brings older frames.
+        assert got_before_start(frames[f])
+        got = [fr for fr in frames[f] if fr.device_time_s > 0]
         latency = got[0].receive_time_s - got[0].device_time_s
         assert len(got) == pytest.approx(rate_hz * (1.0 - latency), abs=2)
         times = np.array([fr.device_time_s for fr in got])
@@ -48,6 +50,10 @@ def test_frames_arrive_at_the_device_rate_in_the_device_format(kind: str, rate_h
         assert all(fr.receive_time_s <= rig.clock.now() + 1e-9 for fr in got)
         assert rig.fingertips[f].last_receive_time() == pytest.approx(got[-1].receive_time_s)
     rig.close()
+
+
+def got_before_start(frames: list) -> bool:
+    return any(fr.device_time_s <= 0 for fr in frames)
 
 
 def test_the_registry_opens_the_sim_backend_and_refuses_a_task_without_sim_settings() -> None:

@@ -44,7 +44,8 @@ log = logging.getLogger(__name__)
 CAMERA_HEIGHT_M = 0.8
 """Height of the simulated top camera above the table (a D435 on a stand)."""
 SETTLE_S = 0.2
-"""Physics run before t = 0 so the object rests on the table when the task starts."""
+"""Physics run before t = 0 so the object rests on the table, and the fingertips stream,
+when the task starts."""
 
 
 class SimWorld:
@@ -69,7 +70,9 @@ class SimWorld:
         arm = robot["arm"]
         limits = np.array([arm["limits_rad"][j] for j in ARM_JOINTS], dtype=float)
         home = np.asarray(robot["poses"][arm_start], dtype=float)
-        self.time_s = 0.0
+        # The world starts SETTLE_S before the task's t = 0: the object settles on the
+        # table and the fingertips are already streaming when the tree starts.
+        self.time_s = -SETTLE_S
         self.arm = SimArm(home, limits, np.asarray(arm["max_speed_rad_s"], float), lambda: self.time_s)
         hand_cfg = sim["hand"]
         ranges = np.tile([hand_cfg["proximal_range_rad"], hand_cfg["distal_range_rad"]], 3)
@@ -89,8 +92,8 @@ class SimWorld:
             self._models = [wts.WtsModel(tips["wts_ft"], self._rng[2 + i]) for i in range(3)]
             self.frame_s = wts.FRAME_S
         self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
-        self._next_frame = self.frame_s
-        self._next_pulse = 0.0
+        self._next_frame = -SETTLE_S + self.frame_s
+        self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
 
@@ -111,12 +114,9 @@ class SimWorld:
         d.ctrl[h.hand_actuators] = angles
         self._lock = angles.copy()
         d.ctrl[h.lock_actuators] = angles
+        d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
-        for _ in range(int(round(SETTLE_S / self.dt))):
-            self._write_arm(0.0, self.dt)
-            mujoco.mj_step(self.model, d)
-        d.time = 0.0
-        self._observe_hand()
+        self.advance(SETTLE_S)
 
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
