@@ -18,7 +18,7 @@ from drivers.base import (
 from drivers.errors import DriverError
 from drivers.registry import RigSpec, open_rig
 from drivers.sim import poses, sawyer, world
-from drivers.sim.rig import open_world
+from drivers.sim.rig import CAMERA_HEIGHT_M, open_world
 
 CAN = REPO / "tasks" / "can_850g.yaml"
 
@@ -177,5 +177,5 @@ def test_the_top_camera_sees_the_object_on_the_table() -> None:
     centre = float(np.median(image.depth_m[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3]))
     beside = float(np.median(image.depth_m[h // 2 - 3:h // 2 + 3, 3 * w // 4:3 * w // 4 + 6]))
     # The can's top (259 mm tall) is nearer the camera than the table around it.
-    assert centre == pytest.approx(0.8 - 0.259, abs=0.02)
-    assert beside == pytest.approx(0.8, abs=0.02)
+    assert centre == pytest.approx(CAMERA_HEIGHT_M - 0.259, abs=0.02)
+    assert beside == pytest.approx(CAMERA_HEIGHT_M, abs=0.02)

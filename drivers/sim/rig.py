@@ -41,8 +41,9 @@ from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
 
-CAMERA_HEIGHT_M = 0.8
-"""Height of the simulated top camera above the table (a D435 on a stand)."""
+CAMERA_HEIGHT_M = 0.45
+"""Height of the simulated top camera above the table (a D435 on a stand; low enough that the
+arm at home stays out of its view)."""
 SETTLE_S = 0.2
 """Physics run before t = 0 so the object rests on the table, and the fingertips stream,
 when the task starts."""
@@ -271,8 +272,9 @@ def _camera(world: SimWorld, seed: int) -> Any:
     w = world.cfg["world"]
     x, y = w["grasp_region_xy_m"]
     z = w["table_top_z_m"]
+    # Group 0 only: the table, the object and the hand; the arm's links are visual-only (group 1).
     return SimTopCamera(world.model, world.data, position_m=(x, y, z + CAMERA_HEIGHT_M), look_at_m=(x, y, z),
-                        seed=seed)
+                        seed=seed, geom_groups=[0])
 
 
 def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,

@@ -286,7 +286,7 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
         '<visual><global offwidth="640" offheight="480"/></visual>'
         '<worldbody>'
         '<light pos="0.6 0 2" dir="0 0 -1" directional="true"/>'
-        f'<geom name="table" type="box" size="0.45 0.6 0.02" pos="{gx} {gy} {table_z - 0.02}" '
+        f'<geom name="table" type="box" size="0.7 0.8 0.02" pos="{gx} {gy} {table_z - 0.02}" '
         f'rgba=".55 .45 .35 1" {_attrs(_WORLD)}/>'
         # The floor catches whatever falls off the table.
         f'<geom name="floor" type="plane" size="3 3 0.1" pos="0 0 {table_z - FLOOR_BELOW_TABLE_M}" '
