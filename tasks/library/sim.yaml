@@ -37,8 +37,8 @@ sim:
       skin: silicone
       host_latency_s: 0.08              # SPI adapter → sensors PC → ROS → grasp node
       mass_g: 9.5
-      skin_stiffness_n_per_mm: 1.0      # fluid-filled skin over the core
-      skin_travel_mm: 2.2               # then the skin touches the core
+      skin_stiffness_n_per_mm: 1.5      # fluid-filled skin over the core
+      skin_travel_mm: 1.4               # then the skin touches the core
       skin_damping_ns_per_m: 2.0
       patch_radius_mm: 4                # torsional friction length
       electrode_rest_counts: [2300, 3200]
