@@ -3,11 +3,15 @@
 Chain of a real joint: the Maestro moves its output pulse toward the target
 at most ``speed`` units per 10 ms, changing that rate by at most
 ``acceleration`` units per 10 ms per 80 ms (Pololu's definitions), and the
-linear servo drives the joint to the angle its pulse encodes. The servo is a
-lead screw: it cannot be back-driven, so it is modelled as a stiff position
-servo (``servo_stiffness_nm_per_rad``) whose torque saturates at the stall
-torque; holding the measured position therefore keeps whatever squeeze is
-already in a soft fingertip.
+linear servo drives the joint toward the angle the pulse encodes: a stiff
+position servo (``servo_stiffness_nm_per_rad``) whose torque saturates at
+the motor's stall torque (``torque_limit_nm``). The lead screw cannot be
+back-driven: a ratchet brake (``drivers.sim.world``, actuator ``*_lock``)
+follows the joint while it closes and, unless the Maestro commands the
+joint open, resists any push that would open it, up to
+``holding_torque_nm``. Holding the measured position therefore keeps
+whatever squeeze is already in a soft fingertip, and a finger pushed by
+the object stays where its screw is.
 
 Pulse ↔ angle: 7950 (open) is 0 rad and 4200 the joint's full range, linear.
 Feedback: the joint's potentiometer reads ``raw = (u − intercept) / slope``
@@ -25,6 +29,7 @@ from drivers.errors import DriverError
 
 MAESTRO_UPDATE_S = 0.01
 """Period at which the Maestro moves its pulse toward the target."""
+
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
 
 
@@ -38,6 +43,7 @@ class SimHand(Hand):
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
+        self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
@@ -52,10 +58,17 @@ class SimHand(Hand):
         t = np.asarray(targets, dtype=float)
         if t.shape != (6,) or not np.all(np.isfinite(t)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        self._targets = np.clip(np.round(t), MAESTRO_MIN, MAESTRO_MAX)
+        self._targets = np.clip(np.round(t), self._lo, self._hi)
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
+
+    def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
+        lo, hi = np.asarray(s_min, dtype=float), np.asarray(s_max, dtype=float)
+        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
+            raise DriverError(f"sim hand: limits must be two 6-vectors with s_min <= s_max, got {lo!r}, {hi!r}")
+        self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
+        self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
 
     def positions(self) -> np.ndarray:
         units = self.angle_to_units(self._joint_angles)
