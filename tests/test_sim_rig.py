@@ -18,7 +18,7 @@ from drivers.base import (
 from drivers.errors import DriverError
 from drivers.registry import RigSpec, open_rig
 from drivers.sim import poses, sawyer, world
-from drivers.sim.rig import open_world
+from drivers.sim.rig import CAMERA_HEIGHT_M, open_world
 
 CAN = REPO / "tasks" / "can_850g.yaml"
 
@@ -38,7 +38,9 @@ def test_frames_arrive_at_the_device_rate_in_the_device_format(kind: str, rate_h
             frames[f] += rig.fingertips[f].poll()
     assert rig.clock.now() == pytest.approx(1.0)
     for f in FINGERS:
-        got = frames[f]
+        # The streams already run when the task starts: the first poll brings older frames.
+        assert got_before_start(frames[f])
+        got = [fr for fr in frames[f] if fr.device_time_s > 0]
         latency = got[0].receive_time_s - got[0].device_time_s
         assert len(got) == pytest.approx(rate_hz * (1.0 - latency), abs=2)
         times = np.array([fr.device_time_s for fr in got])
@@ -48,6 +50,10 @@ def test_frames_arrive_at_the_device_rate_in_the_device_format(kind: str, rate_h
         assert all(fr.receive_time_s <= rig.clock.now() + 1e-9 for fr in got)
         assert rig.fingertips[f].last_receive_time() == pytest.approx(got[-1].receive_time_s)
     rig.close()
+
+
+def got_before_start(frames: list) -> bool:
+    return any(fr.device_time_s <= 0 for fr in frames)
 
 
 def test_the_registry_opens_the_sim_backend_and_refuses_a_task_without_sim_settings() -> None:
@@ -171,5 +177,5 @@ def test_the_top_camera_sees_the_object_on_the_table() -> None:
     centre = float(np.median(image.depth_m[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3]))
     beside = float(np.median(image.depth_m[h // 2 - 3:h // 2 + 3, 3 * w // 4:3 * w // 4 + 6]))
     # The can's top (259 mm tall) is nearer the camera than the table around it.
-    assert centre == pytest.approx(0.8 - 0.259, abs=0.02)
-    assert beside == pytest.approx(0.8, abs=0.02)
+    assert centre == pytest.approx(CAMERA_HEIGHT_M - 0.259, abs=0.02)
+    assert beside == pytest.approx(CAMERA_HEIGHT_M, abs=0.02)

@@ -41,10 +41,12 @@ from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
 
-CAMERA_HEIGHT_M = 0.8
-"""Height of the simulated top camera above the table (a D435 on a stand)."""
+CAMERA_HEIGHT_M = 0.45
+"""Height of the simulated top camera above the table (a D435 on a stand; low enough that the
+arm at home stays out of its view)."""
 SETTLE_S = 0.2
-"""Physics run before t = 0 so the object rests on the table when the task starts."""
+"""Physics run before t = 0 so the object rests on the table, and the fingertips stream,
+when the task starts."""
 
 
 class SimWorld:
@@ -69,7 +71,9 @@ class SimWorld:
         arm = robot["arm"]
         limits = np.array([arm["limits_rad"][j] for j in ARM_JOINTS], dtype=float)
         home = np.asarray(robot["poses"][arm_start], dtype=float)
-        self.time_s = 0.0
+        # The world starts SETTLE_S before the task's t = 0: the object settles on the
+        # table and the fingertips are already streaming when the tree starts.
+        self.time_s = -SETTLE_S
         self.arm = SimArm(home, limits, np.asarray(arm["max_speed_rad_s"], float), lambda: self.time_s)
         hand_cfg = sim["hand"]
         ranges = np.tile([hand_cfg["proximal_range_rad"], hand_cfg["distal_range_rad"]], 3)
@@ -89,8 +93,8 @@ class SimWorld:
             self._models = [wts.WtsModel(tips["wts_ft"], self._rng[2 + i]) for i in range(3)]
             self.frame_s = wts.FRAME_S
         self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
-        self._next_frame = self.frame_s
-        self._next_pulse = 0.0
+        self._next_frame = -SETTLE_S + self.frame_s
+        self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
 
@@ -109,12 +113,11 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
+        self._lock = angles.copy()
+        d.ctrl[h.lock_actuators] = angles
+        d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
-        for _ in range(int(round(SETTLE_S / self.dt))):
-            self._write_arm(0.0, self.dt)
-            mujoco.mj_step(self.model, d)
-        d.time = 0.0
-        self._observe_hand()
+        self.advance(SETTLE_S)
 
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
@@ -142,6 +145,7 @@ class SimWorld:
             if self._next_pulse <= self._next_frame:
                 self._step_until(event)
                 angle, rate = self.hand.update_pulse()
+                self._update_lock(angle)
                 # Servo damping acts on the tracking error's rate: feed the pulse's rate forward.
                 self.data.ctrl[self.h.hand_actuators] = angle + self._kv_over_kp * rate
                 self._next_pulse += MAESTRO_UPDATE_S
@@ -151,6 +155,13 @@ class SimWorld:
             self._next_frame += self.frame_s
         self._step_until(end)
         self._observe_hand()
+
+    def _update_lock(self, pulse_angle: np.ndarray) -> None:
+        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
+        q = self.data.qpos[self.h.hand_qpos]
+        opening = pulse_angle < self._lock - 1e-3
+        self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
+        self.data.ctrl[self.h.lock_actuators] = self._lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
@@ -261,8 +272,9 @@ def _camera(world: SimWorld, seed: int) -> Any:
     w = world.cfg["world"]
     x, y = w["grasp_region_xy_m"]
     z = w["table_top_z_m"]
+    # Group 0 only: the table, the object and the hand; the arm's links are visual-only (group 1).
     return SimTopCamera(world.model, world.data, position_m=(x, y, z + CAMERA_HEIGHT_M), look_at_m=(x, y, z),
-                        seed=seed)
+                        seed=seed, geom_groups=[0])
 
 
 def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,
@@ -286,7 +298,7 @@ def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.nd
         hand=world.hand,
         arm=world.arm,
         camera=_camera(world, spec.seed),
-        imu=SimImu(world, noise_rad=np.deg2rad(0.05), rng=world._rng[6]),
+        imu=SimImu(world, noise_rad=np.deg2rad(world.cfg["world"]["imu_noise_deg"]), rng=world._rng[6]),
         tracker=SimTracker(world),
         advance_fn=advance,
         close_fn=world.close,

@@ -1,0 +1,615 @@
+"""The recorder: a run observer that writes ``run.mcap``, ``task.yaml`` and ``result.json``.
+
+Per tick it writes what changed (fingertip frames, the contact vector with
+its activations, the controller's command and the hand positions it read,
+hand targets, phases), the arm joints and the IMU every ``sample_every_ticks``
+ticks, and the tree's status at phase changes and ``tree_status_hz``, through
+the checking encoder of ``cdr.py`` (a generated fast path per topic). It is
+passive towards what the tree uses: the fingertip frames come from
+``GraspState.frames`` (what the tree polled), the hand positions and camera
+images are the very values the tree read (the recorder watches those calls
+instead of reading the devices again; see ``_wrap``).
+The MCAP is chunked: a chunk is closed and flushed to the OS every
+``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
+killed run leaves a file readable up to its last complete chunk
+(``reader.read_recording`` reads such a file). Ctrl-C is held back while a
+record is being written (see ``_defer_sigint``), so an interrupted run ends
+with a finished file.
+
+A recording problem (disk full, a message that does not validate) must not
+stop a robot mid-motion: the recorder logs it once, stops recording, and
+keeps ``error`` for the command to report. ``strict=True`` (tests) raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import re
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import py_trees
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from app import __version__
+from app.recording import messages as m
+from app.recording.cdr import Encoder, Template, compile_encoder
+from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, CameraImage, FingertipKind
+from drivers.replay.format import fingertip_topic
+
+log = logging.getLogger(__name__)
+
+MCAP_NAME, RESULT_NAME, TASK_NAME = "run.mcap", "result.json", "task.yaml"
+
+
+def default_run_dir(task: str, root: str | Path = "runs", now: datetime | None = None) -> Path:
+    """``<root>/<UTC time>-<task>/``, with a numeric suffix if that folder exists."""
+    now = now or datetime.now(UTC)
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", task) or "task"
+    base = Path(root) / f"{now:%Y%m%dT%H%M%SZ}-{safe}"
+    path, n = base, 2
+    while path.exists():
+        path, n = Path(f"{base}-{n}"), n + 1
+    return path
+
+
+def git_commit() -> str:
+    """The commit of the graspapp checkout, or '' when not in a git checkout."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=2, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def sensor_names(kind: FingertipKind, channels: list[str]) -> list[str]:
+    """Names of the sensors in the detector's activation order (see trees.numerics.filters)."""
+    if kind is FingertipKind.WTS_FT:
+        return [f"cell{i}" for i in range(32)]
+    names: list[str] = []
+    for ch in channels:
+        if ch == "electrodes":
+            names += [f"E{i}" for i in range(1, 25)]
+        else:
+            names.append(ch.upper())
+    return names
+
+
+def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
+    """Orientation q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    return {"x": -sy * sp, "y": cy * sp, "z": sy * cp, "w": cy * cp}
+
+
+@dataclass(frozen=True, slots=True)
+class _Fast:
+    """A topic's fast path: its template, channel, checking encoder and message builder."""
+
+    template: Template
+    channel: int
+    encoder: Encoder
+    build: Callable[[tuple], dict[str, Any]]
+
+
+def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
+    return {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}
+
+
+_STAMP = [("header", "stamp", "sec"), ("header", "stamp", "nanosec")]
+_FRAME_VARS = [*_STAMP, ("tick",), ("values",), ("device_time_s",), ("receive_time_s",)]
+_CONTACT_VARS = [*_STAMP, ("tick",), ("thumb",), ("index",), ("ring",),
+                 *[path for k in range(3) for path in (("fingers", k, "updated"), ("fingers", k, "activation"),
+                                                       ("fingers", k, "active"))]]
+_JOINT_VARS = [*_STAMP, ("position",)]
+_COMMAND_VARS = [*_STAMP, ("tick",), ("targets",), ("hold",), ("min_detector",), ("complete",)]
+_TRUTH_VARS = [*_STAMP, ("tick",), ("slip_mm",), ("dropped",)]
+_IMU_VARS = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"), ("orientation", "w")]
+
+
+def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:
+    out, stack = [], [root]
+    while stack:
+        node = stack.pop()
+        out.append(node)
+        stack.extend(reversed(node.children))
+    return out
+
+
+class Recorder:
+    """Records one run into ``out_dir`` (created). Implements ``RunObserver``."""
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        strict: bool = False,
+        tree_status_hz: float = 1.0,
+        sample_every_ticks: int = 2,
+        flush_every_s: float = 1.0,
+        batch_ticks: int = 16,
+        chunk_size: int = 256 * 1024,
+        compression: CompressionType = CompressionType.ZSTD,
+    ) -> None:
+        self.out_dir = Path(out_dir)
+        self.strict = strict
+        self.tree_status_hz = tree_status_hz
+        self.sample_every_ticks = max(1, int(sample_every_ticks))
+        """Arm joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
+        self.flush_every_s = flush_every_s
+        self.batch_ticks = max(1, int(batch_ticks))
+        self.chunk_size = chunk_size
+        self.compression = compression
+        self.error: str | None = None
+        self.slow_messages = 0
+        """Messages that missed their fast path (a value of another type): correct, but slower."""
+        self.finished = False
+        self._writer: Writer | None = None
+        self._file: IO[bytes] | None = None
+        self._restores: list[Callable[[], None]] = []
+        self._ticks: list[tuple] = []
+        self._writing = False
+        self._interrupted = False
+
+    @property
+    def mcap_path(self) -> Path:
+        return self.out_dir / MCAP_NAME
+
+    # -- RunObserver -------------------------------------------------------------------------
+    def on_start(self, loaded, rig, compiled) -> None:  # noqa: ANN001 - RunObserver protocol
+        try:
+            self._start(loaded, rig, compiled)
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+
+    def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001 - RunObserver protocol
+        if self._writer is None:
+            return
+        self._writing = True
+        try:
+            self._tick_record(now_s, state)
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+        finally:
+            self._writing = False
+        if self._interrupted:  # Ctrl-C came while a record was half written: deliver it now
+            self._interrupted = False
+            raise KeyboardInterrupt
+
+    def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
+        self._writing = True  # a second Ctrl-C waits until the file is finished
+        try:
+            summary = json.dumps(result.to_json(), indent=2)
+            if self._writer is not None:
+                self._drain()
+                self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
+                # The file stands alone too: the result as metadata next to the task attachment.
+                self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
+            (self.out_dir / RESULT_NAME).write_text(summary + "\n")
+        except Exception as exc:  # noqa: BLE001 - see the module docstring
+            self._fail(exc)
+        self.close()
+        if self._interrupted:
+            self._interrupted = False
+            raise KeyboardInterrupt
+
+    def close(self) -> None:
+        """Finish the MCAP (summary, index) and close it; safe to call more than once."""
+        self._writing = True
+        try:
+            if self._writer is not None:
+                try:
+                    self._drain()
+                except Exception as exc:  # noqa: BLE001
+                    self._fail(exc)
+            if self._writer is not None:
+                writer, self._writer = self._writer, None
+                try:
+                    writer.finish()
+                except Exception as exc:  # noqa: BLE001
+                    self._fail(exc)
+        finally:
+            if self._file is not None:
+                self._file.close()
+                self._file = None
+            while self._restores:  # the watched device methods and the SIGINT handler
+                self._restores.pop()()
+            self._writing = False
+            self.finished = True
+
+    # -- setup -------------------------------------------------------------------------------
+    def _start(self, loaded, rig, compiled) -> None:  # noqa: ANN001
+        doc = loaded.document
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: 20x faster than Python's
+        (self.out_dir / TASK_NAME).write_text(yaml.dump(loaded.resolved, Dumper=dumper, sort_keys=False))
+        self._rig, self._state_ref = rig, compiled.state
+        self._clock0 = rig.clock.now()
+        self._origin_ns = time.time_ns()
+        self._tick = 0
+        tick_hz = doc.robot.control.tick_hz
+        self._tree_every = max(1, round(tick_hz / self.tree_status_hz)) if self.tree_status_hz > 0 else 0
+        self._file = open(self.mcap_path, "wb")  # noqa: SIM115 - closed in close()
+        writer = Writer(self._file, chunk_size=self.chunk_size, compression=self.compression)
+        writer.start(profile="ros2", library=f"graspapp {__version__}")
+        schema_ids = {name: writer.register_schema(name, "ros2msg", text.encode()) for name, text in m.SCHEMAS.items()}
+        self._encoders: dict[str, Encoder] = {name: compile_encoder(name, text) for name, text in m.SCHEMAS.items()}
+        self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind])
+                          for topic, kind in m.TOPICS.items()}
+        self._writer = writer
+        self._add = writer.add_message
+        profile = doc.fingertip
+        det = compiled.detector
+        meta = {
+            "task": doc.task.name, "object": doc.task.object, "mass_g": f"{doc.task.mass_g:g}",
+            "fingertip": doc.task.fingertip.value, "seed": str(doc.task.seed), "backend": rig.backend,
+            "pre_grasp": str(doc.task.pre_grasp), "graspapp_version": __version__, "git_commit": git_commit(),
+            "task_file": str(loaded.path), "tick_s": repr(1.0 / tick_hz),
+            "time_origin_unix_ns": str(self._origin_ns), "clock_at_start_s": repr(self._clock0),
+            "zeta": repr(det.zeta), "psi": str(det.psi), "full_scale_counts": repr(det.full_scale),
+            "filter_p": "" if profile.filter is None else repr(profile.filter.p),
+            "channels": ",".join(c.value for c in profile.channels),
+            "sensors": ",".join(sensor_names(doc.task.fingertip, [c.value for c in profile.channels])),
+            "hand_joints": ",".join(HAND_JOINTS), "arm_joints": ",".join(ARM_JOINTS),
+            "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
+                                   "not rad: /hand/joint_states and /hand/targets position",
+            "arm_position_units": "rad",
+            "arm_imu_every_ticks": str(self.sample_every_ticks),
+            "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
+                                      if doc.task.fingertip is FingertipKind.BIOTAC_SP
+                                      else "wts_ft: 8 rows x 4 columns, row-major",
+        }
+        writer.add_metadata("graspapp", meta)
+        task_yaml = (self.out_dir / TASK_NAME).read_bytes()
+        writer.add_attachment(self._origin_ns, self._origin_ns, TASK_NAME, "application/yaml", task_yaml)
+        # The tree: a flat node list with parent indices, built once.
+        self._nodes: list[py_trees.behaviour.Behaviour] = _preorder(compiled.root)
+        index = {id(n): i for i, n in enumerate(self._nodes)}
+        self._parents = [index.get(id(n.parent), -1) if n.parent is not None else -1 for n in self._nodes]
+        self._node_types = [type(n).__name__ for n in self._nodes]
+        # What was seen last, compared by identity: the tree assigns new objects when it acts.
+        self._last_frames: dict[str, Any] = {f: state_frames for f, state_frames in compiled.state.frames.items()}
+        self._last_contact = compiled.state.contact
+        self._last_targets: Any = None
+        self._last_command: Any = None
+        self._phase: str | None = None
+        self._n_phases = 0
+        self._zeta, self._psi = float(det.zeta), int(det.psi)
+        self._templates: dict[Any, _Fast] = {}
+        self._kind = doc.task.fingertip.value
+        self._hand_names, self._arm_names = list(HAND_JOINTS), list(ARM_JOINTS)
+        self._empty = np.zeros(0)
+        self._cov_none = np.array([-1.0] + [0.0] * 8)
+        self._cov_zero = np.zeros(9)
+        self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
+        self._next_flush = time.perf_counter() + self.flush_every_s
+        self._defer_sigint()
+        self._hand_reads: list[np.ndarray] = []
+        self._frame_entries: list[tuple[Any, int, _Fast] | None] = [None, None, None]
+        self._wrap(rig.hand, "positions", self._hand_read)
+        self._truths: list[Any] = []
+        if rig.tracker is not None:  # reading the simulation's ground truth costs; the runner reads it anyway
+            self._wrap(rig.tracker, "read", self._truths.append)
+        if rig.camera is not None:
+            self._wrap(rig.camera, "capture", self._image)
+
+    def _defer_sigint(self) -> None:
+        """Make Ctrl-C wait while a record is being written, so the file never ends in a torn record.
+
+        Python's default SIGINT handler raises KeyboardInterrupt wherever the main thread is,
+        possibly inside the MCAP writer. While the recorder writes, this handler only notes the
+        interrupt; ``on_tick`` raises it right after (the runner then stops safely and calls
+        ``on_finish``). Elsewhere it raises at once, as the default does. Only installed from the
+        main thread over the default handler; ``close`` puts that back.
+        """
+        if threading.current_thread() is not threading.main_thread():
+            return
+        if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+            return
+
+        def handler(signum: int, frame: Any) -> None:
+            if self._writing:
+                self._interrupted = True
+            else:
+                raise KeyboardInterrupt
+
+        signal.signal(signal.SIGINT, handler)
+
+        def restore() -> None:
+            if signal.getsignal(signal.SIGINT) is handler:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+
+        self._restores.append(restore)
+
+    def _wrap(self, device: Any, method: str, seen: Callable[[Any], None]) -> None:
+        """Watch what the tree gets from ``device.method()`` without calling it ourselves.
+
+        Reading a device only to record it would not be passive: the simulated
+        hand draws feedback noise from its own generator on every read (an extra
+        read would change what the controller sees next), a camera renders, real
+        devices cost a serial round trip. So the recorder wraps the method on
+        this instance for the run (``close`` restores it) and notes each result.
+        """
+        original = getattr(device, method)
+
+        def watched(*args: Any, **kwargs: Any) -> Any:
+            value = original(*args, **kwargs)
+            if self._writer is not None:
+                try:
+                    seen(value)
+                except Exception as exc:  # noqa: BLE001 - see the module docstring
+                    self._fail(exc)
+            return value
+
+        try:
+            setattr(device, method, watched)
+        except AttributeError:
+            log.warning("recording: cannot watch %s.%s; it is not recorded", type(device).__name__, method)
+            return
+
+        def restore() -> None:
+            with contextlib.suppress(AttributeError):
+                delattr(device, method)
+
+        self._restores.append(restore)
+
+    def _hand_read(self, positions: np.ndarray) -> None:
+        self._hand_reads.append(np.array(positions, dtype=np.float64))
+
+    # -- per tick ----------------------------------------------------------------------------
+    def _ns(self, t_s: float) -> int:
+        return self._origin_ns + round((t_s - self._clock0) * 1e9)
+
+    @staticmethod
+    def _header(ns: int, frame_id: str) -> dict[str, Any]:
+        return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": frame_id}
+
+    def _write(self, topic: str, kind: str, msg: dict[str, Any], ns: int) -> None:
+        assert self._writer is not None
+        self._writer.add_message(self._channels[topic], ns, self._encoders[kind](msg), ns)
+
+    def _register(self, key: Any, topic: str, kind: str, build: Callable[[tuple], dict[str, Any]],
+                  variable: list[tuple], values: tuple) -> _Fast:
+        """The template for ``key``, made from its first message (validated in full)."""
+        entry = _Fast(Template(kind, m.SCHEMAS[kind], build(values), variable), self._channels[topic],
+                      self._encoders[kind], build)
+        self._templates[key] = entry
+        return entry
+
+    def _tick_record(self, now_s: float, state) -> None:  # noqa: ANN001
+        """Capture this tick: references to what the tree made new, copies of what may change.
+
+        Everything else (timestamps, templates, encoding, writing) happens in ``_drain``, once
+        every ``batch_ticks``: between two ticks the simulation runs its physics, and the same
+        Python work done in one go for many ticks ran several times faster than spread out
+        (the interpreter's caches stay warm).
+        """
+        tick = self._tick
+        self._tick += 1
+        frames = state.frames
+        last = self._last_frames
+        new = None
+        for k, finger in enumerate(FINGERS):
+            batch = frames[finger]
+            if batch is not last[finger]:
+                last[finger] = batch
+                if new is None:
+                    new = [None, None, None]
+                new[k] = batch
+        detection = None
+        if state.contact is not self._last_contact:
+            self._last_contact = state.contact
+            a = state.activation  # copied: a detector may update its arrays in place
+            detection = (state.contact, a["thumb"].copy(), a["index"].copy(), a["ring"].copy())
+        reads = None
+        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
+            reads, self._hand_reads = self._hand_reads, []
+        command = state.command
+        # Targets the controller chose are in its command message; only other moves go here.
+        targets = state.targets
+        if targets is not None and targets is not self._last_targets and (
+                command is None or targets is not command.targets):
+            self._last_targets = targets
+            targets = np.array(targets, dtype=np.float64)
+        else:
+            targets = None
+        if command is not None and command is not self._last_command:
+            self._last_command = command
+        else:
+            command = None
+        rig = self._rig
+        arm = imu = None
+        if tick % self.sample_every_ticks == 0:
+            arm = np.array(rig.arm.joint_positions(), dtype=np.float64)
+            if rig.imu is not None:
+                imu = rig.imu.read()
+        truths = None
+        if self._truths:  # the ground truth the runner read (it samples slip every few ticks)
+            truths = self._truths[:]
+            self._truths.clear()
+        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu,
+                            truths))
+        if len(state.phases) != self._n_phases:
+            # Several phases can begin in one tick (idle ends at once when a grasp is requested).
+            for span in state.phases[self._n_phases:]:
+                t = self._ns(span.start_s)
+                self._write("/graspapp/phase", m.PHASE_CHANGE, {
+                    "header": self._header(t, "task"), "tick": tick, "phase": span.name,
+                    "previous": self._phase or "", "task_time_s": span.start_s - self._clock0}, t)
+                self._phase = span.name
+            self._n_phases = len(state.phases)
+            self._tree_status(now_s, state)
+        elif self._tree_every and tick % self._tree_every == 0:
+            self._tree_status(now_s, state)
+        if tick % self.batch_ticks == 0:
+            self._drain()
+            if time.perf_counter() >= self._next_flush:
+                self._next_flush = time.perf_counter() + self.flush_every_s
+                assert self._writer is not None
+                self._writer.flush()
+
+    def _drain(self) -> None:
+        """Turn the captured ticks into messages, encode and write them."""
+        ticks, self._ticks = self._ticks, []
+        pending: list[tuple[_Fast, tuple, int]] = []
+        emit = pending.append
+        for captured in ticks:
+            self._expand(captured, emit)
+        add = self._add
+        for entry, values, ns in pending:
+            data = entry.template.encode(values)
+            if data is None:  # a value outside the fast path: the checking encoder decides
+                data = entry.encoder(entry.build(values))
+                self.slow_messages += 1
+            add(entry.channel, ns, data, ns)
+
+    def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
+        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truths = captured
+        origin, clock0 = self._origin_ns, self._clock0
+        ns = origin + round((now_s - clock0) * 1e9)
+        sec, nsec = divmod(ns, 1_000_000_000)
+        templates, register = self._templates, self._register
+        if new is not None:
+            for k, batch in enumerate(new):
+                if not batch:
+                    continue
+                finger = FINGERS[k]
+                for fr in batch:
+                    t = origin + round((fr.receive_time_s - clock0) * 1e9)
+                    values = (t // 1_000_000_000, t % 1_000_000_000, tick, fr.values, float(fr.device_time_s),
+                              float(fr.receive_time_s))
+                    cached = self._frame_entries[k]
+                    if cached is not None and cached[0] is fr.kind and cached[1] == len(fr.values):
+                        entry = cached[2]
+                    else:  # the first frame of this finger (or another layout): find or make its template
+                        key = (finger, fr.kind, len(fr.values))
+                        entry = templates.get(key) or register(
+                            key, fingertip_topic(finger), m.FINGERTIP_FRAME,
+                            lambda v, finger=finger, kind=fr.kind.value: {
+                                "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
+                                "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
+                            _FRAME_VARS, values)
+                        self._frame_entries[k] = (fr.kind, len(fr.values), entry)
+                    emit((entry, values, t))
+        if detection is not None:
+            c, a0, a1, a2 = detection
+            zeta, count = self._zeta, np.count_nonzero
+            updated = [False, False, False] if new is None else [bool(b) for b in new]
+            values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
+                      updated[0], a0.astype(np.float32), int(count(a0 >= zeta)),
+                      updated[1], a1.astype(np.float32), int(count(a1 >= zeta)),
+                      updated[2], a2.astype(np.float32), int(count(a2 >= zeta)))
+            key = ("contact", len(a0))
+            entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
+                                                   _CONTACT_VARS, values)
+            emit((entry, values, ns))
+        if reads is not None:
+            for positions in reads:
+                values = (sec, nsec, positions)
+                entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
+                                                          self._hand_state, _JOINT_VARS, values)
+                emit((entry, values, ns))
+        if targets is not None:
+            values = (sec, nsec, targets)
+            entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
+                                                         self._hand_state, _JOINT_VARS, values)
+            emit((entry, values, ns))
+        if command is not None:
+            hold, min_detector = command.hold, command.min_detector
+            # GraspCommand.complete in plain Python (cheaper than its numpy property for six values):
+            # each finger holds with both joints (not NaN: x == x) or is at its limit.
+            h, md = hold.tolist(), min_detector.tolist()
+            complete = all((h[2 * k] == h[2 * k] and h[2 * k + 1] == h[2 * k + 1]) or md[k] for k in range(3))
+            values = (sec, nsec, tick, command.targets, hold, min_detector, complete)
+            key = ("command", phase)
+            entry = templates.get(key) or register(
+                key, "/graspapp/grasp_command", m.GRASP_COMMAND, lambda v, phase=phase: {
+                    "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "phase": phase,
+                    "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
+                    "complete": v[6]},
+                _COMMAND_VARS, values)
+            emit((entry, values, ns))
+        if arm is not None:
+            values = (sec, nsec, arm)
+            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
+                                                     _JOINT_VARS, values)
+            emit((entry, values, ns))
+        if imu is not None:
+            q = quaternion_from_yaw_pitch(float(imu.yaw_rad), float(imu.pitch_rad))
+            values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
+            entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
+            emit((entry, values, ns))
+        if truths is not None:
+            for truth in truths:
+                values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
+                entry = templates.get("truth") or register(
+                    "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
+                        "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
+                    _TRUTH_VARS, values)
+                emit((entry, values, ns))
+
+    def _contact_msg(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
+                "zeta": self._zeta, "psi": self._psi,
+                "fingers": [{"finger": f, "sensor_type": self._kind, "updated": v[6 + 3 * k],
+                             "activation": v[7 + 3 * k], "active": v[8 + 3 * k]} for k, f in enumerate(FINGERS)]}
+
+    def _hand_state(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "hand"), "name": self._hand_names, "position": v[2],
+                "velocity": self._empty, "effort": self._empty}
+
+    def _arm_state(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "arm"), "name": self._arm_names, "position": v[2],
+                "velocity": self._empty, "effort": self._empty}
+
+    def _imu_msg(self, v: tuple) -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], "imu"), "orientation": {"x": v[2], "y": v[3], "z": v[4], "w": v[5]},
+                "orientation_covariance": self._cov_zero, "angular_velocity": self._zero3,
+                "angular_velocity_covariance": self._cov_none, "linear_acceleration": self._zero3,
+                "linear_acceleration_covariance": self._cov_none}
+
+    def _tree_status(self, now_s: float, state, final: bool = False) -> None:  # noqa: ANN001
+        ns = self._ns(now_s)
+        nodes = [{"name": n.name, "type": t, "parent": p, "status": n.status.value,
+                  "feedback": n.feedback_message or ""}
+                 for n, t, p in zip(self._nodes, self._node_types, self._parents, strict=True)]
+        self._write("/graspapp/tree", m.TREE_STATUS, {
+            "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
+            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
+
+    def _image(self, image: CameraImage) -> None:
+        ns = self._ns(self._rig.clock.now())
+        color = np.ascontiguousarray(image.color_bgr, dtype=np.uint8)
+        h, w = color.shape[:2]
+        self._write("/camera/color/image_raw", m.IMAGE, {
+            "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": "bgr8",
+            "is_bigendian": 0, "step": w * 3, "data": color.tobytes()}, ns)
+        depth = np.ascontiguousarray(image.depth_m, dtype="<f4")
+        dh, dw = depth.shape[:2]
+        self._write("/camera/depth/image_raw", m.IMAGE, {
+            "header": self._header(ns, "camera"), "height": dh, "width": dw, "encoding": "32FC1",
+            "is_bigendian": 0, "step": dw * 4, "data": depth.tobytes()}, ns)
+
+    def _fail(self, exc: Exception) -> None:
+        if self.strict:
+            raise exc
+        if self.error is None:
+            self.error = f"{type(exc).__name__}: {exc}"
+            log.error("recording to %s stopped: %s", self.out_dir, self.error)
+        self._ticks = []
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            with contextlib.suppress(Exception):  # the file keeps its complete chunks either way
+                writer.finish()
