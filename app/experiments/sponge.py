@@ -185,8 +185,8 @@ class SpongeScene:
             while in_transit and in_transit[0].receive_time_s <= t + 1e-9:
                 if detect(in_transit.popleft()):
                     return PushResult(True, depth, self.force_n, t, peak)
-            if depth >= SPONGE_THICKNESS_MM - 0.05 and not in_transit:
-                break
+            if depth >= SPONGE_THICKNESS_MM - 0.05:
+                break  # fully compressed: what the plate pushes now is not a sponge's press
         return PushResult(False, None, None, steps * dt, peak)
 
 
