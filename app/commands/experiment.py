@@ -72,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     slip.add_argument("--task", default="tasks/water_bottle.yaml", help="task file (default tasks/water_bottle.yaml)")
     slip.add_argument("--forces", type=float, nargs="+", metavar="N",
                       help="force staircase in N (default 0 0.5 1 ... 10)")
-    slip.add_argument("--reps", type=int, default=3, help="pulls per fingertip (default 3)")
+    slip.add_argument("--reps", type=int, default=5, help="pulls per fingertip (default 5)")
     slip.add_argument("--hold-s", type=float, default=0.5, help="time at each force level, s (default 0.5)")
     _common(slip, reps=True)
     slip.set_defaults(func=slip_cmd)

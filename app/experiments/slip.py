@@ -42,7 +42,7 @@ class SlipConfig:
     task: Path = Path("tasks/water_bottle.yaml")
     fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
     forces_n: Sequence[float] = DEFAULT_FORCES_N
-    reps: int = 3
+    reps: int = 5
     base_seed: int = 0
     workers: int = 1
     hold_s: float = 0.5
