@@ -38,6 +38,28 @@ REPO = Path(__file__).resolve().parent.parent
 GOAL_S = 20 * 60
 
 
+def _spin(n: int) -> float:
+    t0 = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i
+    return time.perf_counter() - t0
+
+
+def machine_parallelism(n: int = 10_000_000) -> float:
+    """How many cores this run really gets: the throughput of a pure-Python loop in 2 processes
+    against 1 (≈ 2 on an idle 2-core machine, ≈ 1 when other work holds a core)."""
+    import multiprocessing
+
+    one = _spin(n)
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, [1000, 1000])  # start-up outside the measurement
+        t0 = time.perf_counter()
+        pool.map(_spin, [n, n])
+        two = time.perf_counter() - t0
+    return 2 * one / two
+
+
 def sweep(config: PerturbationConfig, workers: int):
     t0 = time.perf_counter()
     result = run_perturbation(PerturbationConfig(**{**config.__dict__, "workers": workers}), progress=True)
@@ -62,6 +84,8 @@ def main() -> int:
         step_g=step, coarse_steps=coarse, oscillations=oscillations, max_g=1500.0,
         known_pre_grasp=not args.camera_pre_grasp)
 
+    cores = machine_parallelism()
+    print(f"machine: 2 processes get {cores:.2f}x the throughput of 1 (the best 2 workers can do here)")
     two, wall2 = sweep(config, 2)
     n2 = len(two.records)
     print(f"2 workers: {n2} trials in {wall2:.1f} s = {n2 / wall2:.2f} trials/s")
@@ -102,7 +126,8 @@ def main() -> int:
         same = sorted(map(key, one.records)) == sorted(map(key, two.records))
     print(f"1 worker:  {n1} trials in {wall1:.1f} s = {n1 / wall1:.2f} trials/s")
     speedup = (n2 / wall2) / (n1 / wall1)
-    print(f"ratio 2 workers / 1 worker: {speedup:.2f}x trials/s; results identical: {'yes' if same else 'NO'}")
+    print(f"ratio 2 workers / 1 worker: {speedup:.2f}x trials/s ({speedup / cores:.2f} of the machine's "
+          f"{cores:.2f}x); results identical: {'yes' if same else 'NO'}")
     if two.partial:
         print(f"the sweep was stopped (Ctrl-C) after {wall2 / 60:.1f} min: throughput only, no sweep time")
     elif not args.quick:
