@@ -344,11 +344,6 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
             if row["reached_max"]:
                 ax.annotate("≥", (x, held), ha="center", va="bottom")
     ax.set_xticks(range(len(objects)), objects)
-    ax.set_ylabel("heaviest mass held while shaken (g)")
-    ax.set_title("Perturbation test")
-    top = max([r["held_g"] or 0.0 for r in rows] + [r["published_g"] or 0.0 for r in rows] + [1.0])
-    ax.set_ylim(0, top * 1.25)
-    ax.legend(loc="upper right", fontsize="small", ncol=3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    top = max([r["held_g"] or 0.0 for r in rows] + [r["published_g"] or 0.0 for r in rows])
+    report.finish_figure(fig, ax, path, title="Perturbation test", ylabel="heaviest mass held while shaken (g)",
+                         top=top, legend={"loc": "upper right", "ncol": 3})

@@ -113,3 +113,16 @@ def pyplot():
 
 
 FINGERTIP_COLOURS = {"biotac_sp": "#c0392b", "wts_ft": "#2471a3"}
+
+
+def finish_figure(fig: Any, ax: Any, path: Path, *, title: str, ylabel: str, top: float | None = None,
+                  legend: dict[str, Any] | None = None) -> None:
+    """Title, y label, headroom above ``top`` for the legend, save as PNG, close."""
+    ax.set_title(title)
+    ax.set_ylabel(ylabel)
+    if top is not None:
+        ax.set_ylim(0, max(top, 1.0) * 1.3)
+    ax.legend(fontsize="small", **(legend or {}))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)

@@ -26,8 +26,7 @@ from typing import Any
 import numpy as np
 
 from app.experiments import report
-from app.experiments.progress import TrialProgress
-from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
+from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
 
 DEFAULT_FORCES_N: tuple[float, ...] = tuple(round(0.5 * i, 2) for i in range(21))
@@ -125,17 +124,8 @@ def run_slip(config: SlipConfig, *, progress: bool = True) -> SlipResult:
     for tip in config.fingertips:
         load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
     trials = trial_list(config)
-    records: list[TrialRecord] = []
-    partial = False
-    with TrialProgress("slip", len(trials), enabled=progress) as bar, \
-            TrialExecutor(config.trial_fn, config.workers) as pool:
-        try:
-            pool.submit(trials)
-            while pool.outstanding:
-                records.append(pool.next_done())
-                bar.advance()
-        except TrialInterrupted:
-            partial = True
+    records, partial = run_all(trials, config.trial_fn, workers=config.workers, description="slip",
+                               progress=progress)
     return SlipResult(records, partial, forces)
 
 
@@ -231,9 +221,4 @@ def plot(path: Path, result: SlipResult, data: dict[str, Any]) -> None:
             grid = np.linspace(min(forces), max(forces), 100)
             ax.plot(grid, np.polyval(row["fit_coeffs"], grid), color=colour, label=f"{tip} fit (2nd degree)")
     ax.set_xlabel("pull force (N)")
-    ax.set_ylabel("slip (mm)")
-    ax.set_title("Slip resistance: water bottle")
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    report.finish_figure(fig, ax, path, title="Slip resistance: water bottle", ylabel="slip (mm)")

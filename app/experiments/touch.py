@@ -23,8 +23,7 @@ from typing import Any
 import numpy as np
 
 from app.experiments import report
-from app.experiments.progress import TrialProgress
-from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
+from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
 
 
@@ -70,17 +69,8 @@ def run_touch(config: TouchConfig, *, progress: bool = True) -> TouchResult:
     for tip in config.fingertips:
         load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
     trials = trial_list(config)
-    records: list[TrialRecord] = []
-    partial = False
-    with TrialProgress("touch", len(trials), enabled=progress) as bar, \
-            TrialExecutor(config.trial_fn, config.workers) as pool:
-        try:
-            pool.submit(trials)
-            while pool.outstanding:
-                records.append(pool.next_done())
-                bar.advance()
-        except TrialInterrupted:
-            partial = True
+    records, partial = run_all(trials, config.trial_fn, workers=config.workers, description="touch",
+                               progress=progress)
     return TouchResult(records, partial)
 
 
@@ -164,11 +154,6 @@ def plot(path: Path, result: TouchResult, data: dict[str, Any]) -> None:
                       label=None if "published" in labelled else "published")
             labelled.add("published")
     ax.set_xticks(range(len(rows)), [f"{r['fingertip']}\n{r['speed_mm_s']:g} mm/s" for r in rows])
-    ax.set_ylabel("sponge deformation at detection (mm)")
-    ax.set_title("Touch sensitivity")
-    top = max([r["max_mm"] or 0.0 for r in rows] + [r["published_mm"] or 0.0 for r in rows] + [1.0])
-    ax.set_ylim(0, top * 1.3)
-    ax.legend(loc="upper left", fontsize="small", ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    top = max([r["max_mm"] or 0.0 for r in rows] + [r["published_mm"] or 0.0 for r in rows])
+    report.finish_figure(fig, ax, path, title="Touch sensitivity", ylabel="sponge deformation at detection (mm)",
+                         top=top, legend={"loc": "upper left", "ncol": 2})

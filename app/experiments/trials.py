@@ -22,7 +22,7 @@ import os
 import queue
 import signal
 import threading
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -254,3 +254,20 @@ class TrialExecutor:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def run_all(trials: Sequence[Trial], fn: str | TrialFn, *, workers: int, description: str,
+            progress: bool) -> tuple[list[TrialRecord], bool]:
+    """Run a fixed list of trials (no search); returns (records, partial). Ctrl-C keeps what finished."""
+    from app.experiments.progress import TrialProgress
+
+    records: list[TrialRecord] = []
+    with TrialProgress(description, len(trials), enabled=progress) as bar, TrialExecutor(fn, workers) as pool:
+        try:
+            pool.submit(trials)
+            while pool.outstanding:
+                records.append(pool.next_done())
+                bar.advance()
+        except TrialInterrupted:
+            return records, True
+    return records, False
