@@ -343,6 +343,8 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
                 published_labelled = True
             if row["reached_max"]:
                 ax.annotate("≥", (x, held), ha="center", va="bottom")
+            elif row["held_g"] is None and row["complete"]:
+                ax.annotate("empty\nfails", (x, 0.0), ha="center", va="bottom", fontsize="small")
     ax.set_xticks(range(len(objects)), objects)
     top = max([r["held_g"] or 0.0 for r in rows] + [r["published_g"] or 0.0 for r in rows])
     report.finish_figure(fig, ax, path, title="Perturbation test", ylabel="heaviest mass held while shaken (g)",
