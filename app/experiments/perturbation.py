@@ -168,7 +168,7 @@ def run_perturbation(config: PerturbationConfig, *, progress: bool = True,
         raise ValueError("--reps must be at least 1")
     combos, overrides_of, backend = _prepare(config)
     if backend == "hardware":
-        return _run_on_hardware(config, combos, overrides_of, input_fn, progress)
+        return _run_on_hardware(config, combos, overrides_of, input_fn)
     records: list[TrialRecord] = []
     buckets: dict[tuple[int, float], dict[int, TrialRecord]] = {}
     partial = False
@@ -226,12 +226,13 @@ def filling_of(object_name: str) -> str:
 
 
 def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_of: dict[str, dict[str, Any]],
-                     input_fn: Callable[[str], str], progress: bool) -> PerturbationResult:
+                     input_fn: Callable[[str], str]) -> PerturbationResult:
     """The study's own protocol with an operator: a real object's mass changes
     only when someone adds to it, so every step asks for it (and waits)."""
     records: list[TrialRecord] = []
     partial = False
-    with TrialProgress("perturbation (hardware)", len(combos) * config.reps, enabled=progress) as bar, \
+    # No live bar: it would redraw over the operator's prompts.
+    with TrialProgress("perturbation (hardware)", len(combos) * config.reps, enabled=False) as bar, \
             TrialExecutor(config.trial_fn, 1) as pool:
         try:
             for combo in combos:
