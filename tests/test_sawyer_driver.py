@@ -95,9 +95,10 @@ def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: Sawyer
 def test_streaming_stops_once_done(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
     arm.move_to(NEUTRAL + 0.05, speed_fraction=1.0)
     wait_until(lambda: arm.motion_state() == MotionState.DONE)
+    time.sleep(0.1)  # a command sent just before DONE may still be on its way over the socket
     n = len(emu.joint_commands)
-    time.sleep(0.2)
-    assert len(emu.joint_commands) == n
+    time.sleep(0.3)
+    assert len(emu.joint_commands) == n  # at 100 Hz, streaming on would have added ~30
 
 
 def test_limits_are_enforced_before_sending(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
