@@ -20,7 +20,7 @@ import numpy as np
 
 from drivers.base import FingertipKind
 from drivers.sim import biotac, wts
-from drivers.sim.skin import SkinContacts, read_skins
+from drivers.sim.skin import SkinContacts, SkinReader
 from drivers.sim.world import DISTAL_LEN, _fingertip_xml, _option_xml
 
 PLATE_TOP_M = 0.0
@@ -74,6 +74,7 @@ class FingertipBench:
         self._surface, self._surface_dof = int(m.jnt_qposadr[sj]), int(m.jnt_dofadr[sj])
         self.skin_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "index_skin")
         self.skin_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "index_tip")
+        self._skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         self.sponge = sponge_n_per_mm is not None
         rng = np.random.default_rng(seed)
         if self.kind == FingertipKind.BIOTAC_SP:
@@ -131,7 +132,7 @@ class FingertipBench:
                 self._next_frame += self.frame_s
 
     def contacts(self, with_slip: bool = True) -> SkinContacts:
-        return read_skins(self.model, self.data, [self.skin_geom], [self.skin_body], with_slip)[0]
+        return self._skin.read(self.data, with_slip)[0]
 
     def frame(self) -> np.ndarray:
         c = self.contacts(with_slip=self.kind == FingertipKind.BIOTAC_SP)

@@ -87,9 +87,12 @@ class BiotacModel:
         self._span = self._rest - float(cfg["electrode_floor_counts"])
         self._sigma2 = 2.0 * (cfg["electrode_spread_mm"] / 1000.0) ** 2
         self._sat = float(cfg["electrode_saturation_n"])
-        self._noise = np.concatenate([
+        # One draw per frame: electrodes, PDC, the PAC vibration's unit carrier, PAC noise, TDC/TAC.
+        self._noise_scale = np.concatenate([
             np.full(24, float(cfg["electrode_noise_counts"])), [float(cfg["pdc_noise_counts"])],
-            np.full(_N_PAC, float(cfg["pac_noise_counts"])), np.full(2, float(cfg["thermal_noise_counts"]))])
+            np.ones(_N_PAC), np.full(_N_PAC, float(cfg["pac_noise_counts"])),
+            np.full(2, float(cfg["thermal_noise_counts"]))])
+        self._n_noise = self._noise_scale.size
         self._pdc = (float(cfg["pdc_rest_counts"]), float(cfg["pdc_counts_per_n"]), float(cfg["pdc_knee_n"]),
                      float(cfg["pdc_counts_per_n_above_knee"]))
         self._pac = (float(cfg["pac_rest_counts"]), float(cfg["pac_counts_per_n_s"]),
@@ -103,8 +106,7 @@ class BiotacModel:
 
     def frame(self, contacts: SkinContacts, dt_s: float) -> np.ndarray:
         """The 54 words of one frame, given the contacts now and the time since the last frame."""
-        noise = self._rng.standard_normal(24 + 1 + 2 * _N_PAC + 2) * np.concatenate(
-            [self._noise[:25], np.ones(_N_PAC), self._noise[25:]])
+        noise = self._rng.standard_normal(self._n_noise) * self._noise_scale
         out = np.empty(54)
         forces = contacts.force_n
         force = float(forces.sum())
@@ -132,4 +134,8 @@ class BiotacModel:
         self._temp += dtemp
         out[BIOTAC_TDC_SLOT] = tdc_rest + tdc_gain * (self._temp - core) + noise[-2]
         out[BIOTAC_TAC_SLOT] = tac_rest - tac_gain * dtemp / max(dt_s, 1e-6) + noise[-1]
-        return np.clip(np.round(out), 0, 4095).astype(np.uint16)
+        # Round and clip to 12 bits in place (np.clip's wrapper costs more than the work here).
+        np.round(out, out=out)
+        np.maximum(out, 0.0, out=out)
+        np.minimum(out, 4095.0, out=out)
+        return out.astype(np.uint16)

@@ -36,7 +36,7 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, read_skins
+from drivers.sim.skin import FrameQueue, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -66,6 +66,7 @@ class SimWorld:
             object_xy_yaw = self._placement(w, self._rng[0])
         self.model, self.h, self.spec = build_world(document, kind, object_xy_yaw, extra_bodies)
         self.data = mujoco.MjData(self.model)
+        self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
         self.dt = float(self.model.opt.timestep)
         robot = document["robot"]
         arm = robot["arm"]
@@ -173,8 +174,7 @@ class SimWorld:
 
     def _emit_frames(self) -> None:
         t = self._next_frame
-        skins = read_skins(self.model, self.data, self.h.skin_geoms, self.h.skin_bodies,
-                           with_slip=self.kind == FingertipKind.BIOTAC_SP)
+        skins = self._skins.read(self.data, with_slip=self.kind == FingertipKind.BIOTAC_SP)
         for finger, model, contacts in zip(FINGERS, self._models, skins, strict=True):
             if self.kind == FingertipKind.BIOTAC_SP:
                 values = model.frame(contacts, self.frame_s)

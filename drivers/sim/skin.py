@@ -36,51 +36,77 @@ class SkinContacts:
 EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
 
 
+class SkinReader:
+    """Reads the skins' contacts from one model's data; the geom → skin lookup and the
+    cone type are built once (they are constant for a model), not at every frame."""
+
+    def __init__(self, model: mujoco.MjModel, skin_geoms: Sequence[int], skin_bodies: Sequence[int]) -> None:
+        self._model = model
+        self._n = len(skin_geoms)
+        self._lut = np.full(model.ngeom, -1, dtype=np.int64)
+        self._lut[np.asarray(skin_geoms, dtype=int)] = np.arange(self._n)
+        self._bodies = [int(b) for b in skin_bodies]
+        self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._empty = [EMPTY] * self._n
+
+    def read(self, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
+        """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds."""
+        ncon = data.ncon
+        if ncon == 0:
+            return list(self._empty)
+        contact = data.contact
+        geom = contact.geom[:ncon]
+        addr = contact.efc_address[:ncon]
+        s0, s1 = self._lut[geom[:, 0]], self._lut[geom[:, 1]]
+        idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
+        if idx.size == 0:
+            return list(self._empty)
+        first = s0[idx] >= 0
+        finger = np.where(first, s0[idx], s1[idx])
+        rows = addr[idx]
+        # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
+        normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
+        if self._elliptic:
+            force = np.maximum(data.efc_force[rows], 0.0)
+            if with_slip:
+                # The contact's tangential constraint rows hold the sliding velocity (m/s)
+                # of one surface over the other in the contact frame.
+                vel = data.efc_vel
+                slip = np.hypot(vel[rows + 1], vel[rows + 2])
+            else:
+                slip = np.zeros(idx.size)
+        else:
+            force = np.empty(idx.size)
+            wrench = np.zeros(6)
+            for k, i in enumerate(idx):
+                mujoco.mj_contactForce(self._model, data, int(i), wrench)
+                force[k] = max(wrench[0], 0.0)
+            slip = np.zeros(idx.size)
+        pos_w = contact.pos[idx]
+        other = np.where(first, geom[idx, 1], geom[idx, 0])
+        out = list(self._empty)
+        xpos, xmat = data.xpos, data.xmat
+        if idx.size == 1:
+            k = int(finger[0])
+            body = self._bodies[k]
+            rot = xmat[body].reshape(3, 3)
+            out[k] = SkinContacts((pos_w - xpos[body]) @ rot, normal_w @ rot, force, slip, other)
+            return out
+        counts = np.bincount(finger, minlength=self._n)
+        for k in np.flatnonzero(counts).tolist():
+            body = self._bodies[k]
+            rot = xmat[body].reshape(3, 3)
+            sel = finger == k
+            out[k] = SkinContacts((pos_w[sel] - xpos[body]) @ rot, normal_w[sel] @ rot, force[sel],
+                                  slip[sel], other[sel])
+        return out
+
+
 def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
                skin_bodies: Sequence[int], with_slip: bool = False) -> list[SkinContacts]:
-    """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds."""
-    ncon = data.ncon
-    n_skins = len(skin_geoms)
-    if ncon == 0:
-        return [EMPTY] * n_skins
-    contact = data.contact
-    geom = contact.geom[:ncon]
-    addr = contact.efc_address[:ncon]
-    lut = np.full(model.ngeom, -1)
-    lut[np.asarray(skin_geoms)] = np.arange(n_skins)
-    s0, s1 = lut[geom[:, 0]], lut[geom[:, 1]]
-    idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
-    if idx.size == 0:
-        return [EMPTY] * n_skins
-    first = s0[idx] >= 0
-    finger = np.where(first, s0[idx], s1[idx])
-    rows = addr[idx]
-    # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
-    normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
-    if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
-        force = np.maximum(data.efc_force[rows], 0.0)
-        # The contact's tangential constraint rows hold the sliding velocity (m/s)
-        # of one surface over the other in the contact frame.
-        slip = np.hypot(data.efc_vel[rows + 1], data.efc_vel[rows + 2]) if with_slip else np.zeros(idx.size)
-    else:
-        force = np.empty(idx.size)
-        wrench = np.zeros(6)
-        for k, i in enumerate(idx):
-            mujoco.mj_contactForce(model, data, int(i), wrench)
-            force[k] = max(wrench[0], 0.0)
-        slip = np.zeros(idx.size)
-    pos_w = contact.pos[idx]
-    other = np.where(first, geom[idx, 1], geom[idx, 0])
-    out: list[SkinContacts] = []
-    for k, body in enumerate(skin_bodies):
-        sel = finger == k
-        if not sel.any():
-            out.append(EMPTY)
-            continue
-        rot = data.xmat[body].reshape(3, 3)
-        out.append(SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel],
-                                slip[sel], other[sel]))
-    return out
+    """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds.
+    (One-off reads; a stepping loop keeps a ``SkinReader``.)"""
+    return SkinReader(model, skin_geoms, skin_bodies).read(data, with_slip)
 
 
 class FrameQueue(Fingertip):

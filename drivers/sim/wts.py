@@ -73,32 +73,36 @@ class WtsModel:
         p = contacts.pos
         on_face = ((np.abs(p[:, 0] - self._centre_x) <= self._face_half[0] + 0.5e-3)
                    & (np.abs(p[:, 1]) <= self._face_half[1] + 0.5e-3))
-        facing = contacts.normal[:, 2] >= self._cos_max
-        near_face = p[:, 2] >= self._face_z - 2e-3
-        return on_face & facing & near_face
+        on_face &= contacts.normal[:, 2] >= self._cos_max  # facing
+        on_face &= p[:, 2] >= self._face_z - 2e-3  # near the face
+        return on_face
 
     def pressures_kpa(self, contacts: SkinContacts) -> np.ndarray:
         """Pressure (kPa) on each of the 32 cells."""
         mask = self.face_mask(contacts)
-        pressure = np.zeros(len(self._cells))
         if not mask.any():
-            return pressure
-        pts, f, other = contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask]
+            return np.zeros(len(self._cells))
+        return self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
+
+    def _pressures(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray) -> np.ndarray:
+        pressure = np.zeros(len(self._cells))
         loads: list[tuple[np.ndarray, np.ndarray]] = []  # point loads: positions (k, 2), forces (k,)
         groups = other.tolist()
+        single = len(groups) == 1 or min(groups) == max(groups)
         for g in set(groups):
-            sel = other == g if len(groups) > 1 else np.ones(1, dtype=bool)
-            count = int(sel.sum())
+            # One touching geom (the usual case): every contact is in its group.
+            gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
+            count = len(gf)
             if count >= 3:
-                lo, hi = pts[sel].min(axis=0), pts[sel].max(axis=0)
+                lo, hi = gp.min(axis=0), gp.max(axis=0)
                 area = float(np.prod(np.maximum(hi - lo, 1e-3)))
                 inside = np.all((self._cells >= lo - 1e-4) & (self._cells <= hi + 1e-4), axis=1)
-                pressure[inside] += f[sel].sum() / area
+                pressure[inside] += gf.sum() / area
             elif count == 2:
-                a, b = pts[sel]
-                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, f[sel].sum() / _LINE_SAMPLES)))
+                a, b = gp
+                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
             else:
-                loads.append((pts[sel], f[sel]))
+                loads.append((gp, gf))
         if loads:
             where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
             force = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
@@ -110,10 +114,18 @@ class WtsModel:
     def frame(self, contacts: SkinContacts) -> np.ndarray:
         if contacts.force_n.size == 0:
             return np.zeros(len(self._cells), dtype=np.uint16)  # below threshold everywhere: no noise
-        p = self.pressures_kpa(contacts)
+        mask = self.face_mask(contacts)
+        if not mask.any():
+            return np.zeros(len(self._cells), dtype=np.uint16)  # only edges touched: nothing to feel
+        p = self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
         counts = self._gain * np.maximum(p - self._threshold, 0.0)
         lit = counts > 0
-        if not lit.any():
+        n_lit = int(np.count_nonzero(lit))
+        if n_lit == 0:
             return np.zeros(len(self._cells), dtype=np.uint16)
-        counts[lit] += self._rng.standard_normal(int(lit.sum())) * self._noise
-        return np.clip(np.round(counts), 0, 4095).astype(np.uint16)
+        counts[lit] += self._rng.standard_normal(n_lit) * self._noise
+        # Round and clip to 12 bits in place (np.clip's wrapper costs more than the work here).
+        np.round(counts, out=counts)
+        np.maximum(counts, 0.0, out=counts)
+        np.minimum(counts, 4095.0, out=counts)
+        return counts.astype(np.uint16)
