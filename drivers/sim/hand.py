@@ -47,6 +47,7 @@ class SimHand(Hand):
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
+        self._rest_angles: np.ndarray | None = None
         self._speed, self._accel = 0, 0
         self.set_speed(speed, acceleration)
         self._joint_angles = self.units_to_angle(self._pulse)
@@ -97,6 +98,12 @@ class SimHand(Hand):
     def update_pulse(self) -> tuple[np.ndarray, np.ndarray]:
         """One Maestro update (10 ms): move the pulses; return the servo set points
         (rad) and the rates they move at (rad/s)."""
+        if not self._rate.any() and np.array_equal(self._targets, self._pulse):
+            # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic.
+            if self._rest_angles is None:
+                self._rest_angles = self.units_to_angle(self._pulse)
+            return self._rest_angles.copy(), np.zeros(6)
+        self._rest_angles = None
         err = self._targets - self._pulse
         if self._speed == 0:
             self._pulse = self._targets.copy()
