@@ -67,8 +67,13 @@ def _finger_bases() -> dict[str, tuple[tuple[float, float, float], np.ndarray]]:
 
 
 FINGER_BASES.update(_finger_bases())
-GRASP_CENTRE_H = np.array([0.095, 0.0, 0.06])
-"""Where the open hand wants an object's axis, in H (m): in front of the palm."""
+GRASP_CENTRE_H = np.array([0.095, 0.0, 0.038])
+"""Where the open hand wants an object's axis, in H (m): 38 mm in front of the palm. The
+pick-up pose is a power grasp's: the palm meets the side of an 80 mm large-diameter object
+(the can, the tea cup) 2 mm before its axis reaches this point, so the palm presses on the
+object (nudging it on the table within the seeded placement offset) and the closing fingers
+pull it against the palm — instead of pinching it between the fingertips in front of the palm,
+where only the fingertips' torsional friction stops it turning out of the hand in the shake."""
 HAND_IN_FLANGE = np.column_stack([(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)])
 """H axes in the flange frame: fingers along the flange z, palm normal along flange x."""
 HAND_OFFSET_FLANGE = np.array([0.0, 0.0, 0.0])

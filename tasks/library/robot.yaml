@@ -20,9 +20,9 @@ robot:
     # pick_up / lift / drop_off: computed by drivers.sim.poses (FK + IK of the
     # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
     # checks they still match. On the real robot, re-teach them for your table.
-    pick_up: [0.1561, -0.0476, -0.0264, 1.3674, 0.1599, -1.3188, 3.3026]
-    lift: [0.191, -0.3931, -0.0776, 1.6202, 0.1714, -1.2192, 3.3292]
-    drop_off: [-0.1599, -0.0759, -0.2164, 1.4958, -0.1736, -1.458, 3.555]
+    pick_up: [0.1815, -0.044, -0.0083, 1.3536, 0.1874, -1.3125, 3.2762]
+    lift: [0.2147, -0.3892, -0.0575, 1.6104, 0.2054, -1.2171, 3.2983]
+    drop_off: [-0.1292, -0.0799, -0.2028, 1.5118, -0.1435, -1.4608, 3.5362]
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20
