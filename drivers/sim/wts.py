@@ -21,6 +21,7 @@ below, plus seeded noise, clipped to 12 bits.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right
 from collections.abc import Mapping
 from typing import Any
 
@@ -58,6 +59,9 @@ class WtsModel:
         self._rng = rng
         self._cells, self._face_z, area = pad_geometry(cfg)
         self._centre_x = area[0]
+        # Cell centres along the finger (one per row) and across it (one per column), ascending.
+        self._row_x = self._cells[::WTS_COLS, 0].tolist()
+        self._col_y = self._cells[:WTS_COLS, 1].tolist()
         length, width, _ = (v / 1000.0 for v in cfg["size_mm"])
         self._face_half = np.array([length / 2.0, width / 2.0])
         self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
@@ -94,10 +98,13 @@ class WtsModel:
             gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
             count = len(gf)
             if count >= 3:
-                lo, hi = gp.min(axis=0), gp.max(axis=0)
-                area = float(np.prod(np.maximum(hi - lo, 1e-3)))
-                inside = np.all((self._cells >= lo - 1e-4) & (self._cells <= hi + 1e-4), axis=1)
-                pressure[inside] += gf.sum() / area
+                (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
+                area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
+                # The cells inside the patch's rectangle (a block of the row-major grid).
+                r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
+                c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
+                if r0 < r1 and c0 < c1:
+                    pressure.reshape(WTS_ROWS, WTS_COLS)[r0:r1, c0:c1] += gf.sum() / area
             elif count == 2:
                 a, b = gp
                 loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
