@@ -21,6 +21,7 @@ below, plus seeded noise, clipped to 12 bits.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right
 from collections.abc import Mapping
 from typing import Any
 
@@ -58,6 +59,9 @@ class WtsModel:
         self._rng = rng
         self._cells, self._face_z, area = pad_geometry(cfg)
         self._centre_x = area[0]
+        # Cell centres along the finger (one per row) and across it (one per column), ascending.
+        self._row_x = self._cells[::WTS_COLS, 0].tolist()
+        self._col_y = self._cells[:WTS_COLS, 1].tolist()
         length, width, _ = (v / 1000.0 for v in cfg["size_mm"])
         self._face_half = np.array([length / 2.0, width / 2.0])
         self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
@@ -73,32 +77,39 @@ class WtsModel:
         p = contacts.pos
         on_face = ((np.abs(p[:, 0] - self._centre_x) <= self._face_half[0] + 0.5e-3)
                    & (np.abs(p[:, 1]) <= self._face_half[1] + 0.5e-3))
-        facing = contacts.normal[:, 2] >= self._cos_max
-        near_face = p[:, 2] >= self._face_z - 2e-3
-        return on_face & facing & near_face
+        on_face &= contacts.normal[:, 2] >= self._cos_max  # facing
+        on_face &= p[:, 2] >= self._face_z - 2e-3  # near the face
+        return on_face
 
     def pressures_kpa(self, contacts: SkinContacts) -> np.ndarray:
         """Pressure (kPa) on each of the 32 cells."""
         mask = self.face_mask(contacts)
-        pressure = np.zeros(len(self._cells))
         if not mask.any():
-            return pressure
-        pts, f, other = contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask]
+            return np.zeros(len(self._cells))
+        return self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
+
+    def _pressures(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray) -> np.ndarray:
+        pressure = np.zeros(len(self._cells))
         loads: list[tuple[np.ndarray, np.ndarray]] = []  # point loads: positions (k, 2), forces (k,)
         groups = other.tolist()
+        single = len(groups) == 1 or min(groups) == max(groups)
         for g in set(groups):
-            sel = other == g if len(groups) > 1 else np.ones(1, dtype=bool)
-            count = int(sel.sum())
+            # One touching geom (the usual case): every contact is in its group.
+            gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
+            count = len(gf)
             if count >= 3:
-                lo, hi = pts[sel].min(axis=0), pts[sel].max(axis=0)
-                area = float(np.prod(np.maximum(hi - lo, 1e-3)))
-                inside = np.all((self._cells >= lo - 1e-4) & (self._cells <= hi + 1e-4), axis=1)
-                pressure[inside] += f[sel].sum() / area
+                (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
+                area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
+                # The cells inside the patch's rectangle (a block of the row-major grid).
+                r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
+                c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
+                if r0 < r1 and c0 < c1:
+                    pressure.reshape(WTS_ROWS, WTS_COLS)[r0:r1, c0:c1] += gf.sum() / area
             elif count == 2:
-                a, b = pts[sel]
-                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, f[sel].sum() / _LINE_SAMPLES)))
+                a, b = gp
+                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
             else:
-                loads.append((pts[sel], f[sel]))
+                loads.append((gp, gf))
         if loads:
             where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
             force = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
@@ -110,10 +121,18 @@ class WtsModel:
     def frame(self, contacts: SkinContacts) -> np.ndarray:
         if contacts.force_n.size == 0:
             return np.zeros(len(self._cells), dtype=np.uint16)  # below threshold everywhere: no noise
-        p = self.pressures_kpa(contacts)
+        mask = self.face_mask(contacts)
+        if not mask.any():
+            return np.zeros(len(self._cells), dtype=np.uint16)  # only edges touched: nothing to feel
+        p = self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
         counts = self._gain * np.maximum(p - self._threshold, 0.0)
         lit = counts > 0
-        if not lit.any():
+        n_lit = int(np.count_nonzero(lit))
+        if n_lit == 0:
             return np.zeros(len(self._cells), dtype=np.uint16)
-        counts[lit] += self._rng.standard_normal(int(lit.sum())) * self._noise
-        return np.clip(np.round(counts), 0, 4095).astype(np.uint16)
+        counts[lit] += self._rng.standard_normal(n_lit) * self._noise
+        # Round and clip to 12 bits in place (np.clip's wrapper costs more than the work here).
+        np.round(counts, out=counts)
+        np.maximum(counts, 0.0, out=counts)
+        np.minimum(counts, 4095.0, out=counts)
+        return counts.astype(np.uint16)
