@@ -1,13 +1,13 @@
-"""A fingertip test bench: one simulated fingertip pressed onto a plate or a sponge.
+"""A fingertip test bench: one simulated fingertip pressed onto a plate.
 
 The fingertip (the same skin body, slide and geometry as on the hand, see
 ``drivers.sim.world``) hangs from a probe on a vertical slide, palmar side
 down, or turned on its side (``side=True``) so that its edge meets the
 surface. The probe follows a commanded height; the surface is a rigid plate
-that can slide along x at a commanded speed (to force a slip), or a sponge:
-a block on a vertical spring of ``sponge_n_per_mm``. Frames come from the
-same sensor models as on the rig. Used by the tests and the calibration
-script; it is not part of a rig.
+that can slide along x at a commanded speed (to force a slip). Frames come
+from the same sensor models as on the rig. Used by the tests; it is not part
+of a rig. (The touch-sensitivity sponge is the experiment's own scene,
+``app.experiments.sponge``.)
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class FingertipBench:
     """One fingertip over a surface. Heights in m, forces in N, time in s."""
 
     def __init__(self, document: Mapping[str, Any], kind: FingertipKind, *, seed: int = 0, side: bool = False,
-                 sponge_n_per_mm: float | None = None, friction: float = 1.0,
+                 friction: float = 1.0,
                  plate_half_m: tuple[float, float] = (0.06, 0.06), plate_offset_m: tuple[float, float] = (0.0, 0.0)
                  ) -> None:
         sim = document["sim"]
@@ -44,19 +44,11 @@ class FingertipBench:
             centre_x = float(biotac.SKIN_CENTRE[0])
         else:
             centre_x = tips["wts_ft"]["size_mm"][0] / 2000.0 - wts.INSET_X_M
-        if sponge_n_per_mm is None:
-            surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="1 0 0" '
-                       'damping="0" armature="10"/>'
-                       f'<geom name="surface" type="box" size="{plate_half_m[0]} {plate_half_m[1]} 0.01" '
-                       f'pos="{plate_offset_m[0]} {plate_offset_m[1]} {PLATE_TOP_M - 0.01}" '
-                       f'friction="{friction} 0.005 0.0001" contype="1" conaffinity="7" condim="4"/></body>')
-        else:
-            k = sponge_n_per_mm * 1000.0
-            surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="0 0 1" '
-                       f'stiffness="{k}" damping="{0.05 * k ** 0.5}" springref="0" armature="0.01"/>'
-                       f'<geom name="surface" type="box" size="0.05 0.035 0.01" pos="0 0 {PLATE_TOP_M - 0.01}" '
-                       f'mass="0.005" friction="{friction} 0.005 0.0001" contype="1" conaffinity="7" condim="4"/>'
-                       '</body>')
+        surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="1 0 0" '
+                   'damping="0" armature="10"/>'
+                   f'<geom name="surface" type="box" size="{plate_half_m[0]} {plate_half_m[1]} 0.01" '
+                   f'pos="{plate_offset_m[0]} {plate_offset_m[1]} {PLATE_TOP_M - 0.01}" '
+                   f'friction="{friction} 0.005 0.0001" contype="1" conaffinity="7" condim="4"/></body>')
         xml = (
             '<mujoco model="fingertip_bench"><compiler angle="radian" autolimits="true"/>'
             f'{_option_xml(sim["physics"])}<worldbody>{surface}'
@@ -75,7 +67,6 @@ class FingertipBench:
         self.skin_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "index_skin")
         self.skin_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "index_tip")
         self._skin = SkinReader(m, [self.skin_geom], [self.skin_body])
-        self.sponge = sponge_n_per_mm is not None
         rng = np.random.default_rng(seed)
         if self.kind == FingertipKind.BIOTAC_SP:
             self.sensor: Any = biotac.BiotacModel(tips["biotac_sp"], rng)
@@ -124,8 +115,7 @@ class FingertipBench:
             self.height -= descend_m_s * dt
             self.data.qpos[self._probe] = self.height
             self.data.qvel[self._probe_dof] = -descend_m_s
-            if not self.sponge:
-                self.data.qvel[self._surface_dof] = self.surface_speed
+            self.data.qvel[self._surface_dof] = self.surface_speed
             mujoco.mj_step(self.model, self.data)
             if self.data.time >= self._next_frame - 1e-9:
                 self.frames.append((self._next_frame, self.frame()))
@@ -139,10 +129,6 @@ class FingertipBench:
         if self.kind == FingertipKind.BIOTAC_SP:
             return self.sensor.frame(c, self.frame_s)
         return self.sensor.frame(c)
-
-    @property
-    def sponge_deflection_m(self) -> float:
-        return -float(self.data.qpos[self._surface]) if self.sponge else 0.0
 
     @property
     def normal_force_n(self) -> float:
