@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
 from app.task_loader import LoadedTask, load_task
+from drivers.base import CameraImage
 
 REPO = Path(__file__).resolve().parent.parent
 TASKS = REPO / "tasks"
@@ -43,3 +46,14 @@ task:
       - {axis: horizontal, joint: right_j0, count: 1}
   success: {max_slip_mm: 10}
 """
+
+
+def top_view_of_a_box() -> CameraImage:
+    """A depth + colour image from 0.8 m of a table with an 80 mm box (60 px square) on it."""
+    depth = np.full((240, 320), 0.8, dtype=np.float32)
+    mask = np.zeros((240, 320), np.uint8)
+    cv2.fillPoly(mask, [np.array([[130, 90], [190, 90], [190, 150], [130, 150]])], 1)
+    depth[mask == 1] = 0.72
+    color = np.full((240, 320, 3), 120, np.uint8)
+    color[mask == 1] = (60, 110, 170)
+    return CameraImage(color, depth, (277.0, 277.0, 160.0, 120.0))

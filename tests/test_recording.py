@@ -235,18 +235,11 @@ def test_cli_run_records_by_default_and_lists_and_exports(tmp_path: Path, stub_s
 
 
 def test_the_camera_frame_the_classifier_saw_is_recorded(tmp_path: Path) -> None:
-    import cv2
-
-    from drivers.base import CameraImage
     from drivers.stub.world import StubCamera
+    from tests.conftest import top_view_of_a_box
 
-    depth = np.full((240, 320), 0.8, dtype=np.float32)
-    mask = np.zeros((240, 320), np.uint8)
-    cv2.fillPoly(mask, [np.array([[130, 90], [190, 90], [190, 150], [130, 150]])], 1)
-    depth[mask == 1] = 0.72
-    color = np.full((240, 320, 3), 120, np.uint8)
-    color[mask == 1] = (60, 110, 170)
-    camera = StubCamera(CameraImage(color, depth, (277.0, 277.0, 160.0, 120.0)))
+    image = top_view_of_a_box()
+    camera = StubCamera(image)
     loaded = load_task(REPO / "tasks/cube_box.yaml", overrides=SHORT)
     recorder = Recorder(tmp_path / "run", strict=True)
     result = run_task(loaded, rig=open_stub_rig(StubWorld(), camera=camera), observers=[recorder])
@@ -256,9 +249,9 @@ def test_the_camera_frame_the_classifier_saw_is_recorded(tmp_path: Path) -> None
     (_, col), = rec.topic("/camera/color/image_raw")
     (_, dep), = rec.topic("/camera/depth/image_raw")
     assert (col.encoding, col.height, col.width, col.step) == ("bgr8", 240, 320, 960)
-    assert np.array_equal(np.frombuffer(bytes(col.data), np.uint8).reshape(240, 320, 3), color)
+    assert np.array_equal(np.frombuffer(bytes(col.data), np.uint8).reshape(240, 320, 3), image.color_bgr)
     assert dep.encoding == "32FC1"
-    assert np.array_equal(np.frombuffer(bytes(dep.data), "<f4").reshape(240, 320), depth)
+    assert np.array_equal(np.frombuffer(bytes(dep.data), "<f4").reshape(240, 320), image.depth_m)
 
 
 def test_recording_is_passive_even_with_noisy_feedback(tmp_path: Path) -> None:

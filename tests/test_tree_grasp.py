@@ -7,9 +7,9 @@ import pytest
 
 from app.runner import Outcome, RunResult, run_task
 from app.task_loader import load_task
-from drivers.base import FINGERS, CameraImage, FingertipKind
+from drivers.base import FINGERS, FingertipKind
 from drivers.stub import StubEvent, StubWorld, open_stub_rig
-from tests.conftest import TASKS
+from tests.conftest import TASKS, top_view_of_a_box
 
 SHORT_SHAKE = {"task.shake.oscillations": [{"axis": "horizontal", "joint": "right_j0", "count": 1}]}
 
@@ -115,27 +115,13 @@ def test_same_script_same_result() -> None:
     assert a.contact_events == b.contact_events and a.phases == b.phases
 
 
-def _top_view_of_a_box() -> CameraImage:
-    """A depth image from 0.8 m of a table with an 80 mm box (60 px square) on it."""
-    import cv2
-
-
-    depth = np.full((240, 320), 0.8, dtype=np.float32)
-    mask = np.zeros((240, 320), np.uint8)
-    cv2.fillPoly(mask, [np.array([[130, 90], [190, 90], [190, 150], [130, 150]])], 1)
-    depth[mask == 1] = 0.72
-    color = np.full((240, 320, 3), 120, np.uint8)
-    color[mask == 1] = (60, 110, 170)
-    return CameraImage(color, depth, (277.0, 277.0, 160.0, 120.0))
-
-
 def test_auto_pre_grasp_comes_from_the_camera() -> None:
     from drivers.stub.world import StubCamera
 
     loaded = load_task(TASKS / "cube_box.yaml", overrides=SHORT_SHAKE)
     assert loaded.document.task.pre_grasp == "auto"
     world = StubWorld()
-    result = run_task(loaded, rig=open_stub_rig(world, camera=StubCamera(_top_view_of_a_box())))
+    result = run_task(loaded, rig=open_stub_rig(world, camera=StubCamera(top_view_of_a_box())))
     assert result.shape_class == "cuboid"
     assert result.pre_grasp == "precision_disk"
     assert result.phases[1]["name"] == "detect"
