@@ -94,7 +94,7 @@ def amplitude_figure(rec: Recording, t: dict[str, Table]) -> Figure:
                 ax.plot(table["time_s"], 100 * table[name], lw=0.8, color=colour, label=name)
         if np.isfinite(zeta):
             ax.axhline(100 * zeta, color="k", ls="--", lw=0.8, label=f"zeta {100 * zeta:g} %")
-        ax.set_ylabel(f"{finger}\n% of range")
+        ax.set_ylabel(f"{finger}\nactivation, % of full scale")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"sensor activation per finger - {_title(rec)}", fontsize=10)
