@@ -333,6 +333,7 @@ class Document(Strict):
     """A whole task file with its includes merged in."""
 
     include: list[str] = []
+    """Library files merged in first (resolved by the loader; kept here so the schema knows the key)."""
     objects: dict[str, ObjectSpec]
     pre_grasps: dict[str, PreGrasp]
     fingertips: dict[FingertipKind, FingertipProfile]
