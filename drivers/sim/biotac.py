@@ -30,7 +30,7 @@ Signals per frame (all 12-bit counts, seeded Gaussian noise on each):
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -139,3 +139,10 @@ class BiotacModel:
         np.maximum(out, 0.0, out=out)
         np.minimum(out, 4095.0, out=out)
         return out.astype(np.uint16)
+
+    def frames(self, batch: Sequence[SkinContacts], dt_s: float) -> np.ndarray:
+        """``frame`` for several consecutive frames ``dt_s`` apart: (k, 54) uint16."""
+        out = np.empty((len(batch), 54), dtype=np.uint16)
+        for i, contacts in enumerate(batch):
+            out[i] = self.frame(contacts, dt_s)
+        return out

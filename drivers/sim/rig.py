@@ -36,7 +36,7 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinReader
+from drivers.sim.skin import FrameQueue, SkinContacts, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -95,6 +95,9 @@ class SimWorld:
             self.frame_s = wts.FRAME_S
         self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
         self._next_frame = -SETTLE_S + self.frame_s
+        self._with_slip = kind == FingertipKind.BIOTAC_SP
+        self._pending: list[list[SkinContacts]] = []
+        self._pending_t: list[float] = []
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -152,9 +155,10 @@ class SimWorld:
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
-            self._emit_frames()
+            self._read_skins()
             self._next_frame += self.frame_s
         self._step_until(end)
+        self._emit_frames()
         self._observe_hand()
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
@@ -172,15 +176,25 @@ class SimWorld:
             mujoco.mj_step(self.model, self.data, nstep=n)
         self.time_s = max(self.time_s, t)
 
+    def _read_skins(self) -> None:
+        """Keep the skins' contacts at this frame time; the frames are computed at the end of
+        ``advance`` (nobody can poll before), all frames of a finger in one batch."""
+        self._pending_t.append(self._next_frame)
+        self._pending.append(self._skins.read(self.data, with_slip=self._with_slip))
+
     def _emit_frames(self) -> None:
-        t = self._next_frame
-        skins = self._skins.read(self.data, with_slip=self.kind == FingertipKind.BIOTAC_SP)
-        for finger, model, contacts in zip(FINGERS, self._models, skins, strict=True):
-            if self.kind == FingertipKind.BIOTAC_SP:
-                values = model.frame(contacts, self.frame_s)
-            else:
-                values = model.frame(contacts)
-            self.fingertips[finger].push(values, t)
+        """Turn the contacts kept since the last call into frames and queue them."""
+        if not self._pending:
+            return
+        times, pending = self._pending_t, self._pending
+        self._pending_t, self._pending = [], []
+        batches = [[skins[k] for skins in pending] for k in range(len(FINGERS))]
+        if self._with_slip:
+            values = [model.frames(batch, self.frame_s) for model, batch in zip(self._models, batches, strict=True)]
+        else:
+            values = wts.frames_of(self._models, batches)
+        for finger, v in zip(FINGERS, values, strict=True):
+            self.fingertips[finger].push_many(v, times)
 
     def close(self) -> None:
         self._closed = True

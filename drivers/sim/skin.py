@@ -129,6 +129,13 @@ class FrameQueue(Fingertip):
             return
         self._frames.append(FingertipFrame(self.finger, self.kind, values, t, t + self._latency))
 
+    def push_many(self, values: np.ndarray, times: Sequence[float]) -> None:
+        """Queue one frame per row of ``values`` (k, n), sampled at ``times`` (s)."""
+        if self._closed:
+            return
+        finger, kind, latency, frame = self.finger, self.kind, self._latency, FingertipFrame
+        self._frames.extend([frame(finger, kind, v, t, t + latency) for v, t in zip(values, times, strict=True)])
+
     def poll(self) -> list[FingertipFrame]:
         """Frames whose host receive time has come (sampled ``latency_s`` earlier)."""
         now = self._now() + 1e-9

@@ -22,7 +22,7 @@ below, plus seeded noise, clipped to 12 bits.
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -69,6 +69,9 @@ class WtsModel:
         self._gain = float(cfg["cell_counts_per_kpa"])
         self._threshold = float(cfg["cell_threshold_kpa"])
         self._noise = float(cfg["cell_noise_counts"])
+        self._cell_x = self._cells[:, 0].copy()
+        self._cell_y = self._cells[:, 1].copy()
+        self._norm = np.pi * self._sigma2
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides)."""
@@ -136,3 +139,151 @@ class WtsModel:
         np.maximum(counts, 0.0, out=counts)
         np.minimum(counts, 4095.0, out=counts)
         return counts.astype(np.uint16)
+
+    def frames(self, batch: Sequence[SkinContacts]) -> np.ndarray:
+        """``frame`` for several consecutive frames at once: (k, 32) uint16 (see ``frames_of``)."""
+        return frames_of([self], [batch])[0]
+
+    def _group_loads(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray,
+                     pressure: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``_pressures``' grouping: patches go straight into ``pressure`` (one frame's row, Pa);
+        returns the point loads in the same order ``_pressures`` builds them."""
+        loads: list[tuple[np.ndarray, np.ndarray]] = []
+        groups = other.tolist()
+        single = len(groups) == 1 or min(groups) == max(groups)
+        for g in set(groups):
+            gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
+            count = len(gf)
+            if count >= 3:
+                (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
+                area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
+                r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
+                c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
+                if r0 < r1 and c0 < c1:
+                    pressure.reshape(WTS_ROWS, WTS_COLS)[r0:r1, c0:c1] += gf.sum() / area
+            elif count == 2:
+                a, b = gp
+                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
+            else:
+                loads.append((gp, gf))
+        return loads
+
+    def _same_pad(self, other: WtsModel) -> bool:
+        return other is self or (np.array_equal(other._cells, self._cells) and other._sigma2 == self._sigma2
+                                 and other._face_z == self._face_z and other._cos_max == self._cos_max
+                                 and other._centre_x == self._centre_x
+                                 and np.array_equal(other._face_half, self._face_half))
+
+
+def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContacts]]) -> list[np.ndarray]:
+    """``models[j].frame`` on each of ``batches[j]`` in order, for several fingers at once: one
+    (k_j, 32) uint16 array per finger, bit-identical to the per-frame calls (same arithmetic per
+    frame, each finger's noise drawn from its own generator in frame order, as many draws).
+
+    What costs here is numpy's per-call overhead on tiny arrays, so the element-wise work (face
+    mask, the Gaussian kernel, thresholds, noise, rounding) runs once over all frames of all
+    fingers; per frame stay only the grouping of contacts (``_group_loads``). The kernels of
+    frames with the same number of point loads are stacked (n, 32, m) and multiplied in one
+    ``matmul``, which gives the same sums as ``frame``'s (32, m) @ (m,) product.
+    """
+    head = models[0]
+    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
+        return [frames_of([m], [b])[0] for m, b in zip(models, batches, strict=True)]
+    ncell = len(head._cells)
+    flat = [c for batch in batches for c in batch]
+    sizes_k = [len(b) for b in batches]
+    k = len(flat)
+    live = [i for i, c in enumerate(flat) if c.force_n.size]
+    if not live:
+        return [np.zeros((n, ncell), dtype=np.uint16) for n in sizes_k]
+    if len(live) == 1:
+        c = flat[live[0]]
+        pos, nz, force, other = c.pos, c.normal[:, 2], c.force_n, c.other
+    else:
+        pos = np.concatenate([flat[i].pos for i in live])
+        nz = np.concatenate([flat[i].normal[:, 2] for i in live])
+        force = np.concatenate([flat[i].force_n for i in live])
+        other = np.concatenate([flat[i].other for i in live])
+    # face_mask, element-wise over everything.
+    mask = ((np.abs(pos[:, 0] - head._centre_x) <= head._face_half[0] + 0.5e-3)
+            & (np.abs(pos[:, 1]) <= head._face_half[1] + 0.5e-3))
+    mask &= nz >= head._cos_max
+    mask &= pos[:, 2] >= head._face_z - 2e-3
+    if not mask.any():
+        return [np.zeros((n, ncell), dtype=np.uint16) for n in sizes_k]
+    pressure = np.zeros((k, ncell))
+    by_size: dict[int, tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]] = {}
+    # Face contacts per frame (the masked contacts stay grouped by frame, in order).
+    frame_of = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])[mask]
+    pts, fm, om = pos[mask, :2], force[mask], other[mask]
+    counts = np.bincount(frame_of, minlength=k)
+    felt = np.flatnonzero(counts)
+    starts = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    s0 = starts[felt]
+    n_felt = counts[felt]
+    # The usual cases, for all frames at once: one touching geom with two face contacts (a line,
+    # sampled like _group_loads does) or a single contact (a point load).
+    two = n_felt == 2
+    if two.any():
+        a_i = s0[two]
+        same = om[a_i] == om[a_i + 1]
+        a_i = a_i[same]
+        if a_i.size:
+            a, b = pts[a_i], pts[a_i + 1]
+            line = a[:, None, :] + _LINE_S[None, :, :] * (b - a)[:, None, :]
+            each = (fm[a_i] + fm[a_i + 1]) / _LINE_SAMPLES
+            by_size[_LINE_SAMPLES] = ([felt[two][same]], [line], [np.repeat(each[:, None], _LINE_SAMPLES, axis=1)])
+        two[np.flatnonzero(two)[~same]] = False  # two geoms: the general path below
+    one = n_felt == 1
+    if one.any():
+        by_size.setdefault(1, ([], [], []))
+        rows, wheres, forces = by_size[1]
+        rows.append(felt[one])
+        wheres.append(pts[s0[one]][:, None, :])
+        forces.append(fm[s0[one]][:, None])
+    # Everything else (patches, several geoms, several points) frame by frame, as _pressures does.
+    for i, lo, n in zip(felt[~(one | two)].tolist(), s0[~(one | two)].tolist(), n_felt[~(one | two)].tolist(),
+                        strict=True):
+        loads = head._group_loads(pts[lo:lo + n], fm[lo:lo + n], om[lo:lo + n], pressure[i])
+        if loads:
+            where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
+            fl = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
+            rows, wheres, forces = by_size.setdefault(len(fl), ([], [], []))
+            rows.append(np.array([i]))
+            wheres.append(where[None])
+            forces.append(fl[None])
+    cx, cy = head._cell_x[None, :, None], head._cell_y[None, :, None]
+    for rows, wheres, forces in by_size.values():
+        w = wheres[0] if len(wheres) == 1 else np.concatenate(wheres)  # (n, m, 2)
+        dx = cx - w[:, None, :, 0]
+        dy = cy - w[:, None, :, 1]
+        # _pressures' arithmetic: ((cell − load)²).sum over x, y = dx² + dy², then exp(−d²/2σ²).
+        kernel = np.exp(-(dx * dx + dy * dy) / head._sigma2)  # (n, 32, m), C-contiguous blocks
+        f = forces[0] if len(forces) == 1 else np.concatenate(forces)
+        spread = np.matmul(kernel, f[:, :, None])[:, :, 0]
+        spread /= head._norm
+        pressure[rows[0] if len(rows) == 1 else np.concatenate(rows)] += spread
+    out: list[np.ndarray] = []
+    first = 0
+    felt_arr = felt
+    for model, n in zip(models, sizes_k, strict=True):
+        res = np.zeros((n, ncell), dtype=np.uint16)
+        out.append(res)
+        lo, hi = np.searchsorted(felt_arr, [first, first + n]).tolist()
+        rows_f = felt_arr[lo:hi]
+        first += n
+        if rows_f.size == 0:
+            continue
+        p = pressure[rows_f] / 1000.0
+        counts = model._gain * np.maximum(p - model._threshold, 0.0)
+        lit = counts > 0
+        n_lit = int(np.count_nonzero(lit))
+        if n_lit:
+            # Row-major order: frame by frame, cell by cell, as the per-frame draws would be.
+            counts[lit] += model._rng.standard_normal(n_lit) * model._noise
+        np.round(counts, out=counts)
+        np.maximum(counts, 0.0, out=counts)
+        np.minimum(counts, 4095.0, out=counts)
+        res[rows_f - (first - n)] = counts.astype(np.uint16)
+    return out

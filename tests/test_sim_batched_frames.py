@@ -1,0 +1,118 @@
+"""The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models.
+
+``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
+against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
+on a short scripted grasp of the can (real skin contacts from MuJoCo) and on synthetic contacts
+that reach every branch (patches, lines, points, several touching geoms, edges, empty skins).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import pytest
+from sim_scripted import REPO, scripted_grasp
+
+from app.task_loader import load_task
+from drivers.base import FINGERS
+from drivers.sim import biotac, wts
+from drivers.sim.skin import EMPTY, SkinContacts
+
+
+def _compare(got: np.ndarray, twin: Any, batch: list[SkinContacts], dt: tuple[float, ...],
+             seen: dict[str, int]) -> None:
+    if twin is None:  # the world's settling inside its constructor, before the twins are made
+        return
+    want = np.array([twin.frame(c, *dt) for c in batch], dtype=np.uint16).reshape(got.shape)
+    assert got.dtype == np.uint16
+    np.testing.assert_array_equal(got, want)
+    seen["frames"] += len(batch)
+    seen["touched"] += sum(c.force_n.size > 0 for c in batch)
+    seen["lit"] += int(np.count_nonzero(got.any(axis=1)))
+
+
+@pytest.mark.parametrize("kind", ["wts_ft", "biotac_sp"])
+def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str, monkeypatch) -> None:
+    """Every batch the rig computes during a short grasp is also run frame by frame on twins."""
+    from drivers.sim import rig as sim_rig
+
+    seen = {"frames": 0, "touched": 0, "lit": 0}
+    twins: dict[int, Any] = {}  # id(model) → a copy holding the same state and generator
+    init = sim_rig.SimWorld.__init__
+
+    def init_and_twin(self: Any, *a: Any, **kw: Any) -> None:
+        init(self, *a, **kw)
+        twins.update({id(m): copy.deepcopy(m) for m in self._models})
+
+    monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
+    wts_batched, bt_batched = wts.frames_of, biotac.BiotacModel.frames
+
+    def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
+        got = wts_batched(models, batches)
+        for m, batch, g in zip(models, batches, got, strict=True):
+            _compare(g, twins.get(id(m)), batch, (), seen)
+        return got
+
+    def bt_frames(self: Any, batch: list[SkinContacts], dt_s: float) -> np.ndarray:
+        got = bt_batched(self, batch, dt_s)
+        _compare(got, twins.get(id(self)), batch, (dt_s,), seen)
+        return got
+
+    monkeypatch.setattr(wts, "frames_of", wts_frames_of)
+    monkeypatch.setattr(biotac.BiotacModel, "frames", bt_frames)
+    run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
+    rate = 1.0 / run.world.frame_s
+    # Every frame went through the check, and many of them were real touches.
+    assert seen["frames"] >= 3 * rate * 2.0
+    assert seen["touched"] > 50
+    assert seen["lit"] > 50
+    # And the queues hold what the batches produced: one frame per sample time, in order.
+    run.rig.advance(0.05)
+    for finger in FINGERS:
+        times = [f.device_time_s for f in run.rig.fingertips[finger].poll()]
+        assert len(times) >= int(0.05 * rate) - 1
+        assert np.allclose(np.diff(times), run.world.frame_s)
+
+
+def _contacts(rng: np.random.Generator, cfg: dict, n: int) -> SkinContacts:
+    """Random contacts on and around a WTS pad: mostly on the face, some on edges, a few geoms."""
+    centres, face_z, area = wts.pad_geometry(cfg)
+    x = area[0] + rng.uniform(-1.3, 1.3, n) * area[2]
+    y = rng.uniform(-1.3, 1.3, n) * area[3]
+    z = face_z + rng.uniform(-3e-3, 1e-3, n)
+    normal = np.column_stack([rng.normal(0, 0.3, n), rng.normal(0, 0.3, n), np.ones(n)])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    other = rng.choice([7, 9, 12], n, p=[0.6, 0.3, 0.1])
+    return SkinContacts(np.column_stack([x, y, z]), normal, rng.uniform(0.0, 4.0, n), rng.uniform(0, 0.05, n),
+                        other)
+
+
+def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
+    doc = load_task(REPO / "tasks" / "can_850g.yaml").document.model_dump(mode="json")
+    tips = doc["sim"]["fingertips"]
+    rng = np.random.default_rng(11)
+    w, b = wts.WtsModel(tips["wts_ft"], np.random.default_rng(3)), biotac.BiotacModel(
+        tips["biotac_sp"], np.random.default_rng(4))
+    w_ref, b_ref = copy.deepcopy(w), copy.deepcopy(b)
+    three = [wts.WtsModel(tips["wts_ft"], np.random.default_rng(20 + i)) for i in range(3)]
+    three_ref = copy.deepcopy(three)
+    lit = 0
+    for _ in range(60):
+        batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips["wts_ft"], int(rng.integers(1, 9)))
+                 for _ in range(int(rng.integers(1, 7)))]
+        got = w.frames(batch)
+        np.testing.assert_array_equal(got, np.array([w_ref.frame(c) for c in batch]))
+        lit += int(np.count_nonzero(got))
+        # Three fingers in one pass, each with its own generator.
+        split = [batch[: len(batch) // 2], [], batch[len(batch) // 2:]]
+        for g, m_ref, part in zip(wts.frames_of(three, split), three_ref, split, strict=True):
+            np.testing.assert_array_equal(g, np.array([m_ref.frame(c) for c in part],
+                                                      dtype=np.uint16).reshape(len(part), 32))
+        np.testing.assert_array_equal(b.frames(batch, biotac.FRAME_S),
+                                      np.array([b_ref.frame(c, biotac.FRAME_S) for c in batch]))
+    assert lit > 100
+    # Same generator state afterwards: the same number of draws was made.
+    assert w._rng.standard_normal() == w_ref._rng.standard_normal()
+    assert b._rng.standard_normal() == b_ref._rng.standard_normal()
