@@ -1,5 +1,7 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models.
 
+The skin read (``SkinReader.read``) is checked against the straightforward reference kept here.
+
 ``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
 on a short scripted grasp of the can (real skin contacts from MuJoCo) and on synthetic contacts
@@ -11,6 +13,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+import mujoco
 import numpy as np
 import pytest
 from sim_scripted import REPO, scripted_grasp
@@ -18,7 +21,38 @@ from sim_scripted import REPO, scripted_grasp
 from app.task_loader import load_task
 from drivers.base import FINGERS
 from drivers.sim import biotac, wts
-from drivers.sim.skin import EMPTY, SkinContacts
+from drivers.sim.skin import EMPTY, SkinContacts, SkinReader
+
+
+def _reference_read(reader: SkinReader, data: mujoco.MjData, with_slip: bool) -> list[SkinContacts]:
+    """The skin read as it was before it was optimised: one boolean selection per skin."""
+    ncon = data.ncon
+    if ncon == 0:
+        return [EMPTY] * reader._n
+    contact = data.contact
+    geom = contact.geom[:ncon]
+    addr = contact.efc_address[:ncon]
+    s0, s1 = reader._lut[geom[:, 0]], reader._lut[geom[:, 1]]
+    idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
+    if idx.size == 0:
+        return [EMPTY] * reader._n
+    first = s0[idx] >= 0
+    finger = np.where(first, s0[idx], s1[idx])
+    rows = addr[idx]
+    normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
+    force = np.maximum(data.efc_force[rows], 0.0)
+    vel = data.efc_vel
+    slip = np.hypot(vel[rows + 1], vel[rows + 2]) if with_slip else np.zeros(idx.size)
+    pos_w = contact.pos[idx]
+    other = np.where(first, geom[idx, 1], geom[idx, 0])
+    out = [EMPTY] * reader._n
+    for k in np.flatnonzero(np.bincount(finger, minlength=reader._n)).tolist():
+        body = reader._bodies[k]
+        rot = data.xmat[body].reshape(3, 3)
+        sel = finger == k
+        out[k] = SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel], slip[sel],
+                              other[sel])
+    return out
 
 
 def _compare(got: np.ndarray, twin: Any, batch: list[SkinContacts], dt: tuple[float, ...],
@@ -38,7 +72,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     """Every batch the rig computes during a short grasp is also run frame by frame on twins."""
     from drivers.sim import rig as sim_rig
 
-    seen = {"frames": 0, "touched": 0, "lit": 0}
+    seen = {"frames": 0, "touched": 0, "lit": 0, "reads": 0}
     twins: dict[int, Any] = {}  # id(model) → a copy holding the same state and generator
     init = sim_rig.SimWorld.__init__
 
@@ -61,6 +95,17 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         return got
 
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
+    read = SkinReader.read
+
+    def checked_read(self: SkinReader, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
+        got = read(self, data, with_slip)
+        for g, r in zip(got, _reference_read(self, data, with_slip), strict=True):
+            for field in ("pos", "normal", "force_n", "slip_m_s", "other"):
+                np.testing.assert_array_equal(getattr(g, field), getattr(r, field))
+        seen["reads"] += 1
+        return got
+
+    monkeypatch.setattr(SkinReader, "read", checked_read)
     monkeypatch.setattr(biotac.BiotacModel, "frames", bt_frames)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
     rate = 1.0 / run.world.frame_s
@@ -68,6 +113,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     assert seen["frames"] >= 3 * rate * 2.0
     assert seen["touched"] > 50
     assert seen["lit"] > 50
+    assert seen["reads"] * 3 >= seen["frames"]  # (the reads include the settling before the twins)
     # And the queues hold what the batches produced: one frame per sample time, in order.
     run.rig.advance(0.05)
     for finger in FINGERS:
