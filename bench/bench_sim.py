@@ -41,6 +41,7 @@ class _Snapshot:
     def __init__(self, world: sim_rig.SimWorld) -> None:
         self.world = world
         self.state: np.ndarray | None = None
+        self.ctrl: np.ndarray | None = None
 
     def on_start(self, *_: object) -> None:
         pass
@@ -50,6 +51,9 @@ class _Snapshot:
             m, d = self.world.model, self.world.data
             self.state = np.zeros(mujoco.mj_stateSize(m, _STATE))
             mujoco.mj_getState(m, d, self.state, _STATE)
+            # The controls too (not part of the integration state): with the trial's final
+            # controls the hand opens and drops the object, and the bare loop gets cheaper.
+            self.ctrl = d.ctrl.copy()
 
     def on_finish(self, _: object) -> None:
         pass
@@ -105,7 +109,7 @@ def main() -> int:
         return 0
     m, d = world.model, mujoco.MjData(world.model)
     mujoco.mj_setState(m, d, snapshot.state, _STATE)
-    d.ctrl[:] = world.data.ctrl
+    d.ctrl[:] = snapshot.ctrl
     n = int(round(sim_s / m.opt.timestep))
     t0 = time.perf_counter()
     for _ in range(n):

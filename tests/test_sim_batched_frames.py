@@ -81,7 +81,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
-    wts_batched, bt_batched = wts.frames_of, biotac.BiotacModel.frames
+    wts_batched, bt_batched = wts.frames_of, biotac.frames_of
 
     def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
         got = wts_batched(models, batches)
@@ -89,9 +89,10 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
-    def bt_frames(self: Any, batch: list[SkinContacts], dt_s: float) -> np.ndarray:
-        got = bt_batched(self, batch, dt_s)
-        _compare(got, twins.get(id(self)), batch, (dt_s,), seen)
+    def bt_frames_of(models: list[Any], batches: list[list[SkinContacts]], dt_s: float) -> list[np.ndarray]:
+        got = bt_batched(models, batches, dt_s)
+        for m, batch, g in zip(models, batches, got, strict=True):
+            _compare(g, twins.get(id(m)), batch, (dt_s,), seen)
         return got
 
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
@@ -106,7 +107,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         return got
 
     monkeypatch.setattr(SkinReader, "read", checked_read)
-    monkeypatch.setattr(biotac.BiotacModel, "frames", bt_frames)
+    monkeypatch.setattr(biotac, "frames_of", bt_frames_of)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
     rate = 1.0 / run.world.frame_s
     # Every frame went through the check, and many of them were real touches.
@@ -144,6 +145,8 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
     w_ref, b_ref = copy.deepcopy(w), copy.deepcopy(b)
     three = [wts.WtsModel(tips["wts_ft"], np.random.default_rng(20 + i)) for i in range(3)]
     three_ref = copy.deepcopy(three)
+    three_bt = [biotac.BiotacModel(tips["biotac_sp"], np.random.default_rng(30 + i)) for i in range(3)]
+    three_bt_ref = copy.deepcopy(three_bt)
     lit = 0
     for _ in range(60):
         batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips["wts_ft"], int(rng.integers(1, 9)))
@@ -156,9 +159,13 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
         for g, m_ref, part in zip(wts.frames_of(three, split), three_ref, split, strict=True):
             np.testing.assert_array_equal(g, np.array([m_ref.frame(c) for c in part],
                                                       dtype=np.uint16).reshape(len(part), 32))
+        for g, m_ref, part in zip(biotac.frames_of(three_bt, split, biotac.FRAME_S), three_bt_ref, split, strict=True):
+            np.testing.assert_array_equal(g, np.array([m_ref.frame(c, biotac.FRAME_S) for c in part],
+                                                      dtype=np.uint16).reshape(len(part), 54))
         np.testing.assert_array_equal(b.frames(batch, biotac.FRAME_S),
                                       np.array([b_ref.frame(c, biotac.FRAME_S) for c in batch]))
     assert lit > 100
     # Same generator state afterwards: the same number of draws was made.
     assert w._rng.standard_normal() == w_ref._rng.standard_normal()
     assert b._rng.standard_normal() == b_ref._rng.standard_normal()
+    assert b._temp == b_ref._temp and b._prev_force == b_ref._prev_force

@@ -141,8 +141,90 @@ class BiotacModel:
         return out.astype(np.uint16)
 
     def frames(self, batch: Sequence[SkinContacts], dt_s: float) -> np.ndarray:
-        """``frame`` for several consecutive frames ``dt_s`` apart: (k, 54) uint16."""
-        out = np.empty((len(batch), 54), dtype=np.uint16)
-        for i, contacts in enumerate(batch):
-            out[i] = self.frame(contacts, dt_s)
-        return out
+        """``frame`` for several consecutive frames ``dt_s`` apart: (k, 54) uint16 (see ``frames_of``)."""
+        return frames_of([self], [batch], dt_s)[0]
+
+
+def frames_of(models: Sequence[BiotacModel], batches: Sequence[Sequence[SkinContacts]],
+              dt_s: float) -> list[np.ndarray]:
+    """``models[j].frame(c, dt_s)`` on each ``c`` of ``batches[j]`` in order, for several fingers at
+    once: one (k_j, 54) uint16 array per finger, bit-identical to the per-frame calls.
+
+    Each finger's noise is one draw of (k_j, 79) from its own generator (the same numbers as
+    k_j draws of 79); the scalar signals (PDC, the PAC transient, the thermal state) are
+    advanced frame by frame in Python floats with ``frame``'s arithmetic; the array work
+    (electrodes, PAC, rounding) runs once over all frames, electrode kernels of frames with
+    the same number of contacts stacked (n, 24, m) into one ``matmul`` (the same sums as
+    ``frame``'s (24, m) @ (m,)).
+    """
+    sizes = [len(b) for b in batches]
+    total = sum(sizes)
+    if total == 0:
+        return [np.zeros((0, 54), dtype=np.uint16) for _ in sizes]
+    flat = [c for b in batches for c in b]
+    owner = [j for j, n in enumerate(sizes) for _ in range(n)]
+    noise = np.concatenate([m._rng.standard_normal((n, m._n_noise)) * m._noise_scale
+                            for m, n in zip(models, sizes, strict=True) if n])
+    out = np.empty((total, 54))
+    rest = np.stack([models[j]._rest for j in owner])
+    span = np.stack([models[j]._span for j in owner])
+    # Electrodes: the local force of every frame with contacts, grouped by contact count.
+    local = np.zeros((total, 24))
+    touched = np.zeros(total, dtype=bool)
+    by_size: dict[int, list[int]] = {}
+    for i, c in enumerate(flat):
+        if c.force_n.size:
+            by_size.setdefault(c.force_n.size, []).append(i)
+    sigma2 = np.array([models[j]._sigma2 for j in owner])
+    sat = np.array([models[j]._sat for j in owner])
+    for rows in by_size.values():
+        pos = np.stack([flat[i].pos for i in rows])  # (n, m, 3)
+        f = np.stack([flat[i].force_n for i in rows])  # (n, m)
+        dx = ELECTRODES[None, :, None, 0] - pos[:, None, :, 0]
+        dy = ELECTRODES[None, :, None, 1] - pos[:, None, :, 1]
+        dz = ELECTRODES[None, :, None, 2] - pos[:, None, :, 2]
+        # frame's ((e − p)²).sum over x, y, z = (dx² + dy²) + dz², then exp(−d²/2σ²).
+        kernel = np.exp(-(dx * dx + dy * dy + dz * dz) / sigma2[rows][:, None, None])
+        local[rows] = np.matmul(kernel, f[:, :, None])[:, :, 0]
+        touched[rows] = True
+    squeezed = rest - span * (1.0 - np.exp(-local / sat[:, None])) + noise[:, :24]
+    out[:, _ELECTRODE_SLOTS] = np.where(touched[:, None], squeezed, rest + noise[:, :24])
+
+    # The scalar signals, frame by frame (each finger's state runs through its frames in order).
+    pdc = np.empty(total)
+    pac_scale = np.empty(total)  # pac_gain · rate
+    vib_scale = np.empty(total)  # slip_gain · slip
+    pac_rest = np.empty(total)
+    tdc = np.empty(total)
+    tac = np.empty(total)
+    guard = max(dt_s, 1e-6)
+    for i, c in enumerate(flat):
+        model = models[owner[i]]
+        forces = c.force_n
+        force = float(forces.sum())
+        p_rest, gain, knee, gain_above = model._pdc
+        pdc[i] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
+        rate = (force - model._prev_force) / guard
+        model._prev_force = force
+        slip = float(np.max(c.slip_m_s[forces > 0.02], initial=0.0)) if forces.size else 0.0
+        pac_rest[i], pac_gain, slip_gain = model._pac
+        pac_scale[i] = pac_gain * rate
+        vib_scale[i] = slip_gain * slip
+        ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = model._thermal
+        touching = min(force, 1.0)
+        dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt_s
+        model._temp += dtemp
+        tdc[i] = tdc_rest + tdc_gain * (model._temp - core)
+        tac[i] = tac_rest - tac_gain * dtemp / guard
+    out[:, BIOTAC_PDC_SLOT] = pdc + noise[:, 24]
+    vibration = noise[:, 25:25 + _N_PAC] * vib_scale[:, None]
+    out[:, _PAC_SLOTS] = (pac_rest[:, None] + pac_scale[:, None] * _PAC_DECAY + vibration
+                          + noise[:, 25 + _N_PAC:25 + 2 * _N_PAC])
+    out[:, BIOTAC_TDC_SLOT] = tdc + noise[:, -2]
+    out[:, BIOTAC_TAC_SLOT] = tac + noise[:, -1]
+    np.round(out, out=out)
+    np.maximum(out, 0.0, out=out)
+    np.minimum(out, 4095.0, out=out)
+    counts = out.astype(np.uint16)
+    bounds = np.cumsum([0, *sizes]).tolist()
+    return [counts[bounds[j]:bounds[j + 1]] for j in range(len(sizes))]

@@ -190,7 +190,7 @@ class SimWorld:
         self._pending_t, self._pending = [], []
         batches = [[skins[k] for skins in pending] for k in range(len(FINGERS))]
         if self._with_slip:
-            values = [model.frames(batch, self.frame_s) for model, batch in zip(self._models, batches, strict=True)]
+            values = biotac.frames_of(self._models, batches, self.frame_s)
         else:
             values = wts.frames_of(self._models, batches)
         for finger, v in zip(FINGERS, values, strict=True):
