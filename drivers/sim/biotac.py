@@ -153,78 +153,112 @@ def frames_of(models: Sequence[BiotacModel], batches: Sequence[Sequence[SkinCont
     Each finger's noise is one draw of (k_j, 79) from its own generator (the same numbers as
     k_j draws of 79); the scalar signals (PDC, the PAC transient, the thermal state) are
     advanced frame by frame in Python floats with ``frame``'s arithmetic; the array work
-    (electrodes, PAC, rounding) runs once over all frames, electrode kernels of frames with
+    (electrodes, PAC, rounding) runs once over all frames, the electrode kernels of frames with
     the same number of contacts stacked (n, 24, m) into one ``matmul`` (the same sums as
     ``frame``'s (24, m) @ (m,)).
     """
     sizes = [len(b) for b in batches]
     total = sum(sizes)
+    consts = _Consts.of(models, sizes)
     if total == 0:
         return [np.zeros((0, 54), dtype=np.uint16) for _ in sizes]
     flat = [c for b in batches for c in b]
-    owner = [j for j, n in enumerate(sizes) for _ in range(n)]
-    noise = np.concatenate([m._rng.standard_normal((n, m._n_noise)) * m._noise_scale
-                            for m, n in zip(models, sizes, strict=True) if n])
+    noise = np.empty((total, consts.n_noise))
+    lo = 0
+    for model, n in zip(models, sizes, strict=True):
+        if n:
+            model._rng.standard_normal(out=noise[lo:lo + n])
+            lo += n
+    noise *= consts.scale
     out = np.empty((total, 54))
-    rest = np.stack([models[j]._rest for j in owner])
-    span = np.stack([models[j]._span for j in owner])
-    # Electrodes: the local force of every frame with contacts, grouped by contact count.
-    local = np.zeros((total, 24))
-    touched = np.zeros(total, dtype=bool)
+    # Electrodes: at rest plus noise, and where touched, squeezed by the local force.
+    out[:, _ELECTRODE_SLOTS] = consts.rest + noise[:, :24]
+    slip = np.zeros(total)
     by_size: dict[int, list[int]] = {}
     for i, c in enumerate(flat):
         if c.force_n.size:
             by_size.setdefault(c.force_n.size, []).append(i)
-    sigma2 = np.array([models[j]._sigma2 for j in owner])
-    sat = np.array([models[j]._sat for j in owner])
-    for rows in by_size.values():
-        pos = np.stack([flat[i].pos for i in rows])  # (n, m, 3)
-        f = np.stack([flat[i].force_n for i in rows])  # (n, m)
-        dx = ELECTRODES[None, :, None, 0] - pos[:, None, :, 0]
-        dy = ELECTRODES[None, :, None, 1] - pos[:, None, :, 1]
-        dz = ELECTRODES[None, :, None, 2] - pos[:, None, :, 2]
-        # frame's ((e − p)²).sum over x, y, z = (dx² + dy²) + dz², then exp(−d²/2σ²).
-        kernel = np.exp(-(dx * dx + dy * dy + dz * dz) / sigma2[rows][:, None, None])
-        local[rows] = np.matmul(kernel, f[:, :, None])[:, :, 0]
-        touched[rows] = True
-    squeezed = rest - span * (1.0 - np.exp(-local / sat[:, None])) + noise[:, :24]
-    out[:, _ELECTRODE_SLOTS] = np.where(touched[:, None], squeezed, rest + noise[:, :24])
-
+    for group in by_size.values():
+        one = len(group) == 1
+        # All frames in one group (the usual case): slices instead of fancy indexing.
+        rows: Any = slice(None) if len(group) == total else group
+        pos = flat[group[0]].pos[None] if one else np.array([flat[i].pos for i in group])  # (n, m, 3)
+        f = flat[group[0]].force_n[None] if one else np.array([flat[i].force_n for i in group])  # (n, m)
+        # frame's ((e − p)²).sum over x, y, z, then exp(−d²/2σ²) and the product with the forces.
+        d2 = ((ELECTRODES[None, :, None, :] - pos[:, None, :, :]) ** 2).sum(axis=3)
+        kernel = np.exp(-d2 / consts.sigma2[rows][:, None, None])
+        local = np.matmul(kernel, f[:, :, None])[:, :, 0]
+        squeezed = (consts.rest[rows] - consts.span[rows] * (1.0 - np.exp(-local / consts.sat[rows][:, None]))
+                    + noise[rows, :24])
+        if isinstance(rows, slice):
+            out[:, _ELECTRODE_SLOTS] = squeezed
+        else:
+            out[np.ix_(group, _ELECTRODE_SLOTS)] = squeezed
+        sl = flat[group[0]].slip_m_s[None] if one else np.array([flat[i].slip_m_s for i in group])
+        # max over the contacts pressing harder than 0.02 N (initial 0; slip speeds are >= 0).
+        slip[rows] = np.where(f > 0.02, sl, 0.0).max(axis=1)
     # The scalar signals, frame by frame (each finger's state runs through its frames in order).
-    pdc = np.empty(total)
-    pac_scale = np.empty(total)  # pac_gain · rate
-    vib_scale = np.empty(total)  # slip_gain · slip
-    pac_rest = np.empty(total)
-    tdc = np.empty(total)
-    tac = np.empty(total)
+    scal = np.empty((5, total))  # PDC, pac_gain · rate, slip_gain · slip, TDC, TAC (before noise)
     guard = max(dt_s, 1e-6)
-    for i, c in enumerate(flat):
-        model = models[owner[i]]
-        forces = c.force_n
-        force = float(forces.sum())
+    slips = slip.tolist()
+    i = 0
+    for model, n in zip(models, sizes, strict=True):
         p_rest, gain, knee, gain_above = model._pdc
-        pdc[i] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
-        rate = (force - model._prev_force) / guard
-        model._prev_force = force
-        slip = float(np.max(c.slip_m_s[forces > 0.02], initial=0.0)) if forces.size else 0.0
-        pac_rest[i], pac_gain, slip_gain = model._pac
-        pac_scale[i] = pac_gain * rate
-        vib_scale[i] = slip_gain * slip
+        _, pac_gain, slip_gain = model._pac
         ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = model._thermal
-        touching = min(force, 1.0)
-        dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt_s
-        model._temp += dtemp
-        tdc[i] = tdc_rest + tdc_gain * (model._temp - core)
-        tac[i] = tac_rest - tac_gain * dtemp / guard
-    out[:, BIOTAC_PDC_SLOT] = pdc + noise[:, 24]
-    vibration = noise[:, 25:25 + _N_PAC] * vib_scale[:, None]
-    out[:, _PAC_SLOTS] = (pac_rest[:, None] + pac_scale[:, None] * _PAC_DECAY + vibration
-                          + noise[:, 25 + _N_PAC:25 + 2 * _N_PAC])
-    out[:, BIOTAC_TDC_SLOT] = tdc + noise[:, -2]
-    out[:, BIOTAC_TAC_SLOT] = tac + noise[:, -1]
+        for _ in range(n):
+            force = float(flat[i].force_n.sum())
+            scal[0, i] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
+            scal[1, i] = pac_gain * ((force - model._prev_force) / guard)
+            model._prev_force = force
+            scal[2, i] = slip_gain * slips[i]
+            touching = min(force, 1.0)
+            dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt_s
+            model._temp += dtemp
+            scal[3, i] = tdc_rest + tdc_gain * (model._temp - core)
+            scal[4, i] = tac_rest - tac_gain * dtemp / guard
+            i += 1
+    out[:, BIOTAC_PDC_SLOT] = scal[0] + noise[:, 24]
+    out[:, _PAC_SLOTS] = (consts.pac_rest + scal[1][:, None] * _PAC_DECAY
+                          + noise[:, 25:25 + _N_PAC] * scal[2][:, None] + noise[:, 25 + _N_PAC:25 + 2 * _N_PAC])
+    out[:, BIOTAC_TDC_SLOT] = scal[3] + noise[:, -2]
+    out[:, BIOTAC_TAC_SLOT] = scal[4] + noise[:, -1]
     np.round(out, out=out)
     np.maximum(out, 0.0, out=out)
     np.minimum(out, 4095.0, out=out)
     counts = out.astype(np.uint16)
-    bounds = np.cumsum([0, *sizes]).tolist()
-    return [counts[bounds[j]:bounds[j + 1]] for j in range(len(sizes))]
+    if len(sizes) == 1:
+        return [counts]
+    return [counts[a:b] for a, b in zip(consts.bounds[:-1], consts.bounds[1:], strict=True)]
+
+
+class _Consts:
+    """Per-frame-row constants of a group of models for one batch shape, kept between calls."""
+
+    _cache: dict[tuple[int, ...], tuple[Sequence[BiotacModel], _Consts]] = {}
+
+    def __init__(self, models: Sequence[BiotacModel], sizes: list[int]) -> None:
+        owner = [j for j, n in enumerate(sizes) for _ in range(n)]
+        self.rest = np.array([models[j]._rest for j in owner]).reshape(len(owner), 24)
+        self.span = np.array([models[j]._span for j in owner]).reshape(len(owner), 24)
+        self.sigma2 = np.array([models[j]._sigma2 for j in owner])
+        self.sat = np.array([models[j]._sat for j in owner])
+        self.pac_rest = np.array([models[j]._pac[0] for j in owner])[:, None]
+        scales = {m._noise_scale.tobytes() for m in models}
+        if len(scales) != 1:
+            raise ValueError("biotac.frames_of: the models' noise layouts differ")
+        self.scale = models[0]._noise_scale
+        self.n_noise = models[0]._n_noise
+        self.bounds = np.cumsum([0, *sizes]).tolist()
+
+    @classmethod
+    def of(cls, models: Sequence[BiotacModel], sizes: list[int]) -> _Consts:
+        key = (*map(id, models), -1, *sizes)
+        hit = cls._cache.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], models, strict=True)):
+            return hit[1]
+        if len(cls._cache) > 64:
+            cls._cache.clear()
+        consts = cls(models, sizes)
+        cls._cache[key] = (list(models), consts)
+        return consts
