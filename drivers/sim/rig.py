@@ -14,6 +14,7 @@ spawned from the task seed, so the same seed gives the same run.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -96,6 +97,8 @@ class SimWorld:
         self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
         self._next_frame = -SETTLE_S + self.frame_s
         self._with_slip = kind == FingertipKind.BIOTAC_SP
+        # The arm's joints as slices when they are contiguous (cheaper to write at every step).
+        self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._pending: list[list[SkinContacts]] = []
         self._pending_t: list[float] = []
         self._next_pulse = -SETTLE_S
@@ -128,8 +131,8 @@ class SimWorld:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
         q0, _ = self.arm.state_at(t)
         q1, _ = self.arm.state_at(t + span)
-        self.data.qpos[self.h.arm_qpos] = q0
-        self.data.qvel[self.h.arm_dof] = (q1 - q0) / span
+        self.data.qpos[self._arm_qpos] = q0
+        self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
         d, h = self.data, self.h
@@ -170,7 +173,7 @@ class SimWorld:
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
-        n = int(np.floor((t - self.data.time) / self.dt + 0.5))
+        n = math.floor((t - self.data.time) / self.dt + 0.5)
         if n > 0:
             self._write_arm(self.data.time, n * self.dt)
             mujoco.mj_step(self.model, self.data, nstep=n)
@@ -228,6 +231,14 @@ class SimWorld:
         t = self.h.table_geom
         return bool(np.any((np.isin(geom[:, 0], obj) & (geom[:, 1] == t))
                            | (np.isin(geom[:, 1], obj) & (geom[:, 0] == t))))
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as the equivalent slice if it is a run of consecutive integers."""
+    idx = np.asarray(index, dtype=int)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 class SimImu(Imu):

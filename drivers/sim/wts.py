@@ -72,6 +72,8 @@ class WtsModel:
         self._cell_x = self._cells[:, 0].copy()
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2
+        self._pad_key = (self._cells.tobytes(), self._sigma2, self._face_z, self._cos_max, self._centre_x,
+                         self._face_half.tobytes())
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides)."""
@@ -169,10 +171,8 @@ class WtsModel:
         return loads
 
     def _same_pad(self, other: WtsModel) -> bool:
-        return other is self or (np.array_equal(other._cells, self._cells) and other._sigma2 == self._sigma2
-                                 and other._face_z == self._face_z and other._cos_max == self._cos_max
-                                 and other._centre_x == self._centre_x
-                                 and np.array_equal(other._face_half, self._face_half))
+        """Whether ``other`` has this pad's geometry (``frames_of`` computes pressures once for both)."""
+        return other is self or other._pad_key == self._pad_key
 
 
 def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContacts]]) -> list[np.ndarray]:

@@ -69,7 +69,9 @@ class ContactDetector:
         else:
             for k, batch in enumerate(batches):
                 if batch:
-                    self._update_finger(k, np.stack([f.values for f in batch]))
+                    # The WTS-FT needs only the newest frame: no need to stack the others.
+                    rows = batch[-1:] if self._slots is None else batch
+                    self._update_finger(k, np.stack([f.values for f in rows]))
         return self.contact.copy()
 
     def _update_rows(self, raw: np.ndarray) -> None:
@@ -91,7 +93,7 @@ class ContactDetector:
     def _update_finger(self, k: int, raw: np.ndarray) -> None:
         """Several (or one) new samples for finger k (raw: (m, 54 or 32))."""
         if self._slots is None:
-            counts = raw[-1].astype(np.float64)
+            counts = raw[-1].astype(np.float64)  # the newest frame only (no filter state)
         else:
             raw = raw[:, self._slots].astype(np.float64)
             if not self._started[k]:
