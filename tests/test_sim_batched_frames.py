@@ -1,6 +1,7 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models.
 
-The skin read (``SkinReader.read``) is checked against the straightforward reference kept here.
+The skin contacts the rig collects per frame (``SkinLog``) are checked against the straightforward
+per-frame read kept here as the reference.
 
 ``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
@@ -21,7 +22,7 @@ from sim_scripted import REPO, scripted_grasp
 from app.task_loader import load_task
 from drivers.base import FINGERS
 from drivers.sim import biotac, wts
-from drivers.sim.skin import EMPTY, SkinContacts, SkinReader
+from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
 
 
 def _reference_read(reader: SkinReader, data: mujoco.MjData, with_slip: bool) -> list[SkinContacts]:
@@ -81,11 +82,17 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
-    wts_batched, bt_batched = wts.frames_of, biotac.frames_of
+    wts_batched, wts_from, bt_batched = wts.frames_of, wts.frames_from, biotac.frames_of
 
     def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
         got = wts_batched(models, batches)
         for m, batch, g in zip(models, batches, got, strict=True):
+            _compare(g, twins.get(id(m)), batch, (), seen)
+        return got
+
+    def wts_frames_from(models: list[Any], contacts: FlatContacts) -> list[np.ndarray]:
+        got = wts_from(models, contacts)
+        for m, batch, g in zip(models, contacts.batches(), got, strict=True):
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
@@ -96,18 +103,33 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         return got
 
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
-    read = SkinReader.read
+    monkeypatch.setattr(wts, "frames_from", wts_frames_from)
+    monkeypatch.setattr(biotac, "frames_of", bt_frames_of)
+    capture, take = SkinLog.capture, SkinLog.take
+    expected: list[list[SkinContacts]] = []
 
-    def checked_read(self: SkinReader, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
-        got = read(self, data, with_slip)
-        for g, r in zip(got, _reference_read(self, data, with_slip), strict=True):
+    def checked_capture(self: SkinLog, data: mujoco.MjData, with_slip: bool = False) -> None:
+        expected.append(_reference_read(self._r, data, with_slip))
+        for g, r in zip(self._r.read(data, with_slip), expected[-1], strict=True):  # the one-off read too
             for field in ("pos", "normal", "force_n", "slip_m_s", "other"):
                 np.testing.assert_array_equal(getattr(g, field), getattr(r, field))
-        seen["reads"] += 1
+        capture(self, data, with_slip)
+
+    def checked_take(self: SkinLog) -> FlatContacts:
+        got = take(self)
+        per_skin = got.batches()
+        assert got.n_frames == len(expected)
+        for frame, want in enumerate(expected):
+            for skin, r in enumerate(want):
+                g = per_skin[skin][frame]
+                for field in ("pos", "normal", "force_n", "slip_m_s", "other"):
+                    np.testing.assert_array_equal(getattr(g, field), getattr(r, field))
+        seen["reads"] += len(expected)
+        expected.clear()
         return got
 
-    monkeypatch.setattr(SkinReader, "read", checked_read)
-    monkeypatch.setattr(biotac, "frames_of", bt_frames_of)
+    monkeypatch.setattr(SkinLog, "capture", checked_capture)
+    monkeypatch.setattr(SkinLog, "take", checked_take)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
     rate = 1.0 / run.world.frame_s
     # Every frame went through the check, and many of them were real touches.

@@ -37,7 +37,7 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinContacts, SkinReader
+from drivers.sim.skin import FrameQueue, SkinLog, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -68,6 +68,7 @@ class SimWorld:
         self.model, self.h, self.spec = build_world(document, kind, object_xy_yaw, extra_bodies)
         self.data = mujoco.MjData(self.model)
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
+        self._log = SkinLog(self._skins)
         self.dt = float(self.model.opt.timestep)
         robot = document["robot"]
         arm = robot["arm"]
@@ -99,7 +100,6 @@ class SimWorld:
         self._with_slip = kind == FingertipKind.BIOTAC_SP
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
-        self._pending: list[list[SkinContacts]] = []
         self._pending_t: list[float] = []
         self._next_pulse = -SETTLE_S
         self._closed = False
@@ -181,21 +181,21 @@ class SimWorld:
 
     def _read_skins(self) -> None:
         """Keep the skins' contacts at this frame time; the frames are computed at the end of
-        ``advance`` (nobody can poll before), all frames of a finger in one batch."""
+        ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
         self._pending_t.append(self._next_frame)
-        self._pending.append(self._skins.read(self.data, with_slip=self._with_slip))
+        self._log.capture(self.data, with_slip=self._with_slip)
 
     def _emit_frames(self) -> None:
         """Turn the contacts kept since the last call into frames and queue them."""
-        if not self._pending:
+        if not self._pending_t:
             return
-        times, pending = self._pending_t, self._pending
-        self._pending_t, self._pending = [], []
-        batches = [[skins[k] for skins in pending] for k in range(len(FINGERS))]
+        times = self._pending_t
+        self._pending_t = []
+        contacts = self._log.take()
         if self._with_slip:
-            values = biotac.frames_of(self._models, batches, self.frame_s)
+            values = biotac.frames_of(self._models, contacts.batches(), self.frame_s)
         else:
-            values = wts.frames_of(self._models, batches)
+            values = wts.frames_from(self._models, contacts)
         for finger, v in zip(FINGERS, values, strict=True):
             self.fingertips[finger].push_many(v, times)
 

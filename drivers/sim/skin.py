@@ -124,6 +124,125 @@ def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[
     return SkinReader(model, skin_geoms, skin_bodies).read(data, with_slip)
 
 
+@dataclass(frozen=True, slots=True)
+class FlatContacts:
+    """The skin contacts of ``n_frames`` consecutive frames, as flat arrays sorted by skin, then
+    frame (MuJoCo's order within a frame): ``row`` = skin · n_frames + frame. Positions (m)
+    and outward normals in each skin body's frame at its frame's physics state."""
+
+    n_frames: int
+    n_skins: int
+    row: np.ndarray
+    pos: np.ndarray
+    normal: np.ndarray
+    force_n: np.ndarray
+    slip_m_s: np.ndarray
+    other: np.ndarray
+
+    def batches(self) -> list[list[SkinContacts]]:
+        """Per skin, one ``SkinContacts`` per frame (views of the flat arrays)."""
+        out = [[EMPTY] * self.n_frames for _ in range(self.n_skins)]
+        if self.row.size == 0:
+            return out
+        counts = np.bincount(self.row, minlength=self.n_frames * self.n_skins).tolist()
+        lo = 0
+        for r, n in enumerate(counts):
+            if n:
+                hi = lo + n
+                out[r // self.n_frames][r % self.n_frames] = SkinContacts(
+                    self.pos[lo:hi], self.normal[lo:hi], self.force_n[lo:hi], self.slip_m_s[lo:hi], self.other[lo:hi])
+                lo = hi
+        return out
+
+
+class SkinLog:
+    """Collects the skins' contacts frame by frame and hands them over all at once.
+
+    ``capture`` runs at every fingertip frame (at its physics step) and only copies out the
+    skin contacts' raw data; ``take`` turns all frames since the last call into skin-frame
+    contacts in one vectorised pass. The values equal ``SkinReader.read`` at each frame:
+    the same element-wise arithmetic, and each contact's rotation into its skin frame as a
+    stacked (1, 3) @ (3, 3) product (``tests/test_sim_batched_frames.py`` checks both).
+    """
+
+    def __init__(self, reader: SkinReader) -> None:
+        self._r = reader
+        self._bodies = np.asarray(reader._bodies, dtype=int)
+        self._clear()
+
+    def _clear(self) -> None:
+        self._frames = 0
+        self._which: list[int] = []
+        self._parts: list[tuple[np.ndarray, ...]] = []
+
+    def capture(self, data: mujoco.MjData, with_slip: bool = False) -> None:
+        """Keep this physics state's skin contacts as the next frame's."""
+        frame = self._frames
+        self._frames += 1
+        ncon = data.ncon
+        if ncon == 0:
+            return
+        contact = data.contact
+        geom = contact.geom[:ncon]
+        addr = contact.efc_address[:ncon]
+        skin = self._r._lut[geom]
+        idx = np.flatnonzero((skin[:, 0] + skin[:, 1] > -2) & (addr >= 0))
+        if idx.size == 0:
+            return
+        rows = addr[idx]
+        if self._r._elliptic:
+            force = data.efc_force[rows]
+            if with_slip:
+                vel = data.efc_vel
+                slip = np.hypot(vel[rows + 1], vel[rows + 2])
+            else:
+                slip = np.zeros(idx.size)
+        else:
+            force = np.empty(idx.size)
+            wrench = np.zeros(6)
+            for k, i in enumerate(idx):
+                mujoco.mj_contactForce(self._r._model, data, int(i), wrench)
+                force[k] = max(wrench[0], 0.0)
+            slip = np.zeros(idx.size)
+        self._which.append(frame)
+        self._parts.append((skin[idx], geom[idx], contact.pos[idx], contact.frame[idx, :3], force, slip,
+                            data.xpos[self._bodies], data.xmat[self._bodies]))
+
+    def take(self) -> FlatContacts:
+        """Everything captured since the last call (then starts over)."""
+        n_frames, n_skins = self._frames, self._r._n
+        which, parts = self._which, self._parts
+        self._clear()
+        if not parts:
+            z = np.zeros(0)
+            return FlatContacts(n_frames, n_skins, np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)),
+                                z, z, np.zeros(0, dtype=int))
+        counts = [len(p[2]) for p in parts]
+        if len(parts) == 1:
+            skin, geom, pos_w, frame_w, force, slip, xpos, xmat = parts[0]
+            cap = np.zeros(counts[0], dtype=np.int64)
+        else:
+            skin, geom, pos_w, frame_w, force, slip = (np.concatenate([p[j] for p in parts]) for j in range(6))
+            xpos, xmat = np.stack([p[6] for p in parts]), np.stack([p[7] for p in parts])
+            cap = np.repeat(np.arange(len(parts)), counts)
+        xpos = xpos.reshape(-1, n_skins, 3)
+        xmat = xmat.reshape(-1, n_skins, 3, 3)
+        first = skin[:, 0] >= 0
+        finger = np.where(first, skin[:, 0], skin[:, 1])
+        row = finger * n_frames + np.asarray(which)[cap]
+        if row.size > 1 and (row[1:] < row[:-1]).any():
+            order = np.argsort(row, kind="stable")
+            row, first, finger, cap = row[order], first[order], finger[order], cap[order]
+            geom, pos_w, frame_w, force, slip = geom[order], pos_w[order], frame_w[order], force[order], slip[order]
+        # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
+        normal_w = frame_w * np.where(first, 1.0, -1.0)[:, None]
+        rot = xmat[cap, finger]  # (n, 3, 3)
+        pos = np.matmul((pos_w - xpos[cap, finger])[:, None, :], rot)[:, 0, :]
+        normal = np.matmul(normal_w[:, None, :], rot)[:, 0, :]
+        other = np.where(first, geom[:, 1], geom[:, 0])
+        return FlatContacts(n_frames, n_skins, row, pos, normal, np.maximum(force, 0.0), slip, other)
+
+
 class FrameQueue(Fingertip):
     """A simulated fingertip: frames are pushed by the world as sim time passes and
     reach the host ``latency_s`` after they were sampled (the transport and

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from drivers.base import WTS_COLS, WTS_ROWS
-from drivers.sim.skin import SkinContacts
+from drivers.sim.skin import FlatContacts, SkinContacts
 
 FRAME_S = 1.0 / 400.0
 _LINE_SAMPLES = 12
@@ -189,13 +189,11 @@ def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContact
     head = models[0]
     if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
         return [frames_of([m], [b])[0] for m, b in zip(models, batches, strict=True)]
-    ncell = len(head._cells)
     flat = [c for batch in batches for c in batch]
     sizes_k = [len(b) for b in batches]
-    k = len(flat)
     live = [i for i, c in enumerate(flat) if c.force_n.size]
     if not live:
-        return [np.zeros((n, ncell), dtype=np.uint16) for n in sizes_k]
+        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for n in sizes_k]
     if len(live) == 1:
         c = flat[live[0]]
         pos, nz, force, other = c.pos, c.normal[:, 2], c.force_n, c.other
@@ -204,6 +202,29 @@ def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContact
         nz = np.concatenate([flat[i].normal[:, 2] for i in live])
         force = np.concatenate([flat[i].force_n for i in live])
         other = np.concatenate([flat[i].other for i in live])
+    row = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])
+    return _frames_flat(models, sizes_k, row, pos, nz, force, other)
+
+
+def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.ndarray]:
+    """``frames_of`` for the frames a ``SkinLog`` collected (skin j is ``models[j]``'s pad)."""
+    head = models[0]
+    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
+        return frames_of(models, contacts.batches())
+    n = contacts.n_frames
+    if contacts.row.size == 0:
+        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for _ in models]
+    return _frames_flat(models, [n] * len(models), contacts.row, contacts.pos, contacts.normal[:, 2],
+                        contacts.force_n, contacts.other)
+
+
+def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray, pos: np.ndarray,
+                 nz: np.ndarray, force: np.ndarray, other: np.ndarray) -> list[np.ndarray]:
+    """The work of ``frames_of`` on flat contacts: ``row`` (ascending) numbers each contact's
+    frame across all models' frames (model j's frames follow model j − 1's)."""
+    head = models[0]
+    ncell = len(head._cells)
+    k = sum(sizes_k)
     # face_mask, element-wise over everything.
     mask = ((np.abs(pos[:, 0] - head._centre_x) <= head._face_half[0] + 0.5e-3)
             & (np.abs(pos[:, 1]) <= head._face_half[1] + 0.5e-3))
@@ -214,7 +235,7 @@ def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContact
     pressure = np.zeros((k, ncell))
     by_size: dict[int, tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]] = {}
     # Face contacts per frame (the masked contacts stay grouped by frame, in order).
-    frame_of = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])[mask]
+    frame_of = row[mask]
     pts, fm, om = pos[mask, :2], force[mask], other[mask]
     counts = np.bincount(frame_of, minlength=k)
     felt = np.flatnonzero(counts)
