@@ -73,7 +73,7 @@ class WtsModel:
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2
         self._pad_key = (self._cells.tobytes(), self._sigma2, self._face_z, self._cos_max, self._centre_x,
-                         self._face_half.tobytes())
+                         self._face_half.tobytes(), self._gain, self._threshold, self._noise)
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides)."""
@@ -171,7 +171,8 @@ class WtsModel:
         return loads
 
     def _same_pad(self, other: WtsModel) -> bool:
-        """Whether ``other`` has this pad's geometry (``frames_of`` computes pressures once for both)."""
+        """Whether ``other`` has this pad's geometry and signal constants (``frames_of`` then
+        computes both in one pass)."""
         return other is self or other._pad_key == self._pad_key
 
 
@@ -285,26 +286,27 @@ def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray
         spread = np.matmul(kernel, f[:, :, None])[:, :, 0]
         spread /= head._norm
         pressure[rows[0] if len(rows) == 1 else np.concatenate(rows)] += spread
-    out: list[np.ndarray] = []
-    first = 0
-    felt_arr = felt
-    for model, n in zip(models, sizes_k, strict=True):
-        res = np.zeros((n, ncell), dtype=np.uint16)
-        out.append(res)
-        lo, hi = np.searchsorted(felt_arr, [first, first + n]).tolist()
-        rows_f = felt_arr[lo:hi]
-        first += n
-        if rows_f.size == 0:
-            continue
-        p = pressure[rows_f] / 1000.0
-        counts = model._gain * np.maximum(p - model._threshold, 0.0)
-        lit = counts > 0
-        n_lit = int(np.count_nonzero(lit))
-        if n_lit:
-            # Row-major order: frame by frame, cell by cell, as the per-frame draws would be.
-            counts[lit] += model._rng.standard_normal(n_lit) * model._noise
-        np.round(counts, out=counts)
-        np.maximum(counts, 0.0, out=counts)
-        np.minimum(counts, 4095.0, out=counts)
-        res[rows_f - (first - n)] = counts.astype(np.uint16)
-    return out
+    # Threshold, noise and 12-bit rounding of every frame with face contacts, all fingers at once
+    # (they share the signal constants, see _same_pad); each finger's noise comes from its own
+    # generator, in row-major order over its frames: frame by frame, cell by cell, as ``frame``
+    # would draw it.
+    p = pressure[felt] / 1000.0
+    counts = head._gain * np.maximum(p - head._threshold, 0.0)
+    lit = counts > 0
+    lit_rows = np.count_nonzero(lit, axis=1)
+    starts = np.cumsum([0, *sizes_k])
+    cut = np.searchsorted(felt, starts)
+    cum = np.concatenate([[0], np.cumsum(lit_rows)])
+    n_lit = (cum[cut[1:]] - cum[cut[:-1]]).tolist()
+    draws = [m._rng.standard_normal(n) for m, n in zip(models, n_lit, strict=True) if n]
+    if draws:
+        counts[lit] += (draws[0] if len(draws) == 1 else np.concatenate(draws)) * head._noise
+    np.round(counts, out=counts)
+    np.maximum(counts, 0.0, out=counts)
+    np.minimum(counts, 4095.0, out=counts)
+    res = np.zeros((k, ncell), dtype=np.uint16)
+    res[felt] = counts.astype(np.uint16)
+    if len(sizes_k) == 1:
+        return [res]
+    bounds = starts.tolist()
+    return [res[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
