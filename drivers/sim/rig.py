@@ -101,6 +101,7 @@ class SimWorld:
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._pending_t: list[float] = []
+        self._luts: tuple[np.ndarray, np.ndarray] | None = None
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -210,16 +211,25 @@ class SimWorld:
     def object_pos(self) -> np.ndarray:
         return self.data.xpos[self.h.object_body].copy()
 
+    def _geom_luts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
+        if self._luts is None:
+            hand = np.zeros(self.model.ngeom, dtype=bool)
+            hand[[g for gs in self.h.finger_geoms.values() for g in gs]
+                 + [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")]] = True
+            obj = np.zeros(self.model.ngeom, dtype=bool)
+            obj[list(self.h.object_geoms)] = True
+            self._luts = hand, obj
+        return self._luts
+
     def hand_touches_object(self) -> bool:
         d = self.data
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand = np.array([g for gs in self.h.finger_geoms.values() for g in gs]
-                        + [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")])
-        obj = np.array(self.h.object_geoms)
-        a, b = np.isin(geom[:, 0], hand), np.isin(geom[:, 1], hand)
-        oa, ob = np.isin(geom[:, 0], obj), np.isin(geom[:, 1], obj)
+        hand, obj = self._geom_luts()
+        a, b = hand[geom[:, 0]], hand[geom[:, 1]]
+        oa, ob = obj[geom[:, 0]], obj[geom[:, 1]]
         return bool(np.any((a & ob) | (b & oa)))
 
     def object_on_table(self) -> bool:
@@ -227,10 +237,9 @@ class SimWorld:
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        obj = np.array(self.h.object_geoms)
+        _, obj = self._geom_luts()
         t = self.h.table_geom
-        return bool(np.any((np.isin(geom[:, 0], obj) & (geom[:, 1] == t))
-                           | (np.isin(geom[:, 1], obj) & (geom[:, 0] == t))))
+        return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

@@ -22,6 +22,8 @@ import numpy as np
 from drivers.base import FINGER_OF_JOINT
 
 _FINGER = np.asarray(FINGER_OF_JOINT)
+_MASKS = [k == _FINGER for k in range(3)]
+"""Each finger's joints (built once: the controller runs at every tick)."""
 
 
 def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,7 +52,7 @@ class GraspCommand:
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
         holding = ~np.isnan(self.hold)
-        finger_holding = np.array([holding[k == _FINGER].all() for k in range(3)])
+        finger_holding = np.array([holding[m].all() for m in _MASKS])
         return bool(np.all(finger_holding | self.min_detector))
 
 
@@ -69,7 +71,8 @@ def control_step(
     closing, hit = min_detector_step(previous.targets, kp, s_min)
     closing = np.minimum(closing, s_max)
     targets = np.where(in_contact, hold, closing)
-    finger_hit = np.array([bool((hit & ~in_contact)[k == _FINGER].all()) for k in range(3)])
+    free_hit = hit & ~in_contact
+    finger_hit = np.array([bool(free_hit[m].all()) for m in _MASKS])
     # A finger that has touched again is no longer at its limit.
     finger_contact = np.asarray(contact, dtype=bool)
     min_detector = np.where(finger_contact, False, previous.min_detector | finger_hit)
