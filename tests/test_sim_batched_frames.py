@@ -1,7 +1,7 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models.
 
-The skin contacts the rig collects per frame (``SkinLog``) are checked against the straightforward
-per-frame read kept here as the reference.
+The skin contacts the rig reads per frame (``SkinReader.read`` for the BioTac, ``SkinLog`` for the
+WTS-FT) are checked against the straightforward per-frame read kept here as the reference.
 
 ``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
@@ -110,9 +110,6 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
 
     def checked_capture(self: SkinLog, data: mujoco.MjData, with_slip: bool = False) -> None:
         expected.append(_reference_read(self._r, data, with_slip))
-        for g, r in zip(self._r.read(data, with_slip), expected[-1], strict=True):  # the one-off read too
-            for field in ("pos", "normal", "force_n", "slip_m_s", "other"):
-                np.testing.assert_array_equal(getattr(g, field), getattr(r, field))
         capture(self, data, with_slip)
 
     def checked_take(self: SkinLog) -> FlatContacts:
@@ -128,6 +125,21 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         expected.clear()
         return got
 
+    read = SkinReader.read
+
+    def checked_read(self: SkinReader, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
+        got = read(self, data, with_slip)
+        log = SkinLog(self)  # and a batch of one through the collecting path, with slip speeds
+        capture(log, data, with_slip)
+        logged = [b[0] for b in take(log).batches()]
+        for g, lg, r in zip(got, logged, _reference_read(self, data, with_slip), strict=True):
+            for field in ("pos", "normal", "force_n", "slip_m_s", "other"):
+                np.testing.assert_array_equal(getattr(g, field), getattr(r, field))
+                np.testing.assert_array_equal(getattr(lg, field), getattr(r, field))
+        seen["reads"] += 1
+        return got
+
+    monkeypatch.setattr(SkinReader, "read", checked_read)
     monkeypatch.setattr(SkinLog, "capture", checked_capture)
     monkeypatch.setattr(SkinLog, "take", checked_take)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)

@@ -171,13 +171,14 @@ def frames_of(models: Sequence[BiotacModel], batches: Sequence[Sequence[SkinCont
             lo += n
     noise *= consts.scale
     out = np.empty((total, 54))
-    # Electrodes: at rest plus noise, and where touched, squeezed by the local force.
-    out[:, _ELECTRODE_SLOTS] = consts.rest + noise[:, :24]
     slip = np.zeros(total)
     by_size: dict[int, list[int]] = {}
     for i, c in enumerate(flat):
         if c.force_n.size:
             by_size.setdefault(c.force_n.size, []).append(i)
+    # Electrodes: at rest plus noise, and where touched, squeezed by the local force.
+    if not (len(by_size) == 1 and len(next(iter(by_size.values()))) == total):
+        out[:, _ELECTRODE_SLOTS] = consts.rest + noise[:, :24]
     for group in by_size.values():
         one = len(group) == 1
         # All frames in one group (the usual case): slices instead of fancy indexing.
@@ -186,9 +187,9 @@ def frames_of(models: Sequence[BiotacModel], batches: Sequence[Sequence[SkinCont
         f = flat[group[0]].force_n[None] if one else np.array([flat[i].force_n for i in group])  # (n, m)
         # frame's ((e − p)²).sum over x, y, z, then exp(−d²/2σ²) and the product with the forces.
         d2 = ((ELECTRODES[None, :, None, :] - pos[:, None, :, :]) ** 2).sum(axis=3)
-        kernel = np.exp(-d2 / consts.sigma2[rows][:, None, None])
+        kernel = np.exp(-d2 / consts.sigma2[rows])
         local = np.matmul(kernel, f[:, :, None])[:, :, 0]
-        squeezed = (consts.rest[rows] - consts.span[rows] * (1.0 - np.exp(-local / consts.sat[rows][:, None]))
+        squeezed = (consts.rest[rows] - consts.span[rows] * (1.0 - np.exp(-local / consts.sat[rows]))
                     + noise[rows, :24])
         if isinstance(rows, slice):
             out[:, _ELECTRODE_SLOTS] = squeezed
@@ -241,8 +242,8 @@ class _Consts:
         owner = [j for j, n in enumerate(sizes) for _ in range(n)]
         self.rest = np.array([models[j]._rest for j in owner]).reshape(len(owner), 24)
         self.span = np.array([models[j]._span for j in owner]).reshape(len(owner), 24)
-        self.sigma2 = np.array([models[j]._sigma2 for j in owner])
-        self.sat = np.array([models[j]._sat for j in owner])
+        self.sigma2 = np.array([models[j]._sigma2 for j in owner])[:, None, None]
+        self.sat = np.array([models[j]._sat for j in owner])[:, None]
         self.pac_rest = np.array([models[j]._pac[0] for j in owner])[:, None]
         scales = {m._noise_scale.tobytes() for m in models}
         if len(scales) != 1:

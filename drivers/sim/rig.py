@@ -37,7 +37,7 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinLog, SkinReader
+from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -101,6 +101,7 @@ class SimWorld:
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._pending_t: list[float] = []
+        self._pending: list[list[SkinContacts]] = []
         self._luts: tuple[np.ndarray, np.ndarray] | None = None
         self._next_pulse = -SETTLE_S
         self._closed = False
@@ -184,7 +185,12 @@ class SimWorld:
         """Keep the skins' contacts at this frame time; the frames are computed at the end of
         ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
         self._pending_t.append(self._next_frame)
-        self._log.capture(self.data, with_slip=self._with_slip)
+        if self._with_slip:
+            # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
+            # costs less than collecting and taking a batch of one.
+            self._pending.append(self._skins.read(self.data, with_slip=True))
+        else:
+            self._log.capture(self.data)
 
     def _emit_frames(self) -> None:
         """Turn the contacts kept since the last call into frames and queue them."""
@@ -192,11 +198,12 @@ class SimWorld:
             return
         times = self._pending_t
         self._pending_t = []
-        contacts = self._log.take()
         if self._with_slip:
-            values = biotac.frames_of(self._models, contacts.batches(), self.frame_s)
+            pending, self._pending = self._pending, []
+            values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],
+                                      self.frame_s)
         else:
-            values = wts.frames_from(self._models, contacts)
+            values = wts.frames_from(self._models, self._log.take())
         for finger, v in zip(FINGERS, values, strict=True):
             self.fingertips[finger].push_many(v, times)
 
