@@ -8,10 +8,17 @@ Runs the whole task through graspapp's runner (tree, rig, sensors) on the
 - simulated seconds per wall second of the trial (goal ≥ 20× real time);
 - the trial's wall time per simulated second against a bare ``mj_step``
   loop on the same model, stepped from the state the trial had when the
-  shake began (object in hand, same contacts) for as many simulated
-  seconds (goal ≤ 2×); how much of the trial was spent inside MuJoCo, and
-  the rig's own cost (``advance``: physics, sensor models, drivers) against
-  the MuJoCo time inside it — the part of the overhead this backend owns.
+  shake began (object in hand, same contacts, and the controls it had then)
+  for as many simulated seconds (goal ≤ 2×); how much of the trial was
+  spent inside MuJoCo, and the rig's own cost (``advance``: physics, sensor
+  models, drivers) against the MuJoCo time inside it — the part of the
+  overhead this backend owns.
+
+Until the speed branch the bare loop ran with the trial's *final* controls
+(hand open after the release), so the object fell out and each step cost
+about half of a step with the object held (≈ 22 against ≈ 48 µs): the old
+trial/bare ratios (5.1× BioTac, 11× WTS) were measured against that cheaper
+baseline.
 """
 
 from __future__ import annotations

@@ -5,8 +5,12 @@ the object at the grasp region with a seeded offset, and returns a ``Rig``
 whose ``advance(dt)`` steps physics by ``dt`` of simulated time. While time
 passes the fingertips' frames are produced at their device rates (BioTac SP
 ≈ 81.5 frames/s with 27 PAC samples each, WTS-FT 400 frames/s) and queued
-for ``poll()``; the hand's Maestro ramps update every 10 ms; the arm's
-planned motion is written into the kinematic chain at every event. All
+for ``poll()``: each frame's skin contacts are read at the physics step its
+time rounds to, and the frames of all three fingers are computed together at
+the end of ``advance`` (nobody can poll in between; the batched models give
+the same values as frame by frame, see tests/test_sim_batched_frames.py).
+The hand's Maestro ramps update every 10 ms; the arm's planned motion is
+written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
 spawned from the task seed, so the same seed gives the same run.
 """
