@@ -225,9 +225,9 @@ class SimWorld:
     def _geom_luts(self) -> tuple[np.ndarray, np.ndarray]:
         """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
         if self._luts is None:
+            palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
             hand = np.zeros(self.model.ngeom, dtype=bool)
-            hand[[g for gs in self.h.finger_geoms.values() for g in gs]
-                 + [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")]] = True
+            hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
             obj = np.zeros(self.model.ngeom, dtype=bool)
             obj[list(self.h.object_geoms)] = True
             self._luts = hand, obj
