@@ -8,10 +8,17 @@ Runs the whole task through graspapp's runner (tree, rig, sensors) on the
 - simulated seconds per wall second of the trial (goal ≥ 20× real time);
 - the trial's wall time per simulated second against a bare ``mj_step``
   loop on the same model, stepped from the state the trial had when the
-  shake began (object in hand, same contacts) for as many simulated
-  seconds (goal ≤ 2×); how much of the trial was spent inside MuJoCo, and
-  the rig's own cost (``advance``: physics, sensor models, drivers) against
-  the MuJoCo time inside it — the part of the overhead this backend owns.
+  shake began (object in hand, same contacts, and the controls it had then)
+  for as many simulated seconds (goal ≤ 2×); how much of the trial was
+  spent inside MuJoCo, and the rig's own cost (``advance``: physics, sensor
+  models, drivers) against the MuJoCo time inside it — the part of the
+  overhead this backend owns.
+
+Until the speed branch the bare loop ran with the trial's *final* controls
+(hand open after the release), so the object fell out and each step cost
+about half of a step with the object held (≈ 22 against ≈ 48 µs): the old
+trial/bare ratios (5.1× BioTac, 11× WTS) were measured against that cheaper
+baseline.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ class _Snapshot:
     def __init__(self, world: sim_rig.SimWorld) -> None:
         self.world = world
         self.state: np.ndarray | None = None
+        self.ctrl: np.ndarray | None = None
 
     def on_start(self, *_: object) -> None:
         pass
@@ -50,6 +58,9 @@ class _Snapshot:
             m, d = self.world.model, self.world.data
             self.state = np.zeros(mujoco.mj_stateSize(m, _STATE))
             mujoco.mj_getState(m, d, self.state, _STATE)
+            # The controls too (not part of the integration state): with the trial's final
+            # controls the hand opens and drops the object, and the bare loop gets cheaper.
+            self.ctrl = d.ctrl.copy()
 
     def on_finish(self, _: object) -> None:
         pass
@@ -105,7 +116,7 @@ def main() -> int:
         return 0
     m, d = world.model, mujoco.MjData(world.model)
     mujoco.mj_setState(m, d, snapshot.state, _STATE)
-    d.ctrl[:] = world.data.ctrl
+    d.ctrl[:] = snapshot.ctrl
     n = int(round(sim_s / m.opt.timestep))
     t0 = time.perf_counter()
     for _ in range(n):

@@ -5,8 +5,12 @@ the object at the grasp region with a seeded offset, and returns a ``Rig``
 whose ``advance(dt)`` steps physics by ``dt`` of simulated time. While time
 passes the fingertips' frames are produced at their device rates (BioTac SP
 ≈ 81.5 frames/s with 27 PAC samples each, WTS-FT 400 frames/s) and queued
-for ``poll()``; the hand's Maestro ramps update every 10 ms; the arm's
-planned motion is written into the kinematic chain at every event. All
+for ``poll()``: each frame's skin contacts are read at the physics step its
+time rounds to, and the frames of all three fingers are computed together at
+the end of ``advance`` (nobody can poll in between; the batched models give
+the same values as frame by frame, see tests/test_sim_batched_frames.py).
+The hand's Maestro ramps update every 10 ms; the arm's planned motion is
+written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
 spawned from the task seed, so the same seed gives the same run.
 """
@@ -14,6 +18,7 @@ spawned from the task seed, so the same seed gives the same run.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -36,7 +41,7 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinReader
+from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -67,6 +72,7 @@ class SimWorld:
         self.model, self.h, self.spec = build_world(document, kind, object_xy_yaw, extra_bodies)
         self.data = mujoco.MjData(self.model)
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
+        self._log = SkinLog(self._skins)
         self.dt = float(self.model.opt.timestep)
         robot = document["robot"]
         arm = robot["arm"]
@@ -95,6 +101,12 @@ class SimWorld:
             self.frame_s = wts.FRAME_S
         self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
         self._next_frame = -SETTLE_S + self.frame_s
+        self._with_slip = kind == FingertipKind.BIOTAC_SP
+        # The arm's joints as slices when they are contiguous (cheaper to write at every step).
+        self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
+        self._pending_t: list[float] = []
+        self._pending: list[list[SkinContacts]] = []
+        self._luts: tuple[np.ndarray, np.ndarray] | None = None
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -125,8 +137,8 @@ class SimWorld:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
         q0, _ = self.arm.state_at(t)
         q1, _ = self.arm.state_at(t + span)
-        self.data.qpos[self.h.arm_qpos] = q0
-        self.data.qvel[self.h.arm_dof] = (q1 - q0) / span
+        self.data.qpos[self._arm_qpos] = q0
+        self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
         d, h = self.data, self.h
@@ -152,9 +164,10 @@ class SimWorld:
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
-            self._emit_frames()
+            self._read_skins()
             self._next_frame += self.frame_s
         self._step_until(end)
+        self._emit_frames()
         self._observe_hand()
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
@@ -166,21 +179,37 @@ class SimWorld:
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
-        n = int(np.floor((t - self.data.time) / self.dt + 0.5))
+        n = math.floor((t - self.data.time) / self.dt + 0.5)
         if n > 0:
             self._write_arm(self.data.time, n * self.dt)
             mujoco.mj_step(self.model, self.data, nstep=n)
         self.time_s = max(self.time_s, t)
 
+    def _read_skins(self) -> None:
+        """Keep the skins' contacts at this frame time; the frames are computed at the end of
+        ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
+        self._pending_t.append(self._next_frame)
+        if self._with_slip:
+            # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
+            # costs less than collecting and taking a batch of one.
+            self._pending.append(self._skins.read(self.data, with_slip=True))
+        else:
+            self._log.capture(self.data)
+
     def _emit_frames(self) -> None:
-        t = self._next_frame
-        skins = self._skins.read(self.data, with_slip=self.kind == FingertipKind.BIOTAC_SP)
-        for finger, model, contacts in zip(FINGERS, self._models, skins, strict=True):
-            if self.kind == FingertipKind.BIOTAC_SP:
-                values = model.frame(contacts, self.frame_s)
-            else:
-                values = model.frame(contacts)
-            self.fingertips[finger].push(values, t)
+        """Turn the contacts kept since the last call into frames and queue them."""
+        if not self._pending_t:
+            return
+        times = self._pending_t
+        self._pending_t = []
+        if self._with_slip:
+            pending, self._pending = self._pending, []
+            values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],
+                                      self.frame_s)
+        else:
+            values = wts.frames_from(self._models, self._log.take())
+        for finger, v in zip(FINGERS, values, strict=True):
+            self.fingertips[finger].push_many(v, times)
 
     def close(self) -> None:
         self._closed = True
@@ -193,16 +222,25 @@ class SimWorld:
     def object_pos(self) -> np.ndarray:
         return self.data.xpos[self.h.object_body].copy()
 
+    def _geom_luts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
+        if self._luts is None:
+            palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
+            hand = np.zeros(self.model.ngeom, dtype=bool)
+            hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
+            obj = np.zeros(self.model.ngeom, dtype=bool)
+            obj[list(self.h.object_geoms)] = True
+            self._luts = hand, obj
+        return self._luts
+
     def hand_touches_object(self) -> bool:
         d = self.data
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand = np.array([g for gs in self.h.finger_geoms.values() for g in gs]
-                        + [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")])
-        obj = np.array(self.h.object_geoms)
-        a, b = np.isin(geom[:, 0], hand), np.isin(geom[:, 1], hand)
-        oa, ob = np.isin(geom[:, 0], obj), np.isin(geom[:, 1], obj)
+        hand, obj = self._geom_luts()
+        a, b = hand[geom[:, 0]], hand[geom[:, 1]]
+        oa, ob = obj[geom[:, 0]], obj[geom[:, 1]]
         return bool(np.any((a & ob) | (b & oa)))
 
     def object_on_table(self) -> bool:
@@ -210,10 +248,17 @@ class SimWorld:
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        obj = np.array(self.h.object_geoms)
+        _, obj = self._geom_luts()
         t = self.h.table_geom
-        return bool(np.any((np.isin(geom[:, 0], obj) & (geom[:, 1] == t))
-                           | (np.isin(geom[:, 1], obj) & (geom[:, 0] == t))))
+        return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as the equivalent slice if it is a run of consecutive integers."""
+    idx = np.asarray(index, dtype=int)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 class SimImu(Imu):

@@ -22,13 +22,13 @@ below, plus seeded noise, clipped to 12 bits.
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from drivers.base import WTS_COLS, WTS_ROWS
-from drivers.sim.skin import SkinContacts
+from drivers.sim.skin import FlatContacts, SkinContacts
 
 FRAME_S = 1.0 / 400.0
 _LINE_SAMPLES = 12
@@ -69,6 +69,11 @@ class WtsModel:
         self._gain = float(cfg["cell_counts_per_kpa"])
         self._threshold = float(cfg["cell_threshold_kpa"])
         self._noise = float(cfg["cell_noise_counts"])
+        self._cell_x = self._cells[:, 0].copy()
+        self._cell_y = self._cells[:, 1].copy()
+        self._norm = np.pi * self._sigma2
+        self._pad_key = (self._cells.tobytes(), self._sigma2, self._face_z, self._cos_max, self._centre_x,
+                         self._face_half.tobytes(), self._gain, self._threshold, self._noise)
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides)."""
@@ -136,3 +141,172 @@ class WtsModel:
         np.maximum(counts, 0.0, out=counts)
         np.minimum(counts, 4095.0, out=counts)
         return counts.astype(np.uint16)
+
+    def frames(self, batch: Sequence[SkinContacts]) -> np.ndarray:
+        """``frame`` for several consecutive frames at once: (k, 32) uint16 (see ``frames_of``)."""
+        return frames_of([self], [batch])[0]
+
+    def _group_loads(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray,
+                     pressure: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``_pressures``' grouping: patches go straight into ``pressure`` (one frame's row, Pa);
+        returns the point loads in the same order ``_pressures`` builds them."""
+        loads: list[tuple[np.ndarray, np.ndarray]] = []
+        groups = other.tolist()
+        single = len(groups) == 1 or min(groups) == max(groups)
+        for g in set(groups):
+            gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
+            count = len(gf)
+            if count >= 3:
+                (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
+                area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
+                r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
+                c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
+                if r0 < r1 and c0 < c1:
+                    pressure.reshape(WTS_ROWS, WTS_COLS)[r0:r1, c0:c1] += gf.sum() / area
+            elif count == 2:
+                a, b = gp
+                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
+            else:
+                loads.append((gp, gf))
+        return loads
+
+    def _same_pad(self, other: WtsModel) -> bool:
+        """Whether ``other`` has this pad's geometry and signal constants (``frames_of`` then
+        computes both in one pass)."""
+        return other is self or other._pad_key == self._pad_key
+
+
+def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContacts]]) -> list[np.ndarray]:
+    """``models[j].frame`` on each of ``batches[j]`` in order, for several fingers at once: one
+    (k_j, 32) uint16 array per finger, bit-identical to the per-frame calls (same arithmetic per
+    frame, each finger's noise drawn from its own generator in frame order, as many draws).
+
+    What costs here is numpy's per-call overhead on tiny arrays, so the element-wise work (face
+    mask, the Gaussian kernel, thresholds, noise, rounding) runs once over all frames of all
+    fingers; per frame stay only the grouping of contacts (``_group_loads``). The kernels of
+    frames with the same number of point loads are stacked (n, 32, m) and multiplied in one
+    ``matmul``, which gives the same sums as ``frame``'s (32, m) @ (m,) product.
+    """
+    head = models[0]
+    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
+        return [frames_of([m], [b])[0] for m, b in zip(models, batches, strict=True)]
+    flat = [c for batch in batches for c in batch]
+    sizes_k = [len(b) for b in batches]
+    live = [i for i, c in enumerate(flat) if c.force_n.size]
+    if not live:
+        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for n in sizes_k]
+    if len(live) == 1:
+        c = flat[live[0]]
+        pos, nz, force, other = c.pos, c.normal[:, 2], c.force_n, c.other
+    else:
+        pos = np.concatenate([flat[i].pos for i in live])
+        nz = np.concatenate([flat[i].normal[:, 2] for i in live])
+        force = np.concatenate([flat[i].force_n for i in live])
+        other = np.concatenate([flat[i].other for i in live])
+    row = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])
+    return _frames_flat(models, sizes_k, row, pos, nz, force, other)
+
+
+def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.ndarray]:
+    """``frames_of`` for the frames a ``SkinLog`` collected (skin j is ``models[j]``'s pad)."""
+    head = models[0]
+    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
+        return frames_of(models, contacts.batches())
+    n = contacts.n_frames
+    if contacts.row.size == 0:
+        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for _ in models]
+    return _frames_flat(models, [n] * len(models), contacts.row, contacts.pos, contacts.normal[:, 2],
+                        contacts.force_n, contacts.other)
+
+
+def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray, pos: np.ndarray,
+                 nz: np.ndarray, force: np.ndarray, other: np.ndarray) -> list[np.ndarray]:
+    """The work of ``frames_of`` on flat contacts: ``row`` (ascending) numbers each contact's
+    frame across all models' frames (model j's frames follow model j − 1's)."""
+    head = models[0]
+    ncell = len(head._cells)
+    k = sum(sizes_k)
+    # face_mask, element-wise over everything.
+    mask = ((np.abs(pos[:, 0] - head._centre_x) <= head._face_half[0] + 0.5e-3)
+            & (np.abs(pos[:, 1]) <= head._face_half[1] + 0.5e-3))
+    mask &= nz >= head._cos_max
+    mask &= pos[:, 2] >= head._face_z - 2e-3
+    if not mask.any():
+        return [np.zeros((n, ncell), dtype=np.uint16) for n in sizes_k]
+    pressure = np.zeros((k, ncell))
+    by_size: dict[int, tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]] = {}
+    # Face contacts per frame (the masked contacts stay grouped by frame, in order).
+    frame_of = row[mask]
+    pts, fm, om = pos[mask, :2], force[mask], other[mask]
+    counts = np.bincount(frame_of, minlength=k)
+    felt = np.flatnonzero(counts)
+    starts = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    s0 = starts[felt]
+    n_felt = counts[felt]
+    # The usual cases, for all frames at once: one touching geom with two face contacts (a line,
+    # sampled like _group_loads does) or a single contact (a point load).
+    two = n_felt == 2
+    if two.any():
+        a_i = s0[two]
+        same = om[a_i] == om[a_i + 1]
+        a_i = a_i[same]
+        if a_i.size:
+            a, b = pts[a_i], pts[a_i + 1]
+            line = a[:, None, :] + _LINE_S[None, :, :] * (b - a)[:, None, :]
+            each = (fm[a_i] + fm[a_i + 1]) / _LINE_SAMPLES
+            by_size[_LINE_SAMPLES] = ([felt[two][same]], [line], [np.repeat(each[:, None], _LINE_SAMPLES, axis=1)])
+        two[np.flatnonzero(two)[~same]] = False  # two geoms: the general path below
+    one = n_felt == 1
+    if one.any():
+        by_size.setdefault(1, ([], [], []))
+        rows, wheres, forces = by_size[1]
+        rows.append(felt[one])
+        wheres.append(pts[s0[one]][:, None, :])
+        forces.append(fm[s0[one]][:, None])
+    # Everything else (patches, several geoms, several points) frame by frame, as _pressures does.
+    for i, lo, n in zip(felt[~(one | two)].tolist(), s0[~(one | two)].tolist(), n_felt[~(one | two)].tolist(),
+                        strict=True):
+        loads = head._group_loads(pts[lo:lo + n], fm[lo:lo + n], om[lo:lo + n], pressure[i])
+        if loads:
+            where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
+            fl = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
+            rows, wheres, forces = by_size.setdefault(len(fl), ([], [], []))
+            rows.append(np.array([i]))
+            wheres.append(where[None])
+            forces.append(fl[None])
+    cx, cy = head._cell_x[None, :, None], head._cell_y[None, :, None]
+    for rows, wheres, forces in by_size.values():
+        w = wheres[0] if len(wheres) == 1 else np.concatenate(wheres)  # (n, m, 2)
+        dx = cx - w[:, None, :, 0]
+        dy = cy - w[:, None, :, 1]
+        # _pressures' arithmetic: ((cell − load)²).sum over x, y = dx² + dy², then exp(−d²/2σ²).
+        kernel = np.exp(-(dx * dx + dy * dy) / head._sigma2)  # (n, 32, m), C-contiguous blocks
+        f = forces[0] if len(forces) == 1 else np.concatenate(forces)
+        spread = np.matmul(kernel, f[:, :, None])[:, :, 0]
+        spread /= head._norm
+        pressure[rows[0] if len(rows) == 1 else np.concatenate(rows)] += spread
+    # Threshold, noise and 12-bit rounding of every frame with face contacts, all fingers at once
+    # (they share the signal constants, see _same_pad); each finger's noise comes from its own
+    # generator, in row-major order over its frames: frame by frame, cell by cell, as ``frame``
+    # would draw it.
+    p = pressure[felt] / 1000.0
+    counts = head._gain * np.maximum(p - head._threshold, 0.0)
+    lit = counts > 0
+    lit_rows = np.count_nonzero(lit, axis=1)
+    starts = np.cumsum([0, *sizes_k])
+    cut = np.searchsorted(felt, starts)
+    cum = np.concatenate([[0], np.cumsum(lit_rows)])
+    n_lit = (cum[cut[1:]] - cum[cut[:-1]]).tolist()
+    draws = [m._rng.standard_normal(n) for m, n in zip(models, n_lit, strict=True) if n]
+    if draws:
+        counts[lit] += (draws[0] if len(draws) == 1 else np.concatenate(draws)) * head._noise
+    np.round(counts, out=counts)
+    np.maximum(counts, 0.0, out=counts)
+    np.minimum(counts, 4095.0, out=counts)
+    res = np.zeros((k, ncell), dtype=np.uint16)
+    res[felt] = counts.astype(np.uint16)
+    if len(sizes_k) == 1:
+        return [res]
+    bounds = starts.tolist()
+    return [res[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
