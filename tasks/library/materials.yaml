@@ -6,14 +6,14 @@ materials:
   friction:
     silicone:                      # BioTac SP skin (silicone elastomer)
       polypropylene:  {mu: 1.0, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5 (Engineering ToolBox, rubber on dry solids)"}
-      glazed_ceramic: {mu: 1.2, source: "calibrated; silicone rubber on glass 1.0-1.5"}
+      glazed_ceramic: {mu: 1.0, source: "calibrated; silicone rubber on glass 1.0-1.5"}
       foil_plastic:   {mu: 1.5, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5"}
       pet_plastic:    {mu: 1.0, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5"}
       wood:           {mu: 0.9, source: "calibrated; rubber on wood 0.6-0.95 (Engineering ToolBox)"}
     rubber:                        # WTS-FT cover (hard rubber-like elastomer)
       polypropylene:  {mu: 0.5, source: "calibrated; hard rubber on plastics 0.4-0.8"}
       glazed_ceramic: {mu: 0.65, source: "calibrated; hard rubber on glass 0.5-0.9"}
-      foil_plastic:   {mu: 0.6, source: "calibrated; hard rubber on plastics 0.4-0.8"}
+      foil_plastic:   {mu: 0.45, source: "calibrated; hard rubber on plastics 0.4-0.8"}
       pet_plastic:    {mu: 0.5, source: "calibrated; hard rubber on plastics 0.4-0.8"}
       wood:           {mu: 0.6, source: "calibrated; rubber on wood 0.6-0.95 (Engineering ToolBox)"}
     hand_plastic:                  # AR10 printed/moulded links and palm

@@ -23,7 +23,7 @@ sim:
   hand:
     proximal_range_rad: 1.6             # joint angle at Maestro 4200 (0 at 7950)
     distal_range_rad: 1.6
-    servo_stiffness_nm_per_rad: 2000    # lead-screw servo: stiff, not backdrivable
+    servo_stiffness_nm_per_rad: 65      # the finger's structural stiffness behind the lead screw
     servo_damping_nms_per_rad: 9
     torque_limit_nm: [0.35, 0.22]       # [proximal, distal] stall torque of the linear servos
     holding_torque_nm: [1.0, 0.66]      # what the self-locking lead screws hold before giving way
@@ -43,7 +43,7 @@ sim:
       patch_radius_mm: 4                # torsional friction length
       electrode_rest_counts: [2300, 3200]
       electrode_floor_counts: 300
-      electrode_saturation_n: 2.5       # local force that takes an electrode 63 % of the way to the floor
+      electrode_saturation_n: 0.8       # local force that takes an electrode 63 % of the way to the floor
       electrode_spread_mm: 2.5          # how far an electrode feels a contact (Gaussian σ)
       electrode_noise_counts: 4
       pdc_rest_counts: 2000
@@ -69,13 +69,13 @@ sim:
       host_latency_s: 0.04              # serial → forwarding board → Ethernet → grasp node
       mass_g: 28
       size_mm: [38, 22, 12]             # length along the finger, width, thickness
-      skin_stiffness_n_per_mm: 4.0      # thin rubber cover on a rigid pad
-      skin_travel_mm: 0.8
+      skin_stiffness_n_per_mm: 20       # thin rubber cover on a rigid pad
+      skin_travel_mm: 0.4
       skin_damping_ns_per_m: 4.0
       patch_radius_mm: 3
       cell_pitch_mm: 3.4
       cell_threshold_kpa: 1.5           # below this a cell reads 0
-      cell_counts_per_kpa: 500
+      cell_counts_per_kpa: 215
       cell_spread_mm: 2.5               # pressure spread of one contact point (Gaussian σ)
       face_angle_deg: 35                # contacts whose normal is further off the face normal give nothing
       cell_noise_counts: 6
