@@ -1,34 +1,42 @@
 """Check the simulated world against the study's published results (docs/calibration.md).
 
-    python bench/calibrate_sim.py [touch] [perturb] [--masses 300,500,850] [--seeds 1]
+    python bench/calibrate_sim.py [touch] [perturb] [--masses 300,500,850] [--seeds 1] [--workers 2] [--set KEY=VALUE]
 
 - ``touch``: the product's touch protocol (``graspapp experiment touch``: the
   sponge of ``app/experiments/sponge.py`` pushed onto one fingertip, the
   task's own contact detector watching the frames) at ``TOUCH_SPEEDS_MM_S``;
   prints the sponge's deformation when contact registers (study: BioTac SP
   5 mm, WTS-FT 30 mm).
-- ``perturb``: full task runs through graspapp's runner for the can and the
-  tea cup at the given masses, both fingertips; prints each outcome (study:
-  heaviest held — can 850 g BioTac / 300 g WTS, tea cup 500 g / 400 g).
+- ``perturb``: the perturbation test's trial (grasp, lift, the study's
+  shake; graspapp's runner with ``end_after_phase="shake"``) for the can
+  and the tea cup at the given masses and seeds, both fingertips; prints
+  per mass how many seeds held and each run's max slip (study: heaviest
+  held — can 850 g BioTac / 300 g WTS, tea cup 500 g / 400 g).
 
-Nothing here changes a parameter: it measures. Physical parameters live in
-tasks/library/sim.yaml and materials.yaml.
+Nothing here changes a parameter file: it measures. ``--set`` tries a value
+for one run (a task override such as ``sim.hand.servo_stiffness_nm_per_rad=65``
+or ``materials.friction.rubber.foil_plastic.mu=0.45``); the physical
+parameters live in tasks/library/sim.yaml and materials.yaml.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.experiments.touch import TouchConfig, run_touch  # noqa: E402
 from app.experiments.touch import summarise as touch_summary  # noqa: E402
-from app.runner import run_task  # noqa: E402
+from app.runner import RunOptions, run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
+from app.yaml_marks import TaskFileError  # noqa: E402
 from drivers.base import FingertipKind  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -47,11 +55,20 @@ def touch(seeds: list[int]) -> None:
               f"({row['detected']}/{row['pushes']} detected; study {row['published_mm']:g} mm)")
 
 
-def perturb(task: str, kind: FingertipKind, mass_g: float, seed: int) -> tuple[str, float | None]:
+def perturb(task: str, kind: FingertipKind, mass_g: float, seed: int,
+            overrides: dict[str, Any]) -> tuple[str, float | None]:
+    """One perturbation trial: (outcome, max slip mm)."""
     loaded = load_task(REPO / "tasks" / f"{task}.yaml",
-                       {"task.fingertip": kind.value, "task.mass_g": mass_g, "task.seed": seed})
-    result = run_task(loaded)
+                       {"task.fingertip": kind.value, "task.mass_g": mass_g, "task.seed": seed, **overrides})
+    result = run_task(loaded, options=RunOptions(end_after_phase="shake"))
     return result.outcome.value, result.max_slip_mm
+
+
+def _override(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"--set wants KEY=VALUE, got {text!r}")
+    return key, yaml.safe_load(value)
 
 
 def main() -> int:
@@ -60,6 +77,9 @@ def main() -> int:
     parser.add_argument("--masses", default="300,400,500,850")
     parser.add_argument("--seeds", default="1")
     parser.add_argument("--tasks", default="can_850g,tea_cup")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes for the perturb trials")
+    parser.add_argument("--set", type=_override, action="append", default=[], metavar="KEY=VALUE",
+                        help="a task override for every trial (repeatable)")
     args = parser.parse_args()
     if not set(args.what) <= {"touch", "perturb"}:
         parser.error(f"unknown check(s) {args.what}; choose touch and/or perturb")
@@ -68,16 +88,26 @@ def main() -> int:
         touch(seeds)
     if "perturb" in args.what:
         masses = [float(m) for m in args.masses.split(",")]
-        print("perturbation (outcome, max slip mm) per mass")
+        overrides = dict(args.set)
+        try:  # bad overrides are reported here, with the task loader's message, not from inside a worker
+            for task in args.tasks.split(","):
+                load_task(REPO / "tasks" / f"{task}.yaml", overrides)
+        except TaskFileError as exc:
+            print(f"calibrate_sim.py: {exc}", file=sys.stderr)
+            return 2
+        keys = [(t, k, m, s) for t in args.tasks.split(",") for k in FingertipKind for m in masses for s in seeds]
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            runs = pool.map(perturb, *zip(*keys, strict=True), [overrides] * len(keys))
+            outcomes = dict(zip(keys, runs, strict=True))
+        print(f"perturbation trials (held of {len(seeds)} seeds; max slip mm per seed, - when none)")
         for task in args.tasks.split(","):
             for kind in FingertipKind:
                 cells = []
                 for mass in masses:
-                    outs = [perturb(task, kind, mass, s) for s in seeds]
+                    outs = [outcomes[(task, kind, mass, s)] for s in seeds]
                     held = sum(o == "held" for o, _ in outs)
-                    slips = [s for _, s in outs if s is not None]
-                    worst = f"{max(slips):.0f}" if slips else "-"
-                    cells.append(f"{mass:.0f} g: {held}/{len(outs)} held (slip ≤ {worst})")
+                    slips = "/".join("-" if s is None else f"{s:.0f}" for _, s in outs)
+                    cells.append(f"{mass:.0f} g: {held}/{len(outs)} ({slips})")
                 print(f"  {task:9s} {kind.value:10s} " + "; ".join(cells))
     return 0
 
