@@ -79,6 +79,9 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
 
     def init_and_twin(self: Any, *a: Any, **kw: Any) -> None:
         init(self, *a, **kw)
+        # The BioTac's general path (SkinReader, then frames_of); the rig's direct path is checked
+        # against it in tests/test_sim_biotac_direct.py.
+        self._direct = None
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)

@@ -40,6 +40,7 @@ from drivers.errors import DriverError
 from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
+from drivers.sim.biotac_direct import BiotacDirect
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
 from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
 from drivers.sim.world import build_world
@@ -106,6 +107,11 @@ class SimWorld:
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._pending_t: list[float] = []
         self._pending: list[list[SkinContacts]] = []
+        self._pending_values: list[np.ndarray] = []
+        # The BioTac's frames straight from MuJoCo's arrays (elliptic cones: the slip speeds come from
+        # the friction rows); otherwise through SkinReader and the general batch.
+        self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
+                        if self._with_slip and self._skins._elliptic else None)
         self._luts: tuple[np.ndarray, np.ndarray] | None = None
         self._next_pulse = -SETTLE_S
         self._closed = False
@@ -189,7 +195,11 @@ class SimWorld:
         """Keep the skins' contacts at this frame time; the frames are computed at the end of
         ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
         self._pending_t.append(self._next_frame)
-        if self._with_slip:
+        if self._direct is not None:
+            # At most one frame per control tick: computed right away, in one pass from MuJoCo's arrays
+            # (each finger's model only ever sees its own frames in order, so the values are the same).
+            self._pending_values.append(self._direct.frames(self.data))
+        elif self._with_slip:
             # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
             # costs less than collecting and taking a batch of one.
             self._pending.append(self._skins.read(self.data, with_slip=True))
@@ -202,6 +212,13 @@ class SimWorld:
             return
         times = self._pending_t
         self._pending_t = []
+        if self._direct is not None:
+            pending_values, self._pending_values = self._pending_values, []
+            for finger, tip in self.fingertips.items():
+                k = FINGERS.index(finger)
+                for v, t in zip(pending_values, times, strict=True):
+                    tip.push(v[k], t)
+            return
         if self._with_slip:
             pending, self._pending = self._pending, []
             values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],
