@@ -57,9 +57,10 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
-        if t.shape != (6,) or not np.all(np.isfinite(t)):
+        if t.shape != (6,) or not np.isfinite(t).all():
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        self._targets = np.clip(np.round(t), self._lo, self._hi)
+        # np.clip's own definition, min(max(x, lo), hi), without its wrapper's cost (called every tick).
+        self._targets = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
@@ -74,7 +75,7 @@ class SimHand(Hand):
     def positions(self) -> np.ndarray:
         units = self.angle_to_units(self._joint_angles)
         raw = (units - self._intercept) / self._slope
-        raw = np.clip(np.round(raw + self._rng.normal(0.0, self._noise, 6)), 0, 1023)
+        raw = np.minimum(np.maximum(np.round(raw + self._rng.normal(0.0, self._noise, 6)), 0.0), 1023.0)
         return self._intercept + self._slope * raw
 
     def set_speed(self, speed: int, acceleration: int) -> None:

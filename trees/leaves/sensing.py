@@ -57,10 +57,13 @@ class SenseFingertips(py_trees.behaviour.Behaviour):
                     f"fingertip {finger} ({tip.kind.value}) stream is stale: {seen} "
                     f"(limit {self.stale_after_s:g} s) - check its cable/port"
                 )
-        before = self.state.contact
+        before = self.state.contact.tolist()
         contact = self.detector.update(self.state.frames)
-        for k in (contact != before).nonzero()[0]:
-            self.state.contact_events.append(ContactEvent(now, FINGERS[k], bool(contact[k])))
+        now_c = contact.tolist()
+        if now_c != before:
+            for k, (made, was) in enumerate(zip(now_c, before, strict=True)):
+                if made != was:
+                    self.state.contact_events.append(ContactEvent(now, FINGERS[k], made))
         self.state.contact = contact
         self.state.activation = self.detector.activation
         return Status.RUNNING

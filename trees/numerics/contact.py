@@ -22,4 +22,5 @@ def contact_from_activation(activation: np.ndarray, zeta: float, psi: int) -> np
     ``activation`` is (..., n_sensors); the result drops the last axis, so a
     (3, n) array gives the 3-vector C and an (m, 3, n) batch gives (m, 3).
     """
-    return np.count_nonzero(activated(activation, zeta), axis=-1) >= psi
+    # A sum of the booleans counts them (np.count_nonzero with an axis costs several times more).
+    return activated(activation, zeta).sum(axis=-1) >= psi

@@ -21,9 +21,10 @@ import numpy as np
 
 from drivers.base import FINGER_OF_JOINT
 
-_FINGER = np.asarray(FINGER_OF_JOINT)
-_MASKS = [k == _FINGER for k in range(3)]
-"""Each finger's joints (built once: the controller runs at every tick)."""
+_JOINTS = tuple(enumerate(FINGER_OF_JOINT))
+"""(joint, its finger) for the six joints. The controller runs at every tick on six numbers: in
+plain Python floats it costs a fraction of the numpy calls (the same IEEE arithmetic)."""
+_NAN = float("nan")
 
 
 def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,9 +52,12 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        holding = ~np.isnan(self.hold)
-        finger_holding = np.array([holding[m].all() for m in _MASKS])
-        return bool(np.all(finger_holding | self.min_detector))
+        hold = self.hold.tolist()
+        finger_holding = [True, True, True]
+        for i, k in _JOINTS:
+            if hold[i] != hold[i]:  # NaN: this joint holds nothing
+                finger_holding[k] = False
+        return all(h or bool(m) for h, m in zip(finger_holding, self.min_detector.tolist(), strict=True))
 
 
 def control_step(
@@ -64,19 +68,42 @@ def control_step(
     s_min: np.ndarray,
     s_max: np.ndarray,
 ) -> GraspCommand:
-    """One step of the per-joint rule for all six joints (see module docstring)."""
-    in_contact = np.asarray(contact, dtype=bool)[_FINGER]
-    was_holding = ~np.isnan(previous.hold)
-    hold = np.where(in_contact, np.where(was_holding, previous.hold, np.clip(actual, s_min, s_max)), np.nan)
-    closing, hit = min_detector_step(previous.targets, kp, s_min)
-    closing = np.minimum(closing, s_max)
-    targets = np.where(in_contact, hold, closing)
-    free_hit = hit & ~in_contact
-    finger_hit = np.array([bool(free_hit[m].all()) for m in _MASKS])
+    """One step of the per-joint rule for all six joints (see module docstring).
+
+    The same values as the element-wise numpy form (tests/test_controller.py keeps it as the
+    reference): hold = clip(actual) when contact begins, closing = min(max(targets − Kp → s_min), s_max).
+    """
+    c = np.asarray(contact, dtype=bool).tolist()
+    a = np.asarray(actual, dtype=np.float64).tolist()
+    kp_, lo_, hi_ = (np.asarray(v, dtype=np.float64).tolist() for v in (kp, s_min, s_max))
+    prev_targets, prev_hold = previous.targets.tolist(), previous.hold.tolist()
+    targets, hold = [0.0] * 6, [_NAN] * 6
+    free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
+    for i, k in _JOINTS:
+        lo, hi = lo_[i], hi_[i]
+        stepped = prev_targets[i] - kp_[i]
+        hit = stepped < lo
+        closing = lo if hit else stepped
+        if hi < closing:
+            closing = hi
+        if c[k]:
+            h = prev_hold[i]
+            if h != h:  # not holding yet: latch the actual position, clipped to the limits
+                h = a[i]
+                if h < lo:  # (a NaN stays NaN, as in np.clip)
+                    h = lo
+                if hi < h:
+                    h = hi
+            hold[i] = targets[i] = h
+            free_hit[k] = False
+        else:
+            targets[i] = closing
+            if not hit:
+                free_hit[k] = False
     # A finger that has touched again is no longer at its limit.
-    finger_contact = np.asarray(contact, dtype=bool)
-    min_detector = np.where(finger_contact, False, previous.min_detector | finger_hit)
-    return GraspCommand(targets=targets, hold=hold, min_detector=min_detector)
+    prev_md = previous.min_detector.tolist()
+    min_detector = [not c[k] and (bool(prev_md[k]) or free_hit[k]) for k in range(3)]
+    return GraspCommand(targets=np.array(targets), hold=np.array(hold), min_detector=np.array(min_detector))
 
 
 def initial_command(targets: np.ndarray) -> GraspCommand:

@@ -49,13 +49,20 @@ class ContactDetector:
         self.reference = np.zeros((len(FINGERS), n))
         """Eq. 1's A per finger and sensor (raw counts); unused for the WTS-FT."""
         self._started = np.zeros(len(FINGERS), dtype=bool)
+        self._all_started = False
         self.contact = np.zeros(len(FINGERS), dtype=bool)
         self._activation = np.zeros((len(FINGERS), n))
+        self._activation_views: dict[str, np.ndarray] | None = None
+        self._q = 1.0 - self.p if self._slots is not None else 0.0
+        """Eq. 1's 1 − P, as ``_update_finger``'s ``lowpass`` computes it."""
 
     @property
     def activation(self) -> dict[str, np.ndarray]:
-        """Per finger, each counted sensor's activation as a fraction of full scale."""
-        return {f: self._activation[k] for k, f in enumerate(FINGERS)}
+        """Per finger, each counted sensor's activation as a fraction of full scale (read-only:
+        the same dict until the next update)."""
+        if self._activation_views is None:  # the rows of the current array, built once per update
+            self._activation_views = {f: self._activation[k] for k, f in enumerate(FINGERS)}
+        return self._activation_views
 
     def update(self, frames: Mapping[str, Sequence[FingertipFrame]]) -> np.ndarray:
         """Feed the frames that arrived since the last call; returns C (3, bool).
@@ -63,9 +70,12 @@ class ContactDetector:
         A finger with no new frame keeps its previous activation and contact.
         """
         batches = [frames.get(f) or () for f in FINGERS]
-        if all(len(b) == 1 for b in batches):
-            raw = np.stack([b[0].values for b in batches])  # the common case: one frame each
+        if len(batches[0]) == 1 and len(batches[1]) == 1 and len(batches[2]) == 1:
+            # The common case: one frame each (uint16 counts are exact in float64).
+            raw = np.array([batches[0][0].values, batches[1][0].values, batches[2][0].values], dtype=np.float64)
             self._update_rows(raw if self._slots is None else raw[:, self._slots])
+        elif not (batches[0] or batches[1] or batches[2]):
+            return self.contact.copy()  # nothing new (a BioTac tick between its frames)
         else:
             for k, batch in enumerate(batches):
                 if batch:
@@ -75,19 +85,24 @@ class ContactDetector:
         return self.contact.copy()
 
     def _update_rows(self, raw: np.ndarray) -> None:
-        """One new sample for every finger (raw: (3, n) counted sensors)."""
-        raw = raw.astype(np.float64)
+        """One new sample for every finger (raw: (3, n) counted sensors, float64)."""
         if self._slots is None:
             counts = raw
         else:
-            fresh = ~self._started
-            self.reference[fresh] = raw[fresh]
-            self._started[:] = True
-            adapting = ~self.contact if self.adapt_out_of_contact else np.ones(3, dtype=bool)
-            filtered = self.p * self.reference + (1.0 - self.p) * raw
-            self.reference = np.where(adapting[:, None], filtered, self.reference)
+            if not self._all_started:
+                fresh = ~self._started
+                self.reference[fresh] = raw[fresh]
+                self._started[:] = True
+                self._all_started = True
+            filtered = self.p * self.reference + self._q * raw
+            if self.adapt_out_of_contact and self.contact.any():
+                # A finger in contact keeps its reference (frozen), the others follow eq. 1.
+                self.reference = np.where(self.contact[:, None], self.reference, filtered)
+            else:
+                self.reference = filtered
             counts = np.abs(self.reference - raw)
         self._activation = counts / self.full_scale
+        self._activation_views = None
         self.contact = contact_from_activation(self._activation, self.zeta, self.psi)
 
     def _update_finger(self, k: int, raw: np.ndarray) -> None:
@@ -105,4 +120,5 @@ class ContactDetector:
                 self.reference[k] = lowpass(self.reference[k], raw, self.p)[-1]
                 counts = np.abs(self.reference[k] - raw[-1])
         self._activation[k] = counts / self.full_scale
+        self._activation_views = None
         self.contact[k] = bool(contact_from_activation(self._activation[k], self.zeta, self.psi))
