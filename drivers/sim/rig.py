@@ -214,10 +214,9 @@ class SimWorld:
         self._pending_t = []
         if self._direct is not None:
             pending_values, self._pending_values = self._pending_values, []
-            for finger, tip in self.fingertips.items():
-                k = FINGERS.index(finger)
-                for v, t in zip(pending_values, times, strict=True):
-                    tip.push(v[k], t)
+            for v, t in zip(pending_values, times, strict=True):
+                for k, finger in enumerate(FINGERS):
+                    self.fingertips[finger].push(v[k], t)
             return
         if self._with_slip:
             pending, self._pending = self._pending, []

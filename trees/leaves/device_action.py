@@ -8,15 +8,15 @@ leaf fails with a reason in the shared state, which the safe-stop reports.
 
 from __future__ import annotations
 
-import py_trees
 from py_trees.common import Status
 
 from drivers.clock import Clock
 from drivers.errors import DriverError
+from trees.leaves.base import Leaf
 from trees.state import GraspState
 
 
-class DeviceAction(py_trees.behaviour.Behaviour):
+class DeviceAction(Leaf):
     def __init__(self, name: str, *, clock: Clock, state: GraspState, timeout_s: float | None) -> None:
         super().__init__(name=name)
         self.clock, self.state, self.timeout_s = clock, state, timeout_s

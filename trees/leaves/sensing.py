@@ -8,17 +8,17 @@ reason naming the device.
 
 from __future__ import annotations
 
-import py_trees
 from py_trees.common import Status
 
 from drivers.base import FINGERS, Arm, Fingertip, Hand
 from drivers.clock import Clock
 from drivers.errors import DriverError
+from trees.leaves.base import Leaf
 from trees.numerics.detector import ContactDetector
 from trees.state import ContactEvent, GraspState
 
 
-class SenseFingertips(py_trees.behaviour.Behaviour):
+class SenseFingertips(Leaf):
     def __init__(
         self,
         name: str,
@@ -73,7 +73,7 @@ class SenseFingertips(py_trees.behaviour.Behaviour):
         self.feedback_message = reason
         return Status.FAILURE
 
-class DeviceHealth(py_trees.behaviour.Behaviour):
+class DeviceHealth(Leaf):
     """Fails as soon as the hand or the arm reports a fault."""
 
     def __init__(self, name: str, *, hand: Hand, arm: Arm, state: GraspState) -> None:

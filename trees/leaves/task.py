@@ -4,16 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import py_trees
 from py_trees.common import Status
 
 from drivers.base import Arm, Camera, Hand
 from drivers.clock import Clock
 from drivers.errors import DriverError
+from trees.leaves.base import Leaf
 from trees.state import GraspState
 
 
-class EnterPhase(py_trees.behaviour.Behaviour):
+class EnterPhase(Leaf):
     """Mark the start of one of the study's phases (for reports and recordings)."""
 
     def __init__(self, name: str, *, phase: str, clock: Clock, state: GraspState) -> None:
@@ -25,7 +25,7 @@ class EnterPhase(py_trees.behaviour.Behaviour):
         return Status.SUCCESS
 
 
-class WaitForRequest(py_trees.behaviour.Behaviour):
+class WaitForRequest(Leaf):
     """Idle until a grasp is requested (``requested()`` becomes true)."""
 
     def __init__(self, name: str, *, requested: Callable[[], bool]) -> None:
@@ -36,7 +36,7 @@ class WaitForRequest(py_trees.behaviour.Behaviour):
         return Status.SUCCESS if self.requested() else Status.RUNNING
 
 
-class DetectObject(py_trees.behaviour.Behaviour):
+class DetectObject(Leaf):
     """Classify the object's shape from the top camera and choose the pre-grasp."""
 
     def __init__(
@@ -67,7 +67,7 @@ class DetectObject(py_trees.behaviour.Behaviour):
         return Status.SUCCESS
 
 
-class SafeStop(py_trees.behaviour.Behaviour):
+class SafeStop(Leaf):
     """Stop the arm, hold the hand where it is, and keep the reason.
 
     Succeeds once done: the run is over, its outcome says why.
