@@ -53,8 +53,11 @@ class SimArm(Arm):
         rows = np.asarray(trajectory.positions, dtype=float)
         if rows.ndim != 2 or rows.shape[1] != 7 or len(rows) < 1 or trajectory.dt_s <= 0:
             raise DriverError("sim arm: a trajectory needs (n, 7) positions and dt_s > 0")
-        for row in rows:
-            self._checked(row)
+        # Every row within the limits (checked at once; the first bad row raises _checked's error).
+        lo, hi = self._limits[:, 0], self._limits[:, 1]
+        bad = ~np.isfinite(rows).all(axis=1) | ((rows < lo) | (rows > hi)).any(axis=1)
+        if bad.any():
+            self._checked(rows[int(np.flatnonzero(bad)[0])])
         now = self._time()
         self._traj = JointTrajectory(rows.copy(), float(trajectory.dt_s))
         self._t0 = now

@@ -100,7 +100,7 @@ class BiotacDirect:
                                + noise[:, 25:25 + _N_PAC] * scal[2][:, None] + noise[:, 25 + _N_PAC:25 + 2 * _N_PAC])
         out[:, BIOTAC_TDC_SLOT] = scal[3] + noise[:, -2]
         out[:, BIOTAC_TAC_SLOT] = scal[4] + noise[:, -1]
-        np.round(out, out=out)
+        out.round(out=out)
         np.maximum(out, 0.0, out=out)
         np.minimum(out, 4095.0, out=out)
         return out.astype(np.uint16)

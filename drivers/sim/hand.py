@@ -99,7 +99,7 @@ class SimHand(Hand):
     def update_pulse(self) -> tuple[np.ndarray, np.ndarray]:
         """One Maestro update (10 ms): move the pulses; return the servo set points
         (rad) and the rates they move at (rad/s)."""
-        if not self._rate.any() and (self._targets == self._pulse).all():
+        if not np.count_nonzero(self._rate) and not np.count_nonzero(self._targets != self._pulse):
             # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic.
             if self._rest_angles is None:
                 self._rest_angles = self.units_to_angle(self._pulse)
