@@ -84,6 +84,22 @@ class SimArm(Arm):
             self._state = MotionState.DONE
 
     # --- simulation side ------------------------------------------------
+    def position_at(self, t: float) -> np.ndarray:
+        """``state_at(t)[0]`` without the velocities (the world writes the arm at every event)."""
+        if self._traj is not None:
+            rows, dt = self._traj.positions, self._traj.dt_s
+            s = (t - self._t0) / dt
+            if s >= len(rows) - 1:
+                return rows[-1].copy()
+            i = int(max(s, 0.0))
+            f = max(s, 0.0) - i
+            return rows[i] + f * (rows[i + 1] - rows[i])
+        if self._state is not MotionState.MOVING or self._duration <= 0.0:
+            return self._to.copy() if self._state is not MotionState.IDLE else self._q.copy()
+        tau = min(max((t - self._t0) / self._duration, 0.0), 1.0)
+        shape = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        return self._from + shape * (self._to - self._from)
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned joint angles (rad) and velocities (rad/s) at time ``t``."""
         if self._traj is not None:

@@ -105,6 +105,7 @@ class SimWorld:
         self._with_slip = kind == FingertipKind.BIOTAC_SP
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
+        self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
         self._pending_t: list[float] = []
         self._pending: list[list[SkinContacts]] = []
         self._pending_values: list[np.ndarray] = []
@@ -141,8 +142,8 @@ class SimWorld:
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
-        q0, _ = self.arm.state_at(t)
-        q1, _ = self.arm.state_at(t + span)
+        q0 = self.arm.position_at(t)
+        q1 = self.arm.position_at(t + span)
         self.data.qpos[self._arm_qpos] = q0
         self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
@@ -166,7 +167,7 @@ class SimWorld:
                 angle, rate = self.hand.update_pulse()
                 self._update_lock(angle)
                 # Servo damping acts on the tracking error's rate: feed the pulse's rate forward.
-                self.data.ctrl[self.h.hand_actuators] = angle + self._kv_over_kp * rate
+                self.data.ctrl[self._hand_act] = angle + self._kv_over_kp * rate
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
@@ -181,7 +182,7 @@ class SimWorld:
         q = self.data.qpos[self.h.hand_qpos]
         opening = pulse_angle < self._lock - 1e-3
         self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
-        self.data.ctrl[self.h.lock_actuators] = self._lock
+        self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""

@@ -168,6 +168,7 @@ class SkinLog:
     def __init__(self, reader: SkinReader) -> None:
         self._r = reader
         self._bodies = np.asarray(reader._bodies, dtype=int)
+        self._lut = reader._lut.tolist()
         self._clear()
 
     def _clear(self) -> None:
@@ -185,10 +186,14 @@ class SkinLog:
         contact = data.contact
         geom = contact.geom[:ncon]
         addr = contact.efc_address[:ncon]
-        skin = self._r._lut[geom]
-        idx = np.flatnonzero((skin[:, 0] + skin[:, 1] > -2) & (addr >= 0))
-        if idx.size == 0:
+        # Either side a skin, the contact active: a few contacts, so plain Python beats numpy calls.
+        lut, active = self._lut, addr.tolist()
+        picked = [(i, lut[a], lut[b]) for i, (a, b) in enumerate(geom.tolist())
+                  if (lut[a] >= 0 or lut[b] >= 0) and active[i] >= 0]
+        if not picked:
             return
+        idx = np.array([i for i, _, _ in picked], dtype=np.intp)
+        skin = np.array([(a, b) for _, a, b in picked], dtype=np.int64).reshape(len(picked), 2)
         rows = addr[idx]
         if self._r._elliptic:
             force = data.efc_force[rows]
@@ -205,7 +210,7 @@ class SkinLog:
                 force[k] = max(wrench[0], 0.0)
             slip = np.zeros(idx.size)
         self._which.append(frame)
-        self._parts.append((skin[idx], geom[idx], contact.pos[idx], contact.frame[idx, :3], force, slip,
+        self._parts.append((skin, geom[idx], contact.pos[idx], contact.frame[idx, :3], force, slip,
                             data.xpos[self._bodies], data.xmat[self._bodies]))
 
     def take(self) -> FlatContacts:

@@ -74,6 +74,10 @@ class ContactDetector:
             # The common case: one frame each (uint16 counts are exact in float64).
             raw = np.array([batches[0][0].values, batches[1][0].values, batches[2][0].values], dtype=np.float64)
             self._update_rows(raw if self._slots is None else raw[:, self._slots])
+        elif self._slots is None and batches[0] and batches[1] and batches[2]:
+            # WTS-FT, several frames each: only the newest counts (no filter state), all fingers at once.
+            raw = np.array([batches[0][-1].values, batches[1][-1].values, batches[2][-1].values], dtype=np.float64)
+            self._update_rows(raw)
         elif not (batches[0] or batches[1] or batches[2]):
             return self.contact.copy()  # nothing new (a BioTac tick between its frames)
         else:
