@@ -91,3 +91,28 @@ def test_contact_released_is_no_longer_detected() -> None:
     detector.update({f: [_frame(f, rest)] for f in FINGERS})
     assert detector.update({"thumb": [_frame("thumb", pressed)]}).tolist() == [True, False, False]
     assert detector.update({"thumb": [_frame("thumb", rest)]}).tolist() == [False, False, False]
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 5), st.integers(0, 5), st.integers(0, 5)), min_size=1, max_size=12),
+       st.integers(0, 2**31 - 1))
+def test_wts_detector_takes_the_newest_frame_however_frames_are_grouped(groups, seed) -> None:
+    """WTS-FT: per finger, the newest frame decides (no filter state), whether each finger is
+    fed alone or all three together with several frames each."""
+    from drivers.base import FingertipFrame, FingertipKind
+    from trees.numerics.detector import ContactDetector
+
+    def wts() -> ContactDetector:
+        return ContactDetector(FingertipKind.WTS_FT, zeta=0.3, psi=3, channels=["cells"], full_scale_counts=4095)
+
+    rng = np.random.default_rng(seed)
+    together, alone = wts(), wts()
+    for counts in groups:
+        frames = {f: [FingertipFrame(f, FingertipKind.WTS_FT, rng.integers(0, 4096, 32).astype(np.uint16), 0.0, 0.0)
+                      for _ in range(n)] for f, n in zip(FINGERS, counts, strict=True)}
+        got = together.update(frames)
+        for f in FINGERS:
+            alone.update({f: frames[f]})
+        np.testing.assert_array_equal(got, alone.contact)
+        for f in FINGERS:
+            np.testing.assert_array_equal(together.activation[f], alone.activation[f])
