@@ -6,9 +6,12 @@ whose ``advance(dt)`` steps physics by ``dt`` of simulated time. While time
 passes the fingertips' frames are produced at their device rates (BioTac SP
 ≈ 81.5 frames/s with 27 PAC samples each, WTS-FT 400 frames/s) and queued
 for ``poll()``: each frame's skin contacts are read at the physics step its
-time rounds to, and the frames of all three fingers are computed together at
-the end of ``advance`` (nobody can poll in between; the batched models give
-the same values as frame by frame, see tests/test_sim_batched_frames.py).
+time rounds to. The WTS-FT's frames of all three fingers are computed together
+at the end of ``advance`` (nobody can poll in between; the batched models give
+the same values as frame by frame, see tests/test_sim_batched_frames.py); the
+BioTac's (at most one per tick) right away, all three fingers in one call
+straight from MuJoCo's arrays (``drivers.sim.biotac_direct``, the same values
+as the general path, see tests/test_sim_biotac_direct.py), queued at the end.
 The hand's Maestro ramps update every 10 ms; the arm's planned motion is
 written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
@@ -193,8 +196,9 @@ class SimWorld:
         self.time_s = max(self.time_s, t)
 
     def _read_skins(self) -> None:
-        """Keep the skins' contacts at this frame time; the frames are computed at the end of
-        ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
+        """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
+        ``advance``, nobody can poll before, all frames of all fingers in one batch), or the frames
+        themselves (BioTac SP, direct)."""
         self._pending_t.append(self._next_frame)
         if self._direct is not None:
             # At most one frame per control tick: computed right away, in one pass from MuJoCo's arrays
