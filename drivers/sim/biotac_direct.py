@@ -37,6 +37,12 @@ from drivers.sim.skin import SkinReader
 _E_WORDS, _PAC_WORDS = slice(0, 48, 2), slice(1, 54, 2)
 assert np.array_equal(np.arange(54)[_E_WORDS], _ELECTRODE_SLOTS)
 assert np.array_equal(np.arange(54)[_PAC_WORDS], _PAC_SLOTS)
+_NOISE_OF_WORD = np.empty(54, dtype=np.intp)
+"""Which of a frame's 79 noise draws (electrodes, PDC, the PAC carrier, PAC, TDC, TAC) each word adds."""
+_NOISE_OF_WORD[_E_WORDS] = np.arange(24)
+_NOISE_OF_WORD[BIOTAC_PDC_SLOT] = 24
+_NOISE_OF_WORD[_PAC_WORDS] = 25 + _N_PAC + np.arange(_N_PAC)
+_NOISE_OF_WORD[BIOTAC_TDC_SLOT], _NOISE_OF_WORD[BIOTAC_TAC_SLOT] = 25 + 2 * _N_PAC, 26 + 2 * _N_PAC
 
 class BiotacDirect:
     """One frame for each of ``models`` (one per skin of ``reader``, in order) per call."""
@@ -77,29 +83,27 @@ class BiotacDirect:
         slips = [0.0] * n
         local = self._touched(data, forces, slips)
 
+        # Each word is its signal plus its noise, the noise added last (as frame does), all words at once.
         out = np.empty((n, 54))
-        out[:, _E_WORDS] = self._rest - self._span * (1.0 - np.exp(-local / self._sat)) + noise[:, :24]
-        scal = np.empty((5, n))  # PDC, pac_gain · rate, slip_gain · slip, TDC, TAC (before noise)
+        out[:, _E_WORDS] = self._rest - self._span * (1.0 - np.exp(-local / self._sat))
+        pac = np.empty((2, n))  # pac_gain · rate, slip_gain · slip
         dt, guard = self._dt, self._guard
         for k, model in enumerate(self._models):
             force = forces[k]
             p_rest, gain, knee, gain_above = model._pdc
             _, pac_gain, slip_gain = model._pac
             ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = model._thermal
-            scal[0, k] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
-            scal[1, k] = pac_gain * ((force - model._prev_force) / guard)
+            out[k, BIOTAC_PDC_SLOT] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
+            pac[0, k] = pac_gain * ((force - model._prev_force) / guard)
             model._prev_force = force
-            scal[2, k] = slip_gain * slips[k]
+            pac[1, k] = slip_gain * slips[k]
             touching = min(force, 1.0)
             dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt
             model._temp += dtemp
-            scal[3, k] = tdc_rest + tdc_gain * (model._temp - core)
-            scal[4, k] = tac_rest - tac_gain * dtemp / guard
-        out[:, BIOTAC_PDC_SLOT] = scal[0] + noise[:, 24]
-        out[:, _PAC_WORDS] = (self._pac_rest + scal[1][:, None] * _PAC_DECAY
-                               + noise[:, 25:25 + _N_PAC] * scal[2][:, None] + noise[:, 25 + _N_PAC:25 + 2 * _N_PAC])
-        out[:, BIOTAC_TDC_SLOT] = scal[3] + noise[:, -2]
-        out[:, BIOTAC_TAC_SLOT] = scal[4] + noise[:, -1]
+            out[k, BIOTAC_TDC_SLOT] = tdc_rest + tdc_gain * (model._temp - core)
+            out[k, BIOTAC_TAC_SLOT] = tac_rest - tac_gain * dtemp / guard
+        out[:, _PAC_WORDS] = self._pac_rest + pac[0][:, None] * _PAC_DECAY + noise[:, 25:25 + _N_PAC] * pac[1][:, None]
+        out += noise[:, _NOISE_OF_WORD]
         out.round(out=out)
         np.maximum(out, 0.0, out=out)
         np.minimum(out, 4095.0, out=out)
