@@ -53,8 +53,11 @@ class SimArm(Arm):
         rows = np.asarray(trajectory.positions, dtype=float)
         if rows.ndim != 2 or rows.shape[1] != 7 or len(rows) < 1 or trajectory.dt_s <= 0:
             raise DriverError("sim arm: a trajectory needs (n, 7) positions and dt_s > 0")
-        for row in rows:
-            self._checked(row)
+        # Every row within the limits (checked at once; the first bad row raises _checked's error).
+        lo, hi = self._limits[:, 0], self._limits[:, 1]
+        bad = ~np.isfinite(rows).all(axis=1) | ((rows < lo) | (rows > hi)).any(axis=1)
+        if bad.any():
+            self._checked(rows[int(np.flatnonzero(bad)[0])])
         now = self._time()
         self._traj = JointTrajectory(rows.copy(), float(trajectory.dt_s))
         self._t0 = now
@@ -81,6 +84,22 @@ class SimArm(Arm):
             self._state = MotionState.DONE
 
     # --- simulation side ------------------------------------------------
+    def position_at(self, t: float) -> np.ndarray:
+        """``state_at(t)[0]`` without the velocities (the world writes the arm at every event)."""
+        if self._traj is not None:
+            rows, dt = self._traj.positions, self._traj.dt_s
+            s = (t - self._t0) / dt
+            if s >= len(rows) - 1:
+                return rows[-1].copy()
+            i = int(max(s, 0.0))
+            f = max(s, 0.0) - i
+            return rows[i] + f * (rows[i + 1] - rows[i])
+        if self._state is not MotionState.MOVING or self._duration <= 0.0:
+            return self._to.copy() if self._state is not MotionState.IDLE else self._q.copy()
+        tau = min(max((t - self._t0) / self._duration, 0.0), 1.0)
+        shape = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        return self._from + shape * (self._to - self._from)
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned joint angles (rad) and velocities (rad/s) at time ``t``."""
         if self._traj is not None:

@@ -6,9 +6,12 @@ whose ``advance(dt)`` steps physics by ``dt`` of simulated time. While time
 passes the fingertips' frames are produced at their device rates (BioTac SP
 ≈ 81.5 frames/s with 27 PAC samples each, WTS-FT 400 frames/s) and queued
 for ``poll()``: each frame's skin contacts are read at the physics step its
-time rounds to, and the frames of all three fingers are computed together at
-the end of ``advance`` (nobody can poll in between; the batched models give
-the same values as frame by frame, see tests/test_sim_batched_frames.py).
+time rounds to. The WTS-FT's frames of all three fingers are computed together
+at the end of ``advance`` (nobody can poll in between; the batched models give
+the same values as frame by frame, see tests/test_sim_batched_frames.py); the
+BioTac's (at most one per tick) right away, all three fingers in one call
+straight from MuJoCo's arrays (``drivers.sim.biotac_direct``, the same values
+as the general path, see tests/test_sim_biotac_direct.py), queued at the end.
 The hand's Maestro ramps update every 10 ms; the arm's planned motion is
 written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
@@ -40,6 +43,7 @@ from drivers.errors import DriverError
 from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
+from drivers.sim.biotac_direct import BiotacDirect
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
 from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
 from drivers.sim.world import build_world
@@ -104,8 +108,14 @@ class SimWorld:
         self._with_slip = kind == FingertipKind.BIOTAC_SP
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
+        self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
         self._pending_t: list[float] = []
         self._pending: list[list[SkinContacts]] = []
+        self._pending_values: list[np.ndarray] = []
+        # The BioTac's frames straight from MuJoCo's arrays (elliptic cones: the slip speeds come from
+        # the friction rows); otherwise through SkinReader and the general batch.
+        self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
+                        if self._with_slip and self._skins._elliptic else None)
         self._luts: tuple[np.ndarray, np.ndarray] | None = None
         self._next_pulse = -SETTLE_S
         self._closed = False
@@ -135,8 +145,8 @@ class SimWorld:
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
-        q0, _ = self.arm.state_at(t)
-        q1, _ = self.arm.state_at(t + span)
+        q0 = self.arm.position_at(t)
+        q1 = self.arm.position_at(t + span)
         self.data.qpos[self._arm_qpos] = q0
         self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
@@ -160,7 +170,7 @@ class SimWorld:
                 angle, rate = self.hand.update_pulse()
                 self._update_lock(angle)
                 # Servo damping acts on the tracking error's rate: feed the pulse's rate forward.
-                self.data.ctrl[self.h.hand_actuators] = angle + self._kv_over_kp * rate
+                self.data.ctrl[self._hand_act] = angle + self._kv_over_kp * rate
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
@@ -175,7 +185,7 @@ class SimWorld:
         q = self.data.qpos[self.h.hand_qpos]
         opening = pulse_angle < self._lock - 1e-3
         self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
-        self.data.ctrl[self.h.lock_actuators] = self._lock
+        self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
@@ -186,10 +196,15 @@ class SimWorld:
         self.time_s = max(self.time_s, t)
 
     def _read_skins(self) -> None:
-        """Keep the skins' contacts at this frame time; the frames are computed at the end of
-        ``advance`` (nobody can poll before), all frames of all fingers in one batch."""
+        """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
+        ``advance``, nobody can poll before, all frames of all fingers in one batch), or the frames
+        themselves (BioTac SP, direct)."""
         self._pending_t.append(self._next_frame)
-        if self._with_slip:
+        if self._direct is not None:
+            # At most one frame per control tick: computed right away, in one pass from MuJoCo's arrays
+            # (each finger's model only ever sees its own frames in order, so the values are the same).
+            self._pending_values.append(self._direct.frames(self.data))
+        elif self._with_slip:
             # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
             # costs less than collecting and taking a batch of one.
             self._pending.append(self._skins.read(self.data, with_slip=True))
@@ -202,6 +217,12 @@ class SimWorld:
             return
         times = self._pending_t
         self._pending_t = []
+        if self._direct is not None:
+            pending_values, self._pending_values = self._pending_values, []
+            for v, t in zip(pending_values, times, strict=True):
+                for k, finger in enumerate(FINGERS):
+                    self.fingertips[finger].push(v[k], t)
+            return
         if self._with_slip:
             pending, self._pending = self._pending, []
             values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],

@@ -8,17 +8,17 @@ reason naming the device.
 
 from __future__ import annotations
 
-import py_trees
 from py_trees.common import Status
 
 from drivers.base import FINGERS, Arm, Fingertip, Hand
 from drivers.clock import Clock
 from drivers.errors import DriverError
+from trees.leaves.base import Leaf
 from trees.numerics.detector import ContactDetector
 from trees.state import ContactEvent, GraspState
 
 
-class SenseFingertips(py_trees.behaviour.Behaviour):
+class SenseFingertips(Leaf):
     def __init__(
         self,
         name: str,
@@ -57,10 +57,13 @@ class SenseFingertips(py_trees.behaviour.Behaviour):
                     f"fingertip {finger} ({tip.kind.value}) stream is stale: {seen} "
                     f"(limit {self.stale_after_s:g} s) - check its cable/port"
                 )
-        before = self.state.contact
+        before = self.state.contact.tolist()
         contact = self.detector.update(self.state.frames)
-        for k in (contact != before).nonzero()[0]:
-            self.state.contact_events.append(ContactEvent(now, FINGERS[k], bool(contact[k])))
+        now_c = contact.tolist()
+        if now_c != before:
+            for k, (made, was) in enumerate(zip(now_c, before, strict=True)):
+                if made != was:
+                    self.state.contact_events.append(ContactEvent(now, FINGERS[k], made))
         self.state.contact = contact
         self.state.activation = self.detector.activation
         return Status.RUNNING
@@ -70,7 +73,7 @@ class SenseFingertips(py_trees.behaviour.Behaviour):
         self.feedback_message = reason
         return Status.FAILURE
 
-class DeviceHealth(py_trees.behaviour.Behaviour):
+class DeviceHealth(Leaf):
     """Fails as soon as the hand or the arm reports a fault."""
 
     def __init__(self, name: str, *, hand: Hand, arm: Arm, state: GraspState) -> None:
