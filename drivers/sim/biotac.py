@@ -117,28 +117,34 @@ class BiotacModel:
         else:
             out[_ELECTRODE_SLOTS] = self._rest + noise[:24]
 
-        rest, gain, knee, gain_above = self._pdc
-        out[BIOTAC_PDC_SLOT] = (rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
-                                + noise[24])
-
-        rate = (force - self._prev_force) / max(dt_s, 1e-6)
-        self._prev_force = force
         slip = float(np.max(contacts.slip_m_s[forces > 0.02], initial=0.0)) if forces.size else 0.0
-        pac_rest, pac_gain, slip_gain = self._pac
-        vibration = noise[25:25 + _N_PAC] * (slip_gain * slip)
-        out[_PAC_SLOTS] = pac_rest + pac_gain * rate * _PAC_DECAY + vibration + noise[25 + _N_PAC:25 + 2 * _N_PAC]
-
-        ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = self._thermal
-        touching = min(force, 1.0)  # fraction of the skin's contact patch in use, saturating at 1 N
-        dtemp = (contact_rate * touching * (ambient - self._temp) + core_rate * (core - self._temp)) * dt_s
-        self._temp += dtemp
-        out[BIOTAC_TDC_SLOT] = tdc_rest + tdc_gain * (self._temp - core) + noise[-2]
-        out[BIOTAC_TAC_SLOT] = tac_rest - tac_gain * dtemp / max(dt_s, 1e-6) + noise[-1]
+        pdc, pac, vibration, tdc, tac = self.step_scalars(force, slip, dt_s, max(dt_s, 1e-6))
+        out[BIOTAC_PDC_SLOT] = pdc + noise[24]
+        out[_PAC_SLOTS] = (self._pac[0] + pac * _PAC_DECAY + noise[25:25 + _N_PAC] * vibration
+                           + noise[25 + _N_PAC:25 + 2 * _N_PAC])
+        out[BIOTAC_TDC_SLOT] = tdc + noise[-2]
+        out[BIOTAC_TAC_SLOT] = tac + noise[-1]
         # Round and clip to 12 bits in place (np.clip's wrapper costs more than the work here).
         np.round(out, out=out)
         np.maximum(out, 0.0, out=out)
         np.minimum(out, 4095.0, out=out)
         return out.astype(np.uint16)
+
+    def step_scalars(self, force: float, slip: float, dt_s: float,
+                     guard: float) -> tuple[float, float, float, float, float]:
+        """One frame of the scalar signals before noise, advancing the force and thermal state:
+        PDC, pac_gain · force rate, slip_gain · slip speed, TDC, TAC (``guard`` = max(dt_s, 1e-6))."""
+        p_rest, gain, knee, gain_above = self._pdc
+        _, pac_gain, slip_gain = self._pac
+        ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = self._thermal
+        pdc = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
+        pac = pac_gain * ((force - self._prev_force) / guard)
+        self._prev_force = force
+        touching = min(force, 1.0)  # fraction of the skin's contact patch in use, saturating at 1 N
+        dtemp = (contact_rate * touching * (ambient - self._temp) + core_rate * (core - self._temp)) * dt_s
+        self._temp += dtemp
+        tdc = tdc_rest + tdc_gain * (self._temp - core)
+        return pdc, pac, slip_gain * slip, tdc, tac_rest - tac_gain * dtemp / guard
 
     def frames(self, batch: Sequence[SkinContacts], dt_s: float) -> np.ndarray:
         """``frame`` for several consecutive frames ``dt_s`` apart: (k, 54) uint16 (see ``frames_of``)."""
@@ -204,20 +210,8 @@ def frames_of(models: Sequence[BiotacModel], batches: Sequence[Sequence[SkinCont
     slips = slip.tolist()
     i = 0
     for model, n in zip(models, sizes, strict=True):
-        p_rest, gain, knee, gain_above = model._pdc
-        _, pac_gain, slip_gain = model._pac
-        ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = model._thermal
         for _ in range(n):
-            force = float(flat[i].force_n.sum())
-            scal[0, i] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
-            scal[1, i] = pac_gain * ((force - model._prev_force) / guard)
-            model._prev_force = force
-            scal[2, i] = slip_gain * slips[i]
-            touching = min(force, 1.0)
-            dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt_s
-            model._temp += dtemp
-            scal[3, i] = tdc_rest + tdc_gain * (model._temp - core)
-            scal[4, i] = tac_rest - tac_gain * dtemp / guard
+            scal[:, i] = model.step_scalars(float(flat[i].force_n.sum()), slips[i], dt_s, guard)
             i += 1
     out[:, BIOTAC_PDC_SLOT] = scal[0] + noise[:, 24]
     out[:, _PAC_SLOTS] = (consts.pac_rest + scal[1][:, None] * _PAC_DECAY

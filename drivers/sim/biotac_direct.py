@@ -89,19 +89,8 @@ class BiotacDirect:
         pac = np.empty((2, n))  # pac_gain · rate, slip_gain · slip
         dt, guard = self._dt, self._guard
         for k, model in enumerate(self._models):
-            force = forces[k]
-            p_rest, gain, knee, gain_above = model._pdc
-            _, pac_gain, slip_gain = model._pac
-            ambient, core, contact_rate, core_rate, tdc_rest, tdc_gain, tac_rest, tac_gain = model._thermal
-            out[k, BIOTAC_PDC_SLOT] = p_rest + gain * min(force, knee) + gain_above * max(force - knee, 0.0)
-            pac[0, k] = pac_gain * ((force - model._prev_force) / guard)
-            model._prev_force = force
-            pac[1, k] = slip_gain * slips[k]
-            touching = min(force, 1.0)
-            dtemp = (contact_rate * touching * (ambient - model._temp) + core_rate * (core - model._temp)) * dt
-            model._temp += dtemp
-            out[k, BIOTAC_TDC_SLOT] = tdc_rest + tdc_gain * (model._temp - core)
-            out[k, BIOTAC_TAC_SLOT] = tac_rest - tac_gain * dtemp / guard
+            (out[k, BIOTAC_PDC_SLOT], pac[0, k], pac[1, k], out[k, BIOTAC_TDC_SLOT],
+             out[k, BIOTAC_TAC_SLOT]) = model.step_scalars(forces[k], slips[k], dt, guard)
         out[:, _PAC_WORDS] = self._pac_rest + pac[0][:, None] * _PAC_DECAY + noise[:, 25:25 + _N_PAC] * pac[1][:, None]
         out += noise[:, _NOISE_OF_WORD]
         out.round(out=out)

@@ -77,22 +77,8 @@ class SkinReader:
         # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
         sign = np.where(first, 1.0, -1.0)
         normal_w = contact.frame[idx, :3] * sign[:, None]
-        if self._elliptic:
-            force = np.maximum(data.efc_force[rows], 0.0)
-            if with_slip:
-                # The contact's tangential constraint rows hold the sliding velocity (m/s)
-                # of one surface over the other in the contact frame.
-                vel = data.efc_vel
-                slip = np.hypot(vel[rows + 1], vel[rows + 2])
-            else:
-                slip = np.zeros(idx.size)
-        else:
-            force = np.empty(idx.size)
-            wrench = np.zeros(6)
-            for k, i in enumerate(idx):
-                mujoco.mj_contactForce(self._model, data, int(i), wrench)
-                force[k] = max(wrench[0], 0.0)
-            slip = np.zeros(idx.size)
+        force, slip = self.forces_and_slip(data, idx, rows, with_slip)
+        force = np.maximum(force, 0.0)
         pos_w = contact.pos[idx]
         pair = geom[idx]
         other = np.where(first, pair[:, 1], pair[:, 0])
@@ -115,6 +101,25 @@ class SkinReader:
                                       slip[lo:hi], other[lo:hi])
             lo = hi
         return out
+
+    def forces_and_slip(self, data: mujoco.MjData, idx: np.ndarray, rows: np.ndarray,
+                        with_slip: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Normal force (N; with the elliptic cone not yet clipped at 0) and sliding speed (m/s;
+        zeros unless ``with_slip``) of the contacts ``idx``, whose constraint rows are ``rows``."""
+        if self._elliptic:
+            force = data.efc_force[rows]
+            if with_slip:
+                # The contact's tangential constraint rows hold the sliding velocity (m/s)
+                # of one surface over the other in the contact frame.
+                vel = data.efc_vel
+                return force, np.hypot(vel[rows + 1], vel[rows + 2])
+            return force, np.zeros(idx.size)
+        force = np.empty(idx.size)
+        wrench = np.zeros(6)
+        for k, i in enumerate(idx):
+            mujoco.mj_contactForce(self._model, data, int(i), wrench)
+            force[k] = max(wrench[0], 0.0)
+        return force, np.zeros(idx.size)
 
 
 def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
@@ -195,20 +200,7 @@ class SkinLog:
         idx = np.array([i for i, _, _ in picked], dtype=np.intp)
         skin = np.array([(a, b) for _, a, b in picked], dtype=np.int64).reshape(len(picked), 2)
         rows = addr[idx]
-        if self._r._elliptic:
-            force = data.efc_force[rows]
-            if with_slip:
-                vel = data.efc_vel
-                slip = np.hypot(vel[rows + 1], vel[rows + 2])
-            else:
-                slip = np.zeros(idx.size)
-        else:
-            force = np.empty(idx.size)
-            wrench = np.zeros(6)
-            for k, i in enumerate(idx):
-                mujoco.mj_contactForce(self._r._model, data, int(i), wrench)
-                force[k] = max(wrench[0], 0.0)
-            slip = np.zeros(idx.size)
+        force, slip = self._r.forces_and_slip(data, idx, rows, with_slip)
         self._which.append(frame)
         self._parts.append((skin, geom[idx], contact.pos[idx], contact.frame[idx, :3], force, slip,
                             data.xpos[self._bodies], data.xmat[self._bodies]))

@@ -95,26 +95,7 @@ class WtsModel:
 
     def _pressures(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray) -> np.ndarray:
         pressure = np.zeros(len(self._cells))
-        loads: list[tuple[np.ndarray, np.ndarray]] = []  # point loads: positions (k, 2), forces (k,)
-        groups = other.tolist()
-        single = len(groups) == 1 or min(groups) == max(groups)
-        for g in set(groups):
-            # One touching geom (the usual case): every contact is in its group.
-            gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
-            count = len(gf)
-            if count >= 3:
-                (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
-                area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
-                # The cells inside the patch's rectangle (a block of the row-major grid).
-                r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
-                c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
-                if r0 < r1 and c0 < c1:
-                    pressure.reshape(WTS_ROWS, WTS_COLS)[r0:r1, c0:c1] += gf.sum() / area
-            elif count == 2:
-                a, b = gp
-                loads.append((a + _LINE_S * (b - a), np.full(_LINE_SAMPLES, gf.sum() / _LINE_SAMPLES)))
-            else:
-                loads.append((gp, gf))
+        loads = self._group_loads(pts, f, other, pressure)  # point loads: positions (k, 2), forces (k,)
         if loads:
             where = loads[0][0] if len(loads) == 1 else np.concatenate([p for p, _ in loads])
             force = loads[0][1] if len(loads) == 1 else np.concatenate([q for _, q in loads])
@@ -148,17 +129,20 @@ class WtsModel:
 
     def _group_loads(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray,
                      pressure: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """``_pressures``' grouping: patches go straight into ``pressure`` (one frame's row, Pa);
-        returns the point loads in the same order ``_pressures`` builds them."""
+        """Group one frame's face contacts by touching geom: patches (≥ 3 contacts) go straight into
+        ``pressure`` (one frame's row, Pa) over the cells they span; lines (2) and points (1) are
+        returned as point loads, positions (k, 2) and forces (k,), for the Gaussian spread."""
         loads: list[tuple[np.ndarray, np.ndarray]] = []
         groups = other.tolist()
         single = len(groups) == 1 or min(groups) == max(groups)
         for g in set(groups):
+            # One touching geom (the usual case): every contact is in its group.
             gp, gf = (pts, f) if single else (pts[other == g], f[other == g])
             count = len(gf)
             if count >= 3:
                 (lx, ly), (hx, hy) = gp.min(axis=0).tolist(), gp.max(axis=0).tolist()
                 area = max(hx - lx, 1e-3) * max(hy - ly, 1e-3)
+                # The cells inside the patch's rectangle (a block of the row-major grid).
                 r0, r1 = bisect_left(self._row_x, lx - 1e-4), bisect_right(self._row_x, hx + 1e-4)
                 c0, c1 = bisect_left(self._col_y, ly - 1e-4), bisect_right(self._col_y, hy + 1e-4)
                 if r0 < r1 and c0 < c1:
