@@ -52,6 +52,11 @@ task:
     oscillations: [{{axis: horizontal, joint: right_j0, count: 1}}]
   success: {{max_slip_mm: 10}}
   backend: hardware
+fingertips:
+  # The emulators, their reader threads and the tree share one Python process here (one GIL on a
+  # shared CI machine), so frames can arrive in bursts; the staleness check is the same, its limit
+  # looser than a real rig's 50 ms. A killed emulator is stale for good either way.
+  wts_ft: {{stale_after_s: 0.3}}
 robot:
   arm: {{speed_fraction: 0.5}}
   poses:
