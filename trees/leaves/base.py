@@ -27,7 +27,7 @@ class Leaf(py_trees.behaviour.Behaviour):
             self.logger.debug(f"{self.__class__.__name__}.tick()")
         if self.status != Status.RUNNING:
             self.initialise()
-        # don't set self.status yet: terminate() may need to check what the current status is first
+        # The old status stays in place until stop(): a leaf's terminate() may look at it.
         new_status = self.update()
         if new_status not in _STATUSES:
             self.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{self.name}]")
