@@ -116,7 +116,7 @@ class SimWorld:
         # the friction rows); otherwise through SkinReader and the general batch.
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
-        self._luts: tuple[np.ndarray, np.ndarray] | None = None
+        self._hand_geom, self._object_geom = self._geom_lookups()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -243,23 +243,21 @@ class SimWorld:
     def object_pos(self) -> np.ndarray:
         return self.data.xpos[self.h.object_body].copy()
 
-    def _geom_luts(self) -> tuple[np.ndarray, np.ndarray]:
+    def _geom_lookups(self) -> tuple[np.ndarray, np.ndarray]:
         """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
-        if self._luts is None:
-            palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
-            hand = np.zeros(self.model.ngeom, dtype=bool)
-            hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
-            obj = np.zeros(self.model.ngeom, dtype=bool)
-            obj[list(self.h.object_geoms)] = True
-            self._luts = hand, obj
-        return self._luts
+        palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
+        hand = np.zeros(self.model.ngeom, dtype=bool)
+        hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
+        obj = np.zeros(self.model.ngeom, dtype=bool)
+        obj[list(self.h.object_geoms)] = True
+        return hand, obj
 
     def hand_touches_object(self) -> bool:
         d = self.data
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand, obj = self._geom_luts()
+        hand, obj = self._hand_geom, self._object_geom
         a, b = hand[geom[:, 0]], hand[geom[:, 1]]
         oa, ob = obj[geom[:, 0]], obj[geom[:, 1]]
         return bool(np.any((a & ob) | (b & oa)))
@@ -269,7 +267,7 @@ class SimWorld:
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        _, obj = self._geom_luts()
+        obj = self._object_geom
         t = self.h.table_geom
         return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
 
