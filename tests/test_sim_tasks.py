@@ -49,15 +49,8 @@ def _can_held(fingertip: str, mass_g: float, seeds: range) -> list[bool]:
     return held
 
 
-def test_the_biotac_sp_holds_a_can_the_wts_ft_cannot() -> None:
-    """The study's can ordering (BioTac SP 850 g, WTS-FT 300 g), at a mass between the two: 700 g
-    is held by the BioTac SP in every seed and by the WTS-FT in none."""
-    assert _can_held("biotac_sp", 700, range(1, 4)) == [True, True, True]
-    assert _can_held("wts_ft", 700, range(1, 4)) == [False, False, False]
-
-
-@pytest.mark.xfail(strict=True, reason="the simulated BioTac SP's can limit lies between 700 and 850 g (it holds the "
-                   "850 g can in 2 of seeds 1-5; study: 850 g); see docs/calibration.md")
-def test_biotac_sp_holds_the_can_at_850_g() -> None:
-    """The study's can result, BioTac side: held while shaken (seeds 1 and 2)."""
-    assert _can_held("biotac_sp", 850, range(1, 3)) == [True, True]
+def test_the_biotac_sp_holds_the_850_g_can_the_wts_ft_cannot() -> None:
+    """The study's can result (BioTac SP 850 g, WTS-FT 300 g): at 850 g the BioTac SP holds the
+    can in every seed and the WTS-FT in none."""
+    assert _can_held("biotac_sp", 850, range(1, 4)) == [True, True, True]
+    assert _can_held("wts_ft", 850, range(1, 4)) == [False, False, False]

@@ -314,6 +314,9 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
                             friction=[obj_mu, 0.005, 0.0001], contype=_WORLD["contype"],
                             conaffinity=_WORLD["conaffinity"], condim=4, solref=solref, solimp=solimp)
     object_names = [g.name for g in geoms]
+    # Two geoms of equal priority take the larger friction, and MuJoCo's default is 1.0:
+    # without this the table would grip every object at 1.0, not the library's value.
+    spec.geom("table").friction = [obj_mu, 0.005, 0.0001]
     hand_mu = friction_of(document, "hand_plastic", material)
     for name in ("palm", *(f"{f}_{p}_link" for f in FINGERS for p in ("proximal", "distal"))):
         g = spec.geom(name)

@@ -7,7 +7,7 @@ materials:
     silicone:                      # BioTac SP skin (silicone elastomer)
       polypropylene:  {mu: 1.0, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5 (Engineering ToolBox, rubber on dry solids)"}
       glazed_ceramic: {mu: 1.0, source: "calibrated; silicone rubber on glass 1.0-1.5"}
-      foil_plastic:   {mu: 1.5, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5"}
+      foil_plastic:   {mu: 1.0, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5"}
       pet_plastic:    {mu: 1.0, source: "calibrated; silicone rubber on smooth plastics 0.8-1.5"}
       wood:           {mu: 0.9, source: "calibrated; rubber on wood 0.6-0.95 (Engineering ToolBox)"}
     rubber:                        # WTS-FT cover (hard rubber-like elastomer)
