@@ -251,7 +251,7 @@ def _name_checks(marked: MarkedData) -> list[Problem]:
         if isinstance(joint, str) and joint not in ARM_JOINTS:
             problem(("task", "shake", "oscillations", i, "joint"),
                     f"unknown arm joint {joint!r}; joints: {', '.join(ARM_JOINTS)}")
-    for required in ("home", "drop_off"):
+    for required in ("home", "drop_off", "retreat"):
         if poses and required not in poses:
             problem(("robot", "poses"), f"the arm pose {required!r} is required")
     return out

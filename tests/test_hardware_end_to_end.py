@@ -64,6 +64,7 @@ robot:
     pick_up: {_pose(0.05)}
     lift: {_pose(0.08)}
     drop_off: {_pose(0.03)}
+    retreat: {_pose(0.02)}
 hardware:
   wts_ft:
     ports: {{thumb: {emu}/wts_thumb, index: {emu}/wts_index, ring: {emu}/wts_ring}}

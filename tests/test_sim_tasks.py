@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from app.runner import Outcome, RunOptions, rig_spec, run_task
 from app.task_loader import load_task
 from drivers.registry import open_rig
+from drivers.sim.rig import open_world
 from tests.conftest import TASKS
 from trees.numerics.shape_classifier import classify_shape
+from trees.state import GraspState
 
 STUDY_TASKS = ["can_850g", "tea_cup", "plastic_cup", "water_bottle", "cube_box"]
 SHORT_SHAKE = {"task.shake.oscillations": [{"axis": "horizontal", "joint": "right_j0", "count": 1},
@@ -54,3 +57,27 @@ def test_the_biotac_sp_holds_the_850_g_can_the_wts_ft_cannot() -> None:
     can in every seed and the WTS-FT in none."""
     assert _can_held("biotac_sp", 850, range(1, 4)) == [True, True, True]
     assert _can_held("wts_ft", 850, range(1, 4)) == [False, False, False]
+
+
+def test_the_hand_backs_off_and_goes_home_without_touching_the_object_it_set_down() -> None:
+    """After the release the object stays where it was set down: the retreat and the move home
+    keep the open hand clear of it (the move home used to sweep a finger into the can)."""
+    loaded = load_task(TASKS / "can_850g.yaml", overrides={**SHORT_SHAKE, "task.mass_g": 300})
+    rig, world = open_world(rig_spec(loaded))
+    set_down: list[np.ndarray] = []
+
+    class AtHome:
+        def on_start(self, *args: object) -> None: ...
+        def on_finish(self, *args: object) -> None: ...
+
+        def on_tick(self, now: float, state: GraspState) -> None:
+            if state.phase == "home" and not set_down:
+                set_down.append(world.object_pos())
+
+    try:
+        result = run_task(loaded, rig=rig, observers=[AtHome()])
+        assert result.outcome is Outcome.HELD
+        assert [p["name"] for p in result.phases][-1] == "home"
+        assert np.linalg.norm(world.object_pos() - set_down[0]) < 1e-3
+    finally:
+        rig.close()

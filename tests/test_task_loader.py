@@ -149,3 +149,17 @@ def test_cli_validate_exit_2_without_traceback(tmp_path) -> None:
     assert proc.returncode == 2
     assert "unknown object 'canz'" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_robot_file_without_the_retreat_pose_is_rejected(tmp_path) -> None:
+    """The tree backs the open hand off the object before going home: a robot file taught before
+    that pose existed must say so at load time, not fail when the task reaches the release."""
+    robot = (TASKS / "library" / "robot.yaml").read_text()
+    without = "".join(line for line in robot.splitlines(keepends=True) if not line.lstrip().startswith("retreat:"))
+    assert without != robot
+    (tmp_path / "robot.yaml").write_text(without)
+    body = write_task(tmp_path, VALID_TASK).read_text().replace(str(TASKS / "library" / "robot.yaml"),
+                                                                 str(tmp_path / "robot.yaml"))
+    (tmp_path / "task.yaml").write_text(body)
+    problems = problems_of(tmp_path / "task.yaml")
+    assert any("robot.poses" in p and "'retreat' is required" in p for p in problems), problems

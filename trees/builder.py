@@ -13,7 +13,7 @@
     │       │   ├── adaptive grasp guard  Kp2; FAILURE when the object is lost
     │       │   └── carry                 Sequence: lift, shake, drop-off
     │       ├── release                   open the hand
-    │       └── home
+    │       └── home                      back off the object, then home
     └── safe stop                         stop the arm, hold the hand, report why
 
 Guard placement: the adaptive grasp is a *Parallel* sibling of the carry
@@ -151,7 +151,9 @@ def build_tree(
             children=[guard, carry]),
         phase("release", MoveHand("open hand", hand=rig.hand, targets=lambda: np.asarray(robot.hand.open, float),
                                   timeout_s=robot.hand.move_timeout_s, **shared)),
-        phase("home", MoveArm("move home", pose=pose("home"), **arm_kw, **shared)),
+        phase("home",
+              MoveArm("back off the object", pose=pose("retreat"), **arm_kw, **shared),
+              MoveArm("move home", pose=pose("home"), **arm_kw, **shared)),
     ]
     task_seq = py_trees.composites.Sequence(name="task", memory=True, children=steps)
     supervised = py_trees.composites.Parallel(

@@ -5,7 +5,10 @@ standing at the table's grasp region, ``grasp_height_m`` above the table,
 fingers pointing away from the robot and the palm facing +y (the hand
 comes from the robot's side of the object, so the joint-space move from
 ``home`` never sweeps through it); ``lift`` is the same hand 15 cm higher;
-``drop_off`` sets the object down 25 cm to the right and 5 cm nearer, from 1 cm up.
+``drop_off`` sets the object down 25 cm to the left (+y) and 5 cm nearer, from 1 cm up;
+``retreat`` backs the opened hand 10 cm away from it along the palm normal. The palm faces
++y and ``home`` lies at −y of the drop-off, so backing off and going home both move the
+hand away from the object just set down (to the right, the move home crossed over it).
 tests/test_sim_poses.py checks that tasks/library/robot.yaml holds these.
 """
 
@@ -21,8 +24,9 @@ from drivers.sim import sawyer, world
 HAND_ROTATION = np.column_stack([(1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)])
 """Hand frame in the arm base frame for the side grasp: fingers +x, palm normal +y."""
 LIFT_M = 0.15
-DROP_OFFSET_M = np.array([-0.05, -0.25])
+DROP_OFFSET_M = np.array([-0.05, 0.25])
 DROP_ABOVE_M = 0.01
+RETREAT_M = 0.10
 
 
 def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
@@ -36,11 +40,14 @@ def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
         # 1 cm higher than it was picked up: an object that slid a little in the hand
         # is set down rather than pushed into the table.
         "drop_off": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + DROP_ABOVE_M]),
+        # Straight back from the object: the open fingers lie in the palm's plane, around it.
+        "retreat": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + DROP_ABOVE_M])
+        - RETREAT_M * HAND_ROTATION[:, 2],
     }
 
 
 def compute_poses(document: Mapping[str, Any]) -> dict[str, list[float]]:
-    """Joint angles (rad) of ``pick_up``, ``lift`` and ``drop_off``: each solved from
+    """Joint angles (rad) of ``pick_up``, ``lift``, ``drop_off`` and ``retreat``: each solved from
     the previous one so the moves between them stay short in joint space."""
     arm = document["robot"]["arm"]
     limits = np.array([arm["limits_rad"][f"right_j{i}"] for i in range(7)], dtype=float)

@@ -17,12 +17,13 @@ robot:
     move_timeout_s: 30
   poses:
     home: [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
-    # pick_up / lift / drop_off: computed by drivers.sim.poses (FK + IK of the
+    # pick_up / lift / drop_off / retreat: computed by drivers.sim.poses (FK + IK of the
     # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
     # checks they still match. On the real robot, re-teach them for your table.
     pick_up: [0.1815, -0.044, -0.0083, 1.3536, 0.1874, -1.3125, 3.2762]
     lift: [0.2147, -0.3892, -0.0575, 1.6104, 0.2054, -1.2171, 3.2983]
-    drop_off: [-0.1292, -0.0799, -0.2028, 1.5118, -0.1435, -1.4608, 3.5362]
+    drop_off: [0.4932, 0.0206, 0.1804, 1.1389, 0.5019, -1.2919, 2.9625]
+    retreat: [0.3917, -0.0544, 0.0862, 1.3568, 0.4046, -1.3563, 3.132]   # the open hand backed off the object
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20
