@@ -232,6 +232,13 @@ def _name_checks(marked: MarkedData) -> list[Problem]:
     name = task.get("object")
     if isinstance(name, str) and objects and name not in objects:
         problem(("task", "object"), f"unknown object {name!r}; known: {', '.join(objects)}")
+    fillings = _section(data, "fillings")
+    for object_name, obj in objects.items():
+        filling = obj.get("filling") if isinstance(obj, dict) else None
+        substance = filling.get("substance") if isinstance(filling, dict) else None
+        if isinstance(substance, str) and substance not in fillings:
+            problem(("objects", object_name, "filling", "substance"),
+                    f"unknown filling {substance!r}; fillings: {', '.join(fillings) or 'none defined'}")
     name = task.get("pre_grasp")
     if isinstance(name, str) and name != "auto" and grasps and name not in grasps:
         problem(("task", "pre_grasp"), f"unknown pre-grasp {name!r}; known: auto, {', '.join(grasps)}")

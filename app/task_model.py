@@ -84,12 +84,26 @@ Shape = Annotated[
 ]
 
 
+class ObjectFilling(Strict):
+    """What is added to the object to raise its mass, and how much of it fits inside."""
+
+    substance: Annotated[str, Field(min_length=1, description="a name under `fillings`")]
+    capacity_ml: Annotated[float, Field(gt=0, le=20000)]
+
+
 class ObjectSpec(Strict):
     shape: Shape
     empty_mass_g: Annotated[float, Field(gt=0, le=5000)]
     material: Annotated[str, Field(min_length=1)]
     deformable: bool
     shape_class: ShapeClass
+    filling: ObjectFilling | None = None
+    """Without it the object has no known full mass (the perturbation test then stops at --max-g)."""
+
+
+class FillingSubstance(Strict):
+    density_g_per_ml: Annotated[float, Field(gt=0, le=25, description="bulk density as poured")]
+    source: Annotated[str, Field(min_length=1)]
 
 
 class PreGrasp(Strict):
@@ -335,6 +349,7 @@ class Document(Strict):
     include: list[str] = []
     """Library files merged in first (resolved by the loader; kept here so the schema knows the key)."""
     objects: dict[str, ObjectSpec]
+    fillings: dict[str, FillingSubstance] = {}
     pre_grasps: dict[str, PreGrasp]
     fingertips: dict[FingertipKind, FingertipProfile]
     robot: RobotSpec
@@ -347,6 +362,14 @@ class Document(Strict):
     @property
     def object(self) -> ObjectSpec:
         return self.objects[self.task.object]
+
+    def full_mass_g(self, object_name: str) -> float | None:
+        """The object filled to capacity with its filling (None when it declares none)."""
+        obj = self.objects[object_name]
+        if obj.filling is None:
+            return None
+        density = self.fillings[obj.filling.substance].density_g_per_ml
+        return obj.empty_mass_g + obj.filling.capacity_ml * density
 
     @property
     def fingertip(self) -> FingertipProfile:

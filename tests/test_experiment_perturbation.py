@@ -177,3 +177,31 @@ def test_known_pre_grasp_replaces_auto_with_the_objects_class(tmp_path: Path) ->
 def test_the_same_object_twice_is_bad_input() -> None:
     with pytest.raises(ValueError, match="already in this sweep"):
         run_perturbation(config(tasks=[TASKS / "can_850g.yaml", TASKS / "can_850g.yaml"]), progress=False)
+
+
+def always_held(trial: Trial) -> TrialRecord:
+    return TrialRecord("perturbation", trial.object, trial.fingertip, trial.level, trial.rep, trial.seed, "held",
+                       max_slip_mm=0.0)
+
+
+def test_the_search_stops_at_the_object_filled_to_capacity(tmp_path: Path) -> None:
+    """The study raised the mass by filling the object: a tea cup full of sugar is as heavy as it gets."""
+    cfg = config(tasks=[TASKS / "tea_cup.yaml"], fingertips=["biotac_sp"], step_g=10, max_g=1500,
+                 trial_fn=f"{__name__}:always_held")
+    full_g = 260 + 277 * 0.85  # objects.yaml: empty mass + inner volume × sugar's bulk density
+    result = run_perturbation(cfg, progress=False)
+    combo, found = result.results()[0]
+    assert combo.full_g == pytest.approx(full_g)
+    assert max(combo.verdicts) <= full_g < max(combo.verdicts) + 10
+    assert found.reached_max and found.held_g == max(combo.verdicts)
+    data = write_outputs(tmp_path, result, {})
+    assert data["results"][0]["description"] == f"held up to the object full of sugar ({found.held_g:g} g)"
+    assert f"| tea_cup | biotac_sp | {found.held_g:g} (full) |" in (tmp_path / "summary.md").read_text()
+
+
+def test_a_max_below_the_full_object_caps_the_search_as_before() -> None:
+    cfg = config(tasks=[TASKS / "tea_cup.yaml"], fingertips=["biotac_sp"], step_g=10, max_g=400,
+                 trial_fn=f"{__name__}:always_held")
+    combo, found = run_perturbation(cfg, progress=False).results()[0]
+    assert combo.full_g is None and max(combo.verdicts) == 400
+    assert "the maximum tried" in found.describe()

@@ -163,3 +163,16 @@ def test_a_robot_file_without_the_retreat_pose_is_rejected(tmp_path) -> None:
     (tmp_path / "task.yaml").write_text(body)
     problems = problems_of(tmp_path / "task.yaml")
     assert any("robot.poses" in p and "'retreat' is required" in p for p in problems), problems
+
+
+def test_an_unknown_filling_names_the_objects_line(tmp_path) -> None:
+    body = VALID_TASK + "objects:\n  can:\n    filling: {substance: sand, capacity_ml: 100}\n"
+    [problem] = problems_of(write_task(tmp_path, body))
+    assert "objects.can.filling.substance" in problem and "unknown filling 'sand'" in problem
+    assert "sugar" in problem
+
+
+def test_the_full_object_is_its_empty_mass_plus_its_volume_of_filling() -> None:
+    doc = load_task(TASKS / "tea_cup.yaml").document
+    assert doc.full_mass_g("tea_cup") == pytest.approx(260 + 277 * 0.85)
+    assert doc.full_mass_g("water_bottle") == pytest.approx(18 + 480 * 1.0)

@@ -35,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="study objects (default: plastic_cup tea_cup can water_bottle cube_box)")
     pert.add_argument("--reps", type=int, default=10, help="repetitions per mass (default 10)")
     pert.add_argument("--step-g", type=float, default=10.0, help="mass resolution in g (default 10)")
-    pert.add_argument("--max-g", type=float, default=1500.0, help="heaviest mass tried, g (default 1500)")
+    pert.add_argument("--max-g", type=float, default=1500.0,
+                      help="heaviest mass tried, g (default 1500); never more than the object filled to "
+                           "capacity (its `filling` in objects.yaml)")
     pert.add_argument("--coarse-steps", type=int, default=16,
                       help="resolution steps per coarse step of the search (default 16)")
     pert.add_argument("--linear", action="store_true", help="test every step from empty (the study's way, slow)")

@@ -73,6 +73,10 @@ class Combo:
     task_path: str
     empty_g: float
     search: MassSearch
+    full_g: float | None = None
+    """The object's full mass when that, not --max-g, caps the search."""
+    filling: str = "weight"
+    """What the operator adds to raise the mass."""
     verdicts: dict[float, tuple[int, int]] = field(default_factory=dict)
     """mass → (not held, repetitions run) of each settled mass."""
 
@@ -138,10 +142,16 @@ def _prepare(config: PerturbationConfig) -> tuple[list[Combo], dict[str, dict[st
             if any((c.object, c.fingertip) == (doc.task.object, tip) for c in combos):
                 raise ValueError(f"{path}: the {doc.task.object} with {tip} is already in this sweep")
             load_task(path, overrides={**overrides, "task.fingertip": tip})  # the fingertip profile exists
-            search = MassSearch(doc.object.empty_mass_g, config.step_g, max(config.max_g, doc.object.empty_mass_g),
+            # The study added sugar (water) until the object slipped: a full object is as heavy as it gets.
+            full_g = doc.full_mass_g(doc.task.object)
+            ceiling_g = config.max_g if full_g is None else min(config.max_g, full_g)
+            search = MassSearch(doc.object.empty_mass_g, config.step_g, max(ceiling_g, doc.object.empty_mass_g),
                                 coarse_steps=config.coarse_steps,
                                 linear=config.linear or doc.task.backend.value == "hardware")
-            combos.append(Combo(doc.task.object, tip, str(path), doc.object.empty_mass_g, search))
+            filling = doc.object.filling
+            combos.append(Combo(doc.task.object, tip, str(path), doc.object.empty_mass_g, search,
+                                full_g=full_g if full_g is not None and full_g <= config.max_g else None,
+                                filling=filling.substance if filling is not None else "weight"))
     if len(backends) > 1:
         raise ValueError(f"the tasks mix backends {sorted(backends)}; run one backend at a time")
     return combos, overrides_of, backends.pop() if backends else "sim"
@@ -220,11 +230,6 @@ def _settle(bucket: dict[int, TrialRecord], config: PerturbationConfig) -> tuple
     return decided(not_held, config.reps)
 
 
-def filling_of(object_name: str) -> str:
-    """What the study added to raise the mass: water in the bottle, sugar elsewhere."""
-    return "water" if object_name == "water_bottle" else "sugar"
-
-
 def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_of: dict[str, dict[str, Any]],
                      input_fn: Callable[[str], str]) -> PerturbationResult:
     """The study's own protocol with an operator: a real object's mass changes
@@ -241,7 +246,7 @@ def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_
                 current = combo.empty_g
                 while (mass := combo.search.request()) is not None:
                     if mass > current:
-                        input_fn(f"add {mass - current:g} g of {filling_of(combo.object)} "
+                        input_fn(f"add {mass - current:g} g of {combo.filling} "
                                  f"(total {mass:g} g), press Enter")
                         current = mass
                     bucket: dict[int, TrialRecord] = {}
@@ -277,9 +282,13 @@ def summarise(result: PerturbationResult) -> dict[str, Any]:
         rows.append({
             "object": combo.object, "fingertip": combo.fingertip, "empty_g": combo.empty_g,
             "held_g": found.held_g, "first_fail_g": found.first_fail_g, "best_held_g": found.best_held_g,
-            "reached_max": found.reached_max, "monotonic": found.monotonic, "violations": found.violations,
+            "reached_max": found.reached_max, "full_g": combo.full_g,
+            "monotonic": found.monotonic, "violations": found.violations,
             "complete": found.complete, "published_g": published,
-            "ratio": report.ratio(found.held_g, published), "description": found.describe(),
+            "ratio": report.ratio(found.held_g, published),
+            "description": found.describe(
+                "the maximum tried" if combo.full_g is None
+                else f"the object full of {combo.filling}"),
             "verdicts": [{"mass_g": m, "not_held": n, "reps": r, "failed": found.tested[m]}
                          for m, (n, r) in sorted(combo.verdicts.items())],
         })
@@ -291,9 +300,9 @@ def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str,
     data = summarise(result)
     report.write_trials_csv(out_dir / "trials.csv", result.records, "mass_g")
     table = report.markdown_table(
-        ["object", "fingertip", "held (g)", "first fail (g)", "published (g)", "measured/published",
+        ["object", "fingertip", "held (g)", "first fail (g)", "full (g)", "published (g)", "measured/published",
          "monotonic", "verdicts"],
-        [[r["object"], r["fingertip"], r["held_g"], r["first_fail_g"], r["published_g"], _ratio(r["ratio"]),
+        [[r["object"], r["fingertip"], _held(r), r["first_fail_g"], _full(r), r["published_g"], _ratio(r["ratio"]),
           r["monotonic"], len(r["verdicts"])] for r in data["results"]],
     )
     notes = [f"- {r['object']} / {r['fingertip']}: {r['description']}" for r in data["results"]]
@@ -306,7 +315,9 @@ def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str,
         "Heaviest mass held without slipping while shaken (a mass fails when the object is not held in at "
         "least half the repetitions; aborted runs count as not held). A mass's repetitions stop as soon as "
         "the verdict for all of them is settled (5 not held, or 6 held, of 10), so 'not held / reps' below "
-        "counts the repetitions run.\n\n"
+        "counts the repetitions run. Masses go up to the object filled to capacity with its filling "
+        "(`filling` in objects.yaml: the heaviest the study's sugar or water could make it); '(full)' "
+        "marks an object held even then.\n\n"
         f"{table}\n\n## Per object and fingertip\n\n" + "\n".join(notes)
         + "\n\n## Masses tested (not held / reps)\n\n" + "\n".join(detail)
         + "\n\n![held mass](perturbation.png)\n"
@@ -315,6 +326,16 @@ def write_outputs(out_dir: Path, result: PerturbationResult, settings: dict[str,
                          data=data, settings=settings)
     plot(out_dir / "perturbation.png", data["results"])
     return data
+
+
+def _held(row: dict[str, Any]) -> Any:
+    if row["held_g"] is not None and row["reached_max"] and row["full_g"] is not None:
+        return f"{row['held_g']:g} (full)"
+    return row["held_g"]
+
+
+def _full(row: dict[str, Any]) -> str:
+    return "-" if row["full_g"] is None else f"{row['full_g']:.0f}"
 
 
 def _ratio(value: float | None) -> str:
@@ -343,7 +364,8 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
                        label=None if published_labelled else "published")
                 published_labelled = True
             if row["reached_max"]:
-                ax.annotate("≥", (x, held), ha="center", va="bottom")
+                ax.annotate("full" if row["full_g"] is not None else "≥", (x, held), ha="center", va="bottom",
+                            fontsize="small")
             elif row["held_g"] is None and row["complete"]:
                 ax.annotate("empty\nfails", (x, 0.0), ha="center", va="bottom", fontsize="small")
     ax.set_xticks(range(len(objects)), objects)

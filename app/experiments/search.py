@@ -85,13 +85,13 @@ class SearchResult:
     complete: bool = True
     """False when the search was stopped before its end (a partial result)."""
 
-    def describe(self) -> str:
+    def describe(self, ceiling: str = "the maximum tried") -> str:
         if not self.complete:
             state = "partial (stopped early)"
         elif self.held_g is None:
             state = "even the empty object failed"
         elif self.reached_max:
-            state = f"held up to the maximum tried ({self.held_g:g} g)"
+            state = f"held up to {ceiling} ({self.held_g:g} g)"
         else:
             state = f"held {self.held_g:g} g, failed at {self.first_fail_g:g} g"
         if not self.monotonic:
