@@ -9,7 +9,7 @@ comes from the robot's side of the object, so the joint-space move from
 ``retreat`` backs the opened hand 10 cm away from it along the palm normal. The palm faces
 +y and ``home`` lies at −y of the drop-off, so backing off and going home both move the
 hand away from the object just set down (to the right, the move home crossed over it).
-tests/test_sim_poses.py checks that tasks/library/robot.yaml holds these.
+tests/test_sim_rig.py checks that tasks/library/robot.yaml holds these.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
         # 1 cm higher than it was picked up: an object that slid a little in the hand
         # is set down rather than pushed into the table.
         "drop_off": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + DROP_ABOVE_M]),
-        # Straight back from the object: the open fingers lie in the palm's plane, around it.
+        # Straight back along the palm normal: the open fingers lie in the palm's plane, on the
+        # hand's side of the object, so none is dragged across it.
         "retreat": np.array([x + DROP_OFFSET_M[0], y + DROP_OFFSET_M[1], z + DROP_ABOVE_M])
         - RETREAT_M * HAND_ROTATION[:, 2],
     }
