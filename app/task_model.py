@@ -371,6 +371,16 @@ class Document(Strict):
         density = self.fillings[obj.filling.substance].density_g_per_ml
         return obj.empty_mass_g + obj.filling.capacity_ml * density
 
+    def beyond_full(self) -> str | None:
+        """Why the task's mass is more than its object can hold of its filling, or None."""
+        full_g = self.full_mass_g(self.task.object)
+        if full_g is None or self.task.mass_g <= full_g:
+            return None
+        filling = self.object.filling
+        assert filling is not None
+        return (f"{self.task.mass_g:g} g is more than the {self.task.object} weighs filled with "
+                f"{filling.substance} ({full_g:.0f} g)")
+
     @property
     def fingertip(self) -> FingertipProfile:
         return self.fingertips[self.task.fingertip]

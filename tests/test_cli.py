@@ -61,3 +61,10 @@ def test_run_reports_bad_task_with_exit_2(tmp_path, capsys) -> None:
 def test_run_override_is_validated(capsys) -> None:
     assert main(["run", str(TASKS / "can_850g.yaml"), "--mass-g", "-5"]) == 2
     assert "task.mass_g" in capsys.readouterr().err
+
+
+def test_run_notes_a_mass_the_object_cannot_hold(capsys) -> None:
+    main(["run", str(TASKS / "tea_cup.yaml"), "--mass-g", "800", "--json", "--no-record"])
+    captured = capsys.readouterr()
+    assert "note: 800 g is more than the tea_cup weighs filled with sugar (495 g)" in captured.err
+    assert '"mass_g": 800' in captured.out  # and the run went ahead

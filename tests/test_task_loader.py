@@ -176,3 +176,9 @@ def test_the_full_object_is_its_empty_mass_plus_its_volume_of_filling() -> None:
     doc = load_task(TASKS / "tea_cup.yaml").document
     assert doc.full_mass_g("tea_cup") == pytest.approx(260 + 277 * 0.85)
     assert doc.full_mass_g("water_bottle") == pytest.approx(18 + 480 * 1.0)
+
+
+def test_a_mass_beyond_the_full_object_is_named() -> None:
+    heavy = load_task(TASKS / "tea_cup.yaml", overrides={"task.mass_g": 800}).document
+    assert heavy.beyond_full() == "800 g is more than the tea_cup weighs filled with sugar (495 g)"
+    assert load_task(TASKS / "tea_cup.yaml", overrides={"task.mass_g": 490}).document.beyond_full() is None

@@ -42,6 +42,8 @@ def task_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     loaded = load_task(args.task, overrides=task_overrides(args))
+    if (beyond := loaded.document.beyond_full()) is not None and not args.quiet:
+        print(f"note: {beyond}; the run goes ahead as if it held something denser", file=sys.stderr)
     observers: list[RunObserver] = []
     if getattr(args, "live", False):
         from app.recording.live import LiveView  # rich's Live only when asked for
