@@ -100,6 +100,11 @@ class SimArm(Arm):
         shape = tau**3 * (10 - 15 * tau + 6 * tau**2)
         return self._from + shape * (self._to - self._from)
 
+    def holding(self) -> bool:
+        """Whether the arm holds one pose whatever the time (no trajectory, no move under way):
+        then ``position_at`` returns the same joint angles for every ``t``."""
+        return self._traj is None and (self._state is not MotionState.MOVING or self._duration <= 0.0)
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned joint angles (rad) and velocities (rad/s) at time ``t``."""
         if self._traj is not None:

@@ -60,7 +60,10 @@ class SimHand(Hand):
         if t.shape != (6,) or not np.isfinite(t).all():
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
         # np.clip's own definition, min(max(x, lo), hi), without its wrapper's cost (called every tick).
-        self._targets = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
+        targets = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
+        if self._rest_angles is not None and targets.tolist() != self._targets.tolist():
+            self._rest_angles = None  # a new target: update_pulse must look again
+        self._targets = targets
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
@@ -99,6 +102,9 @@ class SimHand(Hand):
     def update_pulse(self) -> tuple[np.ndarray, np.ndarray]:
         """One Maestro update (10 ms): move the pulses; return the servo set points
         (rad) and the rates they move at (rad/s)."""
+        if self._rest_angles is not None:
+            # Still at rest on the same targets (set_targets clears this when they change).
+            return self._rest_angles.copy(), np.zeros(6)
         if not np.count_nonzero(self._rate) and not np.count_nonzero(self._targets != self._pulse):
             # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic.
             if self._rest_angles is None:

@@ -136,7 +136,7 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock = angles.copy()
+        self._lock: list[float] = angles.tolist()
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -145,9 +145,14 @@ class SimWorld:
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
-        q0 = self.arm.position_at(t)
-        q1 = self.arm.position_at(t + span)
+        arm = self.arm
+        q0 = arm.position_at(t)
         self.data.qpos[self._arm_qpos] = q0
+        if arm.holding():
+            # A held pose: position_at(t + span) is the same pose, so (q1 − q0) / span is exactly +0.0.
+            self.data.qvel[self._arm_dof] = 0.0
+            return
+        q1 = arm.position_at(t + span)
         self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
@@ -182,9 +187,7 @@ class SimWorld:
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
-        q = self.data.qpos[self.h.hand_qpos]
-        opening = pulse_angle < self._lock - 1e-3
-        self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
+        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self.h.hand_qpos].tolist())
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
@@ -270,6 +273,18 @@ class SimWorld:
         obj = self._object_geom
         t = self.h.table_geom
         return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
+
+
+def ratchet(lock: list[float], pulse_angle: list[float], q: list[float]) -> list[float]:
+    """The brakes' new set points (rad) per joint: the pulse's angle where it opens by more than
+    1 mrad below the lock, else the larger of the lock and the joint's angle ``q``.
+
+    ``np.where(pulse < lock − 1e-3, pulse, np.maximum(lock, q))`` in Python floats, element for
+    element the same operations (six joints: numpy's per-call cost is most of the work);
+    np.maximum keeps its first operand unless the second is larger, as ``a if a >= b else b``, and
+    propagates a NaN from either side (``a != a``: a NaN lock stays NaN) (tests/test_sim_ratchet.py compares the two on random inputs)."""
+    return [p if p < lk - 1e-3 else (lk if lk >= qk or lk != lk else qk)
+            for lk, p, qk in zip(lock, pulse_angle, q, strict=True)]
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:
