@@ -22,6 +22,9 @@ same ≈ 6-unit quantisation as the real hand's.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
 from drivers.base import MAESTRO_MAX, MAESTRO_MIN, Hand
@@ -33,6 +36,30 @@ MAESTRO_UPDATE_S = 0.01
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
 
 
+def feedback_units(angles: Sequence[float], ranges: Sequence[float], noise: Sequence[float],
+                   slope: float, intercept: float) -> list[float]:
+    """The Maestro's position readings (units) of joints at ``angles`` (rad): each angle in units,
+    back to a 10-bit potentiometer count, plus ``noise`` (counts), rounded and clipped to 0..1023,
+    then in units again (``intercept + slope · raw``).
+
+    The numpy form ``intercept + slope · min(max(round((MAX − a/r·SPAN − intercept)/slope + n), 0),
+    1023)`` in Python floats, the same operations in the same order on six joints (numpy's
+    per-call cost was most of the work): round half to even as np.round (with its sign on a zero
+    result), np.maximum / np.minimum keeping a NaN (tests/test_sim_hand_feedback.py compares the
+    two bit for bit on random inputs)."""
+    out = []
+    for a, r, n in zip(angles, ranges, noise, strict=True):
+        raw = (MAESTRO_MAX - a / r * _SPAN - intercept) / slope + n
+        if math.isfinite(raw):
+            raw = math.copysign(float(round(raw)), raw)
+        if not (raw > 0.0 or raw != raw):  # np.maximum(−0.0, 0.0) is the 0.0
+            raw = 0.0
+        if not (raw <= 1023.0 or raw != raw):
+            raw = 1023.0
+        out.append(intercept + slope * raw)
+    return out
+
+
 class SimHand(Hand):
     """Six joints of the simulated AR10 (``HAND_JOINTS`` order, Maestro units)."""
 
@@ -40,6 +67,7 @@ class SimHand(Hand):
                  feedback_noise_raw: float, rng: np.random.Generator, start: np.ndarray,
                  speed: int, acceleration: int) -> None:
         self._ranges = np.asarray(ranges_rad, dtype=float)
+        self._ranges_list: list[float] = self._ranges.tolist()
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
@@ -76,10 +104,9 @@ class SimHand(Hand):
         self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
 
     def positions(self) -> np.ndarray:
-        units = self.angle_to_units(self._joint_angles)
-        raw = (units - self._intercept) / self._slope
-        raw = np.minimum(np.maximum(np.round(raw + self._rng.normal(0.0, self._noise, 6)), 0.0), 1023.0)
-        return self._intercept + self._slope * raw
+        noise = self._rng.normal(0.0, self._noise, 6).tolist()
+        return np.array(feedback_units(self._joint_angles.tolist(), self._ranges_list, noise,
+                                       self._slope, self._intercept))
 
     def set_speed(self, speed: int, acceleration: int) -> None:
         if not (0 <= int(speed) <= 16383 and 0 <= int(acceleration) <= 255):

@@ -281,9 +281,10 @@ def ratchet(lock: list[float], pulse_angle: list[float], q: list[float]) -> list
 
     ``np.where(pulse < lock − 1e-3, pulse, np.maximum(lock, q))`` in Python floats, element for
     element the same operations (six joints: numpy's per-call cost is most of the work);
-    np.maximum keeps its first operand unless the second is larger, as ``a if a >= b else b``, and
-    propagates a NaN from either side (``a != a``: a NaN lock stays NaN) (tests/test_sim_ratchet.py compares the two on random inputs)."""
-    return [p if p < lk - 1e-3 else (lk if lk >= qk or lk != lk else qk)
+    np.maximum gives its second operand unless the first is larger (so max(0.0, −0.0) is −0.0), as
+    ``a if a > b else b``, and propagates a NaN from either side (``a != a``: a NaN lock stays NaN)
+    (tests/test_sim_ratchet.py compares the two bit for bit on random inputs)."""
+    return [p if p < lk - 1e-3 else (lk if lk > qk or lk != lk else qk)
             for lk, p, qk in zip(lock, pulse_angle, q, strict=True)]
 
 

@@ -1,0 +1,52 @@
+"""The hand's feedback readings in Python floats against the numpy form they replace.
+
+``feedback_units`` does the numpy expression's operations in the same order on
+Python floats, so the comparison is exact (bit for bit), not approximate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.base import MAESTRO_MAX, MAESTRO_MIN
+from drivers.sim.hand import feedback_units
+
+_SPAN = MAESTRO_MAX - MAESTRO_MIN
+
+
+def _reference(angles: np.ndarray, ranges: np.ndarray, noise: np.ndarray, slope: float,
+               intercept: float) -> np.ndarray:
+    """SimHand.positions' former numpy arithmetic."""
+    units = MAESTRO_MAX - np.asarray(angles, dtype=float) / ranges * _SPAN
+    raw = (units - intercept) / slope
+    raw = np.minimum(np.maximum(np.round(raw + noise), 0.0), 1023.0)
+    return intercept + slope * raw
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def test_feedback_units_matches_the_numpy_form_bit_for_bit() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        ranges = rng.uniform(0.5, 2.0, 6)
+        angles = rng.uniform(-0.3, 1.2, 6) * ranges  # beyond both ends of the pot's range too
+        noise = rng.normal(0.0, rng.choice([0.0, 0.6, 5.0]), 6)
+        slope, intercept = float(rng.choice([-6.3, 4.1])), float(rng.choice([8250.0, -300.0, 0.0]))
+        ref = _reference(angles, ranges, noise, slope, intercept)
+        got = np.array(feedback_units(angles.tolist(), ranges.tolist(), noise.tolist(), slope, intercept))
+        assert _same_bits(got, ref), (angles, ranges, noise, slope, intercept)
+
+
+def test_halves_round_to_even_and_odd_inputs_follow_numpy() -> None:
+    # Raw counts exactly on .5 (ties), around zero (the sign of a zero), at the clip limits, NaN, inf.
+    # At angle 0 the joint reads MAESTRO_MAX units; with that intercept and slope 1 the raw count is the noise.
+    ranges = np.ones(6)
+    slope, intercept = 1.0, float(MAESTRO_MAX)
+    for raw in [0.5, 1.5, 2.5, -0.5, -0.2, -0.0, 0.0, 1022.5, 1023.5, 1e9, -1e9, np.nan, np.inf, -np.inf]:
+        angles = np.zeros(6)
+        noise = np.full(6, raw)
+        ref = _reference(angles, ranges, noise, slope, intercept)
+        got = np.array(feedback_units(angles.tolist(), ranges.tolist(), noise.tolist(), slope, intercept))
+        assert _same_bits(got, ref), (raw, got, ref)
