@@ -21,6 +21,7 @@ from py_trees.common import Status
 from app.task_loader import LoadedTask
 from drivers.base import Rig
 from drivers.registry import RigSpec, open_rig
+from trees import fast_tick
 from trees.builder import CompiledTask, build_tree
 from trees.state import GraspState
 
@@ -145,7 +146,7 @@ def _run(
                 _halt(root, rig)
                 break
             rig.advance(tick_s)
-            root.tick_once()
+            fast_tick.tick(root)  # root.tick_once() without py_trees' generator relaying
             ticks += 1
             if rig.tracker is not None and state.phase in _HELD_PHASES and ticks % options.slip_every_ticks == 0:
                 truth = rig.tracker.read()
