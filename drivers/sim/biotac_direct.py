@@ -44,6 +44,12 @@ _NOISE_OF_WORD[BIOTAC_PDC_SLOT] = 24
 _NOISE_OF_WORD[_PAC_WORDS] = 25 + _N_PAC + np.arange(_N_PAC)
 _NOISE_OF_WORD[BIOTAC_TDC_SLOT], _NOISE_OF_WORD[BIOTAC_TAC_SLOT] = 25 + 2 * _N_PAC, 26 + 2 * _N_PAC
 
+_E3 = ELECTRODES[:, None, :]
+"""The electrodes (24, 1, 3), against each contact's position."""
+_SUM = np.add.reduce
+"""What ``ndarray.sum`` calls (the same reduction), without the method's Python wrapper."""
+
+
 class BiotacDirect:
     """One frame for each of ``models`` (one per skin of ``reader``, in order) per call."""
 
@@ -139,7 +145,7 @@ class BiotacDirect:
             # each (24, 1) @ (1,) product with the force exactly the element-wise product.
             bodies = [self._bodies[k] for k in fingers]
             pos = np.matmul((pos_w - data.xpos[bodies])[:, None, :], data.xmat[bodies].reshape(-1, 3, 3))[:, 0, :]
-            d2 = ((ELECTRODES[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2)
+            d2 = _SUM((_E3 - pos[None, :, :]) ** 2, axis=2)  # .sum(axis=2) without the method's wrapper
             kernel = np.exp(-d2 / self._sigma2_arr[fingers])
             local[fingers] = (kernel * force).T
             for k, f, sl in zip(fingers, f_all, s_all, strict=True):
@@ -158,7 +164,7 @@ class BiotacDirect:
             p_w, f, sl = (pos_w, force, slip) if whole else (pos_w[lo:hi], force[lo:hi], slip[lo:hi])
             # read's rotation into the skin frame and frame's kernel, on the same (m, 3) slice.
             pos = (p_w - xpos[body]) @ xmat[body].reshape(3, 3)
-            d2 = ((ELECTRODES[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2)
+            d2 = _SUM((_E3 - pos[None, :, :]) ** 2, axis=2)  # .sum(axis=2) without the method's wrapper
             local[k] = np.exp(-d2 / self._sigma2[k]) @ f
             # numpy's sum of fewer than 8 values adds them in order, as Python's sum does.
             fl = f_all[lo:hi]

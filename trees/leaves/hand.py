@@ -84,7 +84,7 @@ class CloseGrasp(_Closing):
 
     def on_poll(self) -> Status:
         command = self.step()
-        if command.min_detector.all():
+        if np.logical_and.reduce(command.min_detector):  # .all(), without its wrapper
             self.state.object_lost = True
             self.state.fail(f"{self.name}: every finger closed to its limit without contact (no object?)")
             return Status.FAILURE
@@ -107,7 +107,7 @@ class AdaptiveGraspGuard(_Closing):
 
     def on_poll(self) -> Status:
         command = self.step()
-        if command.min_detector.all():
+        if np.logical_and.reduce(command.min_detector):  # .all(), without its wrapper
             self.state.object_lost = True
             lost = ", ".join(FINGERS)
             self.state.fail(f"{self.name}: object lost ({lost} closed to their limits without contact)")

@@ -22,5 +22,6 @@ def contact_from_activation(activation: np.ndarray, zeta: float, psi: int) -> np
     ``activation`` is (..., n_sensors); the result drops the last axis, so a
     (3, n) array gives the 3-vector C and an (m, 3, n) batch gives (m, 3).
     """
-    # A sum of the booleans counts them (np.count_nonzero with an axis costs several times more).
-    return activated(activation, zeta).sum(axis=-1) >= psi
+    # A sum of the booleans counts them (np.count_nonzero with an axis costs several times more);
+    # np.add.reduce is what ndarray.sum calls, without the method's Python wrapper.
+    return np.add.reduce(np.asarray(activation) >= zeta, axis=-1) >= psi

@@ -99,7 +99,7 @@ class ContactDetector:
                 self._started[:] = True
                 self._all_started = True
             filtered = self.p * self.reference + self._q * raw
-            if self.adapt_out_of_contact and self.contact.any():
+            if self.adapt_out_of_contact and np.logical_or.reduce(self.contact):  # .any(), without its wrapper
                 # A finger in contact keeps its reference (frozen), the others follow eq. 1.
                 self.reference = np.where(self.contact[:, None], self.reference, filtered)
             else:
