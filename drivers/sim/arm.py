@@ -33,6 +33,7 @@ class SimArm(Arm):
         self._duration = 0.0
         self._from = self._q.copy()
         self._to = self._q.copy()
+        self._delta = self._to - self._from
         self._traj: JointTrajectory | None = None
 
     # --- Arm interface --------------------------------------------------
@@ -44,6 +45,7 @@ class SimArm(Arm):
         start = self.state_at(now)[0]
         per_joint = np.abs(goal - start) / (speed_fraction * self._vmax)
         self._from, self._to = start, goal
+        self._delta = goal - start  # the move's span, kept: position_at needs it at every step
         self._duration = float(_MIN_JERK_PEAK * per_joint.max())
         self._t0 = now
         self._traj = None
@@ -77,6 +79,7 @@ class SimArm(Arm):
         now = self._time()
         self._q = self.state_at(now)[0]
         self._from = self._to = self._q.copy()
+        self._delta = self._to - self._from
         self._traj = None
         self._duration = 0.0
         self._t0 = now
@@ -98,7 +101,7 @@ class SimArm(Arm):
             return self._to.copy() if self._state is not MotionState.IDLE else self._q.copy()
         tau = min(max((t - self._t0) / self._duration, 0.0), 1.0)
         shape = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        return self._from + shape * (self._to - self._from)
+        return self._from + shape * self._delta
 
     def holding(self) -> bool:
         """Whether the arm holds one pose whatever the time (no trajectory, no move under way):

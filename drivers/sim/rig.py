@@ -109,6 +109,7 @@ class SimWorld:
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
+        self._hand_qpos, self._hand_dof = _as_slice(self.h.hand_qpos), _as_slice(self.h.hand_dof)
         self._pending_t: list[float] = []
         self._pending: list[list[SkinContacts]] = []
         self._pending_values: list[np.ndarray] = []
@@ -156,8 +157,8 @@ class SimWorld:
         self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
-        d, h = self.data, self.h
-        self.hand.observe(d.qpos[h.hand_qpos], d.qvel[h.hand_dof])
+        d = self.data
+        self.hand.observe(d.qpos[self._hand_qpos], d.qvel[self._hand_dof])  # observe copies them
 
     def advance(self, dt_s: float) -> None:
         """Run physics for ``dt_s`` of simulated time, producing every frame that falls due."""
@@ -187,7 +188,7 @@ class SimWorld:
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
-        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self.h.hand_qpos].tolist())
+        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self._hand_qpos].tolist())
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
