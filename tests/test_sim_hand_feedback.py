@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from drivers.base import MAESTRO_MAX, MAESTRO_MIN
-from drivers.sim.hand import feedback_units
+from drivers.sim.hand import clamp_targets, feedback_units
 
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
 
@@ -50,3 +50,21 @@ def test_halves_round_to_even_and_odd_inputs_follow_numpy() -> None:
         ref = _reference(angles, ranges, noise, slope, intercept)
         got = np.array(feedback_units(angles.tolist(), ranges.tolist(), noise.tolist(), slope, intercept))
         assert _same_bits(got, ref), (raw, got, ref)
+
+
+def test_clamp_targets_matches_the_numpy_form_bit_for_bit() -> None:
+    """SimHand.set_targets' rounding and clipping, exact against its former numpy form."""
+    rng = np.random.default_rng(5)
+    for _ in range(3000):
+        lo = np.clip(rng.uniform(3000, 8000, 6), MAESTRO_MIN, MAESTRO_MAX)
+        hi = np.clip(lo + rng.uniform(-10, 3000, 6), lo, MAESTRO_MAX)
+        t = rng.uniform(-100, 9000, 6)
+        tie = rng.uniform(size=6) < 0.3
+        t[tie] = np.round(t[tie]) + 0.5  # exact halves: round half to even
+        ref = np.minimum(np.maximum(np.round(t), lo), hi)
+        got = np.array(clamp_targets(t.tolist(), lo.tolist(), hi.tolist()))
+        assert got.tobytes() == ref.tobytes(), (t, lo, hi)
+    edge = np.array([-0.5, -0.2, 0.5, 1.5, 2.5, 4199.5])
+    zeros = np.zeros(6)
+    ref = np.minimum(np.maximum(np.round(edge), zeros), np.full(6, 1e4))
+    assert np.array(clamp_targets(edge.tolist(), zeros.tolist(), [1e4] * 6)).tobytes() == ref.tobytes()

@@ -60,6 +60,21 @@ def feedback_units(angles: Sequence[float], ranges: Sequence[float], noise: Sequ
     return out
 
 
+def clamp_targets(values: Sequence[float], lo: Sequence[float], hi: Sequence[float]) -> list[float]:
+    """Finite targets rounded to whole Maestro units and clipped to ``lo``..``hi`` per joint.
+
+    ``np.minimum(np.maximum(np.round(t), lo), hi)`` (np.clip's definition) in Python floats, the
+    same operations on six joints (called every tick; numpy's per-call cost was most of the work):
+    round half to even with np.round's sign on a zero, np.maximum / np.minimum giving their second
+    operand on a tie (tests/test_sim_hand_feedback.py compares the two bit for bit)."""
+    out = []
+    for v, low, high in zip(values, lo, hi, strict=True):
+        r = math.copysign(float(round(v)), v)
+        r = r if r > low else low
+        out.append(r if r < high else high)
+    return out
+
+
 class SimHand(Hand):
     """Six joints of the simulated AR10 (``HAND_JOINTS`` order, Maestro units)."""
 
@@ -72,6 +87,7 @@ class SimHand(Hand):
         self._noise = float(feedback_noise_raw)
         self._rng = rng
         self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
@@ -85,13 +101,13 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
-        if t.shape != (6,) or not np.isfinite(t).all():
+        values = t.tolist() if t.shape == (6,) else None
+        if values is None or not all(map(math.isfinite, values)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        # np.clip's own definition, min(max(x, lo), hi), without its wrapper's cost (called every tick).
-        targets = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
-        if self._rest_angles is not None and targets.tolist() != self._targets.tolist():
+        clamped = clamp_targets(values, self._lo_list, self._hi_list)
+        if self._rest_angles is not None and clamped != self._targets.tolist():
             self._rest_angles = None  # a new target: update_pulse must look again
-        self._targets = targets
+        self._targets = np.array(clamped)
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
@@ -102,6 +118,7 @@ class SimHand(Hand):
             raise DriverError(f"sim hand: limits must be two 6-vectors with s_min <= s_max, got {lo!r}, {hi!r}")
         self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
         self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
 
     def positions(self) -> np.ndarray:
         noise = self._rng.normal(0.0, self._noise, 6).tolist()
