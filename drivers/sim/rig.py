@@ -118,6 +118,7 @@ class SimWorld:
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
         self._hand_geom, self._object_geom = self._geom_lookups()
+        self._hand_geom_list, self._object_geom_list = self._hand_geom.tolist(), self._object_geom.tolist()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -257,14 +258,13 @@ class SimWorld:
         return hand, obj
 
     def hand_touches_object(self) -> bool:
+        """Whether any contact is between the hand (fingers, palm) and the object."""
         d = self.data
         if d.ncon == 0:
             return False
-        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand, obj = self._hand_geom, self._object_geom
-        a, b = hand[geom[:, 0]], hand[geom[:, 1]]
-        oa, ob = obj[geom[:, 0]], obj[geom[:, 1]]
-        return bool(np.any((a & ob) | (b & oa)))
+        # A few contacts: Python's booleans over the listed pairs beat the numpy calls.
+        hand, obj = self._hand_geom_list, self._object_geom_list
+        return any((hand[a] and obj[b]) or (hand[b] and obj[a]) for a, b in d.contact.geom[: d.ncon].tolist())
 
     def object_on_table(self) -> bool:
         d = self.data
@@ -339,11 +339,12 @@ class SimTracker(ObjectTracker):
         self._max_slip = max(self._max_slip, slip)
         touching = w.hand_touches_object()
         table_z = w.cfg["world"]["table_top_z_m"]
-        low = w.object_pos()[2] < table_z - w.cfg["world"]["drop_below_table_m"]
-        away = np.linalg.norm(w.object_pos() - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
+        obj = w.object_pos()  # read once: nothing moves while the ground truth is read
+        low = obj[2] < table_z - w.cfg["world"]["drop_below_table_m"]
+        away = np.linalg.norm(obj - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
         dropped = bool(low or (not touching and (away or w.object_on_table())))
         return GroundTruth(slip, dropped, {"marked": True, "max_slip_mm": self._max_slip,
-                                           "touching": touching, "object_pos_m": w.object_pos().tolist()})
+                                           "touching": touching, "object_pos_m": obj.tolist()})
 
 
 def _camera(world: SimWorld, seed: int) -> Any:
