@@ -25,6 +25,7 @@ arithmetic on the same operands in the same order —
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -77,6 +78,9 @@ class BiotacDirect:
         self._zero_local = np.zeros((self._n, 24))
         self._lut_list = reader._lut.tolist()
         self._sigma2_arr = np.array(self._sigma2)
+        # Every skin touched once (the usual state of a grasp): the index arrays made once.
+        self._every = list(range(self._n))
+        self._bodies_arr = np.array(self._bodies, dtype=np.intp)
 
     def frames(self, data: mujoco.MjData) -> np.ndarray:
         """(n_skins, 54) uint16: every finger's frame at this physics state (advances the models)."""
@@ -143,10 +147,11 @@ class BiotacDirect:
             # One contact per touched skin (nearly always): read's (1, 3) @ (3, 3) rotations stacked
             # into one matmul (each slice the same product), the kernels as one (24, K) array, and
             # each (24, 1) @ (1,) product with the force exactly the element-wise product.
-            bodies = [self._bodies[k] for k in fingers]
+            every = fingers == self._every
+            bodies: Any = self._bodies_arr if every else [self._bodies[k] for k in fingers]
             pos = np.matmul((pos_w - data.xpos[bodies])[:, None, :], data.xmat[bodies].reshape(-1, 3, 3))[:, 0, :]
             d2 = _SUM((_E3 - pos[None, :, :]) ** 2, axis=2)  # .sum(axis=2) without the method's wrapper
-            kernel = np.exp(-d2 / self._sigma2_arr[fingers])
+            kernel = np.exp(-d2 / (self._sigma2_arr if every else self._sigma2_arr[fingers]))
             local[fingers] = (kernel * force).T
             for k, f, sl in zip(fingers, f_all, s_all, strict=True):
                 forces[k] = f
