@@ -21,7 +21,6 @@ from py_trees.common import Status
 from app.task_loader import LoadedTask
 from drivers.base import Rig
 from drivers.registry import RigSpec, open_rig
-from trees import fast_tick
 from trees.builder import CompiledTask, build_tree
 from trees.state import GraspState
 
@@ -146,7 +145,7 @@ def _run(
                 _halt(root, rig)
                 break
             rig.advance(tick_s)
-            fast_tick.tick(root)  # root.tick_once() without py_trees' generator relaying
+            root.tick_once()
             ticks += 1
             if rig.tracker is not None and state.phase in _HELD_PHASES and ticks % options.slip_every_ticks == 0:
                 truth = rig.tracker.read()
