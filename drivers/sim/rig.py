@@ -109,6 +109,7 @@ class SimWorld:
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
+        self._hand_qpos, self._hand_dof = _as_slice(self.h.hand_qpos), _as_slice(self.h.hand_dof)
         self._pending_t: list[float] = []
         self._pending: list[list[SkinContacts]] = []
         self._pending_values: list[np.ndarray] = []
@@ -117,6 +118,7 @@ class SimWorld:
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
         self._hand_geom, self._object_geom = self._geom_lookups()
+        self._hand_geom_list, self._object_geom_list = self._hand_geom.tolist(), self._object_geom.tolist()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -136,7 +138,7 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock = angles.copy()
+        self._lock: list[float] = angles.tolist()
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -145,14 +147,19 @@ class SimWorld:
     # --- stepping -------------------------------------------------------
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
-        q0 = self.arm.position_at(t)
-        q1 = self.arm.position_at(t + span)
+        arm = self.arm
+        q0 = arm.position_at(t)
         self.data.qpos[self._arm_qpos] = q0
+        if arm.holding():
+            # A held pose: position_at(t + span) is the same pose, so (q1 − q0) / span is exactly +0.0.
+            self.data.qvel[self._arm_dof] = 0.0
+            return
+        q1 = arm.position_at(t + span)
         self.data.qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
-        d, h = self.data, self.h
-        self.hand.observe(d.qpos[h.hand_qpos], d.qvel[h.hand_dof])
+        d = self.data
+        self.hand.observe(d.qpos[self._hand_qpos], d.qvel[self._hand_dof])  # observe copies them
 
     def advance(self, dt_s: float) -> None:
         """Run physics for ``dt_s`` of simulated time, producing every frame that falls due."""
@@ -182,9 +189,7 @@ class SimWorld:
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
-        q = self.data.qpos[self.h.hand_qpos]
-        opening = pulse_angle < self._lock - 1e-3
-        self._lock = np.where(opening, pulse_angle, np.maximum(self._lock, q))
+        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self._hand_qpos].tolist())
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
@@ -253,14 +258,13 @@ class SimWorld:
         return hand, obj
 
     def hand_touches_object(self) -> bool:
+        """Whether any contact is between the hand (fingers, palm) and the object."""
         d = self.data
         if d.ncon == 0:
             return False
-        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand, obj = self._hand_geom, self._object_geom
-        a, b = hand[geom[:, 0]], hand[geom[:, 1]]
-        oa, ob = obj[geom[:, 0]], obj[geom[:, 1]]
-        return bool(np.any((a & ob) | (b & oa)))
+        # A few contacts: Python's booleans over the listed pairs beat the numpy calls.
+        hand, obj = self._hand_geom_list, self._object_geom_list
+        return any((hand[a] and obj[b]) or (hand[b] and obj[a]) for a, b in d.contact.geom[: d.ncon].tolist())
 
     def object_on_table(self) -> bool:
         d = self.data
@@ -270,6 +274,19 @@ class SimWorld:
         obj = self._object_geom
         t = self.h.table_geom
         return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
+
+
+def ratchet(lock: list[float], pulse_angle: list[float], q: list[float]) -> list[float]:
+    """The brakes' new set points (rad) per joint: the pulse's angle where it opens by more than
+    1 mrad below the lock, else the larger of the lock and the joint's angle ``q``.
+
+    ``np.where(pulse < lock − 1e-3, pulse, np.maximum(lock, q))`` in Python floats, element for
+    element the same operations (six joints: numpy's per-call cost is most of the work);
+    np.maximum gives its second operand unless the first is larger (so max(0.0, −0.0) is −0.0), as
+    ``a if a > b else b``, and propagates a NaN from either side (``a != a``: a NaN lock stays NaN)
+    (tests/test_sim_ratchet.py compares the two bit for bit on random inputs)."""
+    return [p if p < lk - 1e-3 else (lk if lk > qk or lk != lk else qk)
+            for lk, p, qk in zip(lock, pulse_angle, q, strict=True)]
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:
@@ -322,11 +339,12 @@ class SimTracker(ObjectTracker):
         self._max_slip = max(self._max_slip, slip)
         touching = w.hand_touches_object()
         table_z = w.cfg["world"]["table_top_z_m"]
-        low = w.object_pos()[2] < table_z - w.cfg["world"]["drop_below_table_m"]
-        away = np.linalg.norm(w.object_pos() - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
+        obj = w.object_pos()  # read once: nothing moves while the ground truth is read
+        low = obj[2] < table_z - w.cfg["world"]["drop_below_table_m"]
+        away = np.linalg.norm(obj - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
         dropped = bool(low or (not touching and (away or w.object_on_table())))
         return GroundTruth(slip, dropped, {"marked": True, "max_slip_mm": self._max_slip,
-                                           "touching": touching, "object_pos_m": w.object_pos().tolist()})
+                                           "touching": touching, "object_pos_m": obj.tolist()})
 
 
 def _camera(world: SimWorld, seed: int) -> Any:
