@@ -24,4 +24,4 @@ def contact_from_activation(activation: np.ndarray, zeta: float, psi: int) -> np
     """
     # A sum of the booleans counts them (np.count_nonzero with an axis costs several times more);
     # np.add.reduce is what ndarray.sum calls, without the method's Python wrapper.
-    return np.add.reduce(np.asarray(activation) >= zeta, axis=-1) >= psi
+    return np.add.reduce(activated(activation, zeta), axis=-1) >= psi
