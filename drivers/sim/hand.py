@@ -150,11 +150,9 @@ class SimHand(Hand):
             # Still at rest on the same targets (set_targets clears this when they change).
             return self._rest_angles.copy(), np.zeros(6)
         if not np.count_nonzero(self._rate) and not np.count_nonzero(self._targets != self._pulse):
-            # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic.
-            if self._rest_angles is None:
-                self._rest_angles = self.units_to_angle(self._pulse)
+            # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic from now on.
+            self._rest_angles = self.units_to_angle(self._pulse)
             return self._rest_angles.copy(), np.zeros(6)
-        self._rest_angles = None
         err = self._targets - self._pulse
         if self._speed == 0:
             self._pulse = self._targets.copy()
