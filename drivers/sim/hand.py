@@ -14,10 +14,16 @@ whatever squeeze is already in a soft fingertip, and a finger pushed by
 the object stays where its screw is.
 
 Pulse ↔ angle: 7950 (open) is 0 rad and 4200 the joint's full range, linear.
-Feedback: the joint's potentiometer reads ``raw = (u − intercept) / slope``
-(10-bit, with noise), and ``positions()`` maps raw back with the published
-calibration form ``u = intercept + slope · raw`` — so readings carry the
-same ≈ 6-unit quantisation as the real hand's.
+Feedback: each linear servo's potentiometer sits on its output rod, on the
+motor's side of the finger's structural compliance, so it reads where the
+rod is, not where the finger is: the joint's angle plus the structure's
+deflection, ``clip(set point − joint, ±stall / stiffness)`` (a stalled rod
+stops where the structure's force reaches the stall). Latching that reading
+keeps the rod where it stopped, and with it the squeeze it was driving
+with. The reading is ``raw = (u − intercept) / slope`` (10-bit, with
+noise), and ``positions()`` maps raw back with the published calibration
+form ``u = intercept + slope · raw`` — so readings carry the same ≈ 6-unit
+quantisation as the real hand's.
 """
 
 from __future__ import annotations
@@ -80,7 +86,8 @@ class SimHand(Hand):
 
     def __init__(self, ranges_rad: np.ndarray, feedback_slope: float, feedback_intercept: float,
                  feedback_noise_raw: float, rng: np.random.Generator, start: np.ndarray,
-                 speed: int, acceleration: int) -> None:
+                 speed: int, acceleration: int, rod_slack_rad: Sequence[float] = (0.0,) * 6) -> None:
+        self._rod_slack: list[float] = [float(x) for x in rod_slack_rad]
         self._ranges = np.asarray(ranges_rad, dtype=float)
         self._ranges_list: list[float] = self._ranges.tolist()
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
@@ -95,6 +102,7 @@ class SimHand(Hand):
         self._speed, self._accel = 0, 0
         self.set_speed(speed, acceleration)
         self._joint_angles = self.units_to_angle(self._pulse)
+        self._rod_angles: list[float] = self._joint_angles.tolist()
         self._joint_speeds = np.zeros(6)
         self._closed = False
 
@@ -122,7 +130,7 @@ class SimHand(Hand):
 
     def positions(self) -> np.ndarray:
         noise = self._rng.normal(0.0, self._noise, 6).tolist()
-        return np.array(feedback_units(self._joint_angles.tolist(), self._ranges_list, noise,
+        return np.array(feedback_units(self._rod_angles, self._ranges_list, noise,
                                        self._slope, self._intercept))
 
     def set_speed(self, speed: int, acceleration: int) -> None:
@@ -181,6 +189,9 @@ class SimHand(Hand):
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
         self._joint_angles = np.asarray(angles, dtype=float).copy()
         self._joint_speeds = np.asarray(speeds, dtype=float).copy()
+        set_points = self.units_to_angle(self._pulse).tolist()
+        self._rod_angles = [q + min(max(sp - q, -slack), slack) for q, sp, slack
+                            in zip(self._joint_angles.tolist(), set_points, self._rod_slack, strict=True)]
 
     @property
     def pulse(self) -> np.ndarray:

@@ -91,7 +91,9 @@ class SimWorld:
         self.hand = SimHand(ranges, hand_cfg["feedback_slope"], hand_cfg["feedback_intercept"],
                             hand_cfg["feedback_noise_raw"], self._rng[1],
                             np.asarray(robot["hand"]["open"] if hand_start is None else hand_start),
-                            robot["hand"]["speed"], robot["hand"]["acceleration"])
+                            robot["hand"]["speed"], robot["hand"]["acceleration"],
+                            rod_slack_rad=np.tile(np.asarray(hand_cfg["torque_limit_nm"], float)
+                                                  / hand_cfg["servo_stiffness_nm_per_rad"], 3))
         tips = sim["fingertips"]
         tip_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
         self.fingertips = {f: FrameQueue(f, kind, tip_cfg["host_latency_s"], lambda: self.time_s)

@@ -68,7 +68,7 @@ sim:
       skin: rubber
       host_latency_s: 0.04              # serial → forwarding board → Ethernet → grasp node
       mass_g: 28
-      size_mm: [38, 22, 12]             # length along the finger, width, thickness
+      size_mm: [30, 16, 12]             # the sensing face: the 27.2 x 13.6 mm cell matrix and a 1.2-1.4 mm rim; thickness
       skin_stiffness_n_per_mm: 20       # thin rubber cover on a rigid pad
       skin_travel_mm: 0.4
       skin_damping_ns_per_m: 4.0
