@@ -1,4 +1,4 @@
-"""``graspapp experiment perturbation|touch|slip``: the study's evaluation protocols.
+"""``graspapp experiment perturbation|curve|touch|slip``: the study's evaluation protocols.
 
 Each writes ``trials.csv``, ``summary.md``, ``summary.json`` and PNG figures
 into ``--out`` (default ``results/<experiment>-<UTC time>/``). Ctrl-C (or SIGTERM
@@ -53,6 +53,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="run the whole task (carry, release, home), not just grasp, lift and shake")
     _common(pert, reps=False)
     pert.set_defaults(func=perturbation)
+
+    curve = protocols.add_parser(
+        "curve", help="held fraction against mass, with a logistic fit, per object and fingertip",
+        description="For each object and fingertip, grasp, lift and shake every mass of a grid with every seed, "
+        "and fit a logistic to the held counts: its 50 %% point (the limit) and its 90-10 %% width (how sharp the "
+        "limit is). Grasps that never registered are counted apart from slips and drops.")
+    curve.add_argument("tasks", nargs="*", metavar="TASK", help="task files (default: tasks/<object>.yaml)")
+    curve.add_argument("--objects", nargs="+", metavar="OBJECT",
+                       help="study objects (default: plastic_cup tea_cup can water_bottle cube_box)")
+    curve.add_argument("--masses-g", type=float, nargs="+", metavar="G",
+                       help="the masses to try for every object (default: --points masses from empty to full)")
+    curve.add_argument("--points", type=int, default=6, help="masses in the default grid (default 6)")
+    curve.add_argument("--max-g", type=float, default=1500.0,
+                       help="top of the default grid when the object has no capacity, and its cap (default 1500)")
+    curve.add_argument("--reps", type=int, default=10, help="seeds per mass (default 10)")
+    _common(curve, reps=False)
+    curve.set_defaults(func=curve_cmd)
 
     touch = protocols.add_parser(
         "touch", help="sponge deformation at which a fingertip first detects contact",
@@ -111,21 +128,14 @@ def _settings(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
 
 
 def perturbation(args: argparse.Namespace) -> int:
-    from app.experiments.perturbation import STUDY_OBJECTS, PerturbationConfig, run_perturbation, task_file_for
+    from app.experiments.perturbation import PerturbationConfig, run_perturbation
     from app.experiments.perturbation import write_outputs as write
 
-    if args.tasks and args.objects:
-        return _bad("give TASK files or --objects, not both")
     if args.workers < 1 or args.reps < 1 or args.step_g <= 0:
         return _bad("--workers and --reps must be at least 1 and --step-g positive")
-    if args.objects:
-        unknown = [o for o in args.objects if o not in STUDY_OBJECTS]
-        if unknown:
-            return _bad(f"unknown object(s) {', '.join(unknown)}; study objects: {', '.join(STUDY_OBJECTS)}")
-    tasks = [Path(t) for t in args.tasks] or [task_file_for(o) for o in (args.objects or STUDY_OBJECTS)]
-    missing = [str(t) for t in tasks if not t.is_file()]
-    if missing:
-        return _bad(f"task file not found: {', '.join(missing)}")
+    tasks = _study_tasks(args)
+    if isinstance(tasks, str):
+        return _bad(tasks)
     config = PerturbationConfig(
         tasks=tasks, fingertips=args.fingertips, reps=args.reps, step_g=args.step_g, max_g=args.max_g,
         coarse_steps=args.coarse_steps, linear=args.linear, base_seed=args.seed, workers=args.workers,
@@ -136,6 +146,43 @@ def perturbation(args: argparse.Namespace) -> int:
     except ValueError as exc:
         return _bad(str(exc))
     out_dir = args.out or report.default_out_dir("perturbation")
+    write(out_dir, result, _settings(args, tasks=[str(t) for t in tasks]))
+    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+
+
+def _study_tasks(args: argparse.Namespace) -> list[Path] | str:
+    """The task files named by TASK or --objects (default every study object), or what is wrong."""
+    from app.experiments.perturbation import STUDY_OBJECTS, task_file_for
+
+    if args.tasks and args.objects:
+        return "give TASK files or --objects, not both"
+    if args.objects:
+        unknown = [o for o in args.objects if o not in STUDY_OBJECTS]
+        if unknown:
+            return f"unknown object(s) {', '.join(unknown)}; study objects: {', '.join(STUDY_OBJECTS)}"
+    tasks = [Path(t) for t in args.tasks] or [task_file_for(o) for o in (args.objects or STUDY_OBJECTS)]
+    missing = [str(t) for t in tasks if not t.is_file()]
+    return f"task file not found: {', '.join(missing)}" if missing else tasks
+
+
+def curve_cmd(args: argparse.Namespace) -> int:
+    from app.experiments.curve import CurveConfig, run_curve
+    from app.experiments.curve import write_outputs as write
+
+    if args.workers < 1 or args.reps < 1 or args.points < 2:
+        return _bad("--workers and --reps must be at least 1 and --points at least 2")
+    if args.masses_g and any(not (0 < m < 1e5) for m in args.masses_g):
+        return _bad("--masses-g must be positive masses in g")
+    tasks = _study_tasks(args)
+    if isinstance(tasks, str):
+        return _bad(tasks)
+    config = CurveConfig(tasks=tasks, fingertips=args.fingertips, masses_g=args.masses_g, points=args.points,
+                         max_g=args.max_g, reps=args.reps, base_seed=args.seed, workers=args.workers)
+    try:
+        result = run_curve(config, progress=not args.quiet)
+    except ValueError as exc:
+        return _bad(str(exc))
+    out_dir = args.out or report.default_out_dir("curve")
     write(out_dir, result, _settings(args, tasks=[str(t) for t in tasks]))
     return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
 

@@ -104,7 +104,9 @@ def run_trial(trial: Trial) -> TrialRecord:
         experiment=trial.experiment, object=trial.object, fingertip=trial.fingertip, level=trial.level,
         rep=trial.rep, seed=trial.seed, outcome=result.outcome.value, max_slip_mm=result.max_slip_mm,
         reason=result.reason, sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s,
-        extra={"ticks": result.ticks, "pre_grasp": result.pre_grasp},
+        extra={"ticks": result.ticks, "pre_grasp": result.pre_grasp,
+               # False when the grasp never registered: the object was not lifted, so it never slipped.
+               "lifted": any(p["name"] == "lift" for p in result.phases)},
     )
 
 
