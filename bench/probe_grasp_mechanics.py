@@ -457,7 +457,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figures", type=Path, default=None,
                     help="where the PNGs go (default docs/figures; with --quick results/probe_grasp_mechanics, "
                          "so a quick check does not replace the documented figures)")
+    ap.add_argument("--case", nargs=4, metavar=("LABEL", "TASK", "FINGERTIP", "MASS_G"),
+                    help="probe this one case instead of the documented ones (prints only, no figures), "
+                         "e.g. --case bottle water_bottle wts_ft 18")
     args = ap.parse_args(argv)
+    if args.case:
+        label, task, tip, mass = args.case
+        for seed in args.seeds:
+            print("\n".join(describe(run_case(Case(label, task, tip, float(mass)), seed, args.shake_s))), flush=True)
+        return 0
     seeds, shake_s = ([1], 3.0) if args.quick else (args.seeds, args.shake_s)
     where = args.figures or (REPO / "results" / "probe_grasp_mechanics" if args.quick else REPO / "docs" / "figures")
     wall = time.perf_counter()
