@@ -1,9 +1,9 @@
 """Physical bounds that depend on more than one value of a task file.
 
-A single field's bounds live on the field (``app.task_model``); these are the
-ones a field cannot know alone: the shaken joint's speed, the release pose
-against the pre-grasp's limits, a move's duration against its timeout, the
-simulated world's geometry. Each problem is blamed on the value to change,
+A single field's bounds live on the field (``drivers.model``, ``drivers.sim.config``,
+``drivers.hardware.config``, ``trees.task_model``); these are the ones a field cannot know
+alone: the shaken joint's speed, the release pose against the pre-grasp's limits, a move's
+duration against its timeout, the simulated world's geometry. Each problem is blamed on the value to change,
 through ``report(key_path, message)``; ``where(key_path)`` names the place of
 another value a message refers to.
 """
@@ -15,7 +15,6 @@ from collections.abc import Callable, Iterator
 from itertools import pairwise
 from typing import Any
 
-from app.task_model import MAX_SHAKE_S, Document, FingertipChannel, FingertipProfile, SimSpec
 from app.yaml_marks import KeyPath, Mark
 from drivers.base import (
     ARM_JOINTS,
@@ -28,9 +27,11 @@ from drivers.base import (
     WTS_ROWS,
     FingertipKind,
 )
+from drivers.sim.config import SimSpec
 from drivers.sim.shape_math import shape_volume_m3
 from drivers.sim.surfaces import FIXED_SURFACES
 from trees.numerics.filters import biotac_slots
+from trees.task_model import MAX_SHAKE_S, Document, FingertipChannel, FingertipProfile
 
 Report = Callable[[KeyPath, str], None]
 
@@ -94,7 +95,7 @@ def _fillings(doc: Document, report: Report) -> None:
     for name, obj in doc.objects.items():
         if obj.filling is None:
             continue
-        outer_ml = shape_volume_m3(obj.shape.model_dump(), name=name) * 1e6
+        outer_ml = shape_volume_m3(obj.shape) * 1e6
         if obj.filling.capacity_ml > outer_ml:
             report(("objects", name, "filling", "capacity_ml"),
                    f"{obj.filling.capacity_ml:g} ml is more than the {obj.shape.kind}'s outer volume "

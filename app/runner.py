@@ -119,7 +119,12 @@ def rig_spec(loaded: LoadedTask) -> RigSpec:
         fingertip=doc.task.fingertip,
         seed=doc.task.seed,
         tick_s=1.0 / doc.robot.control.tick_hz,
-        document=doc.model_dump(mode="json"),
+        robot=doc.robot,
+        object=doc.object,
+        mass_g=doc.task.mass_g,
+        materials=doc.materials,
+        sim=doc.sim,
+        hardware=doc.hardware,
     )
 
 

@@ -18,10 +18,11 @@ from pydantic import BaseModel
 from app import bound_checks as bounds
 from app.bound_checks import section
 from app.field_reasons import reason_at
-from app.task_model import Document, FingertipChannel, ShapeClass
 from app.yaml_marks import Budget, KeyPath, Mark, MarkedData, Problem, TaskFileError, dotted, parse_marked
 from app.yaml_source import SourceError, read_source
 from drivers.base import ARM_JOINTS, FingertipKind
+from drivers.model import ShapeClass
+from trees.task_model import Document, FingertipChannel
 
 _CHANNELS_OF_KIND = {
     FingertipKind.BIOTAC_SP: {FingertipChannel.ELECTRODES, FingertipChannel.PDC,

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import yaml
 
+from drivers.model import shape_from
 from drivers.sim.camera import SimTopCamera
 from drivers.sim.shapes import add_shape
 
@@ -30,7 +31,7 @@ def _scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
     table.size = [1.0, 1.0, 0.01]
     for i, (name, entry) in enumerate(objects.items()):
         body = spec.worldbody.add_body(name=name, pos=[-0.2 + 0.1 * i, 0.0, 0.0])
-        add_shape(spec, body, entry["shape"], name, rgba=[0.8, 0.3, 0.2, 1.0])
+        add_shape(spec, body, shape_from(entry["shape"]), name, rgba=[0.8, 0.3, 0.2, 1.0])
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

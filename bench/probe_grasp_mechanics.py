@@ -114,16 +114,17 @@ class Probe:
         self._is_object[w.h.object_geoms] = True
         self._wts = w.kind == FingertipKind.WTS_FT
         self._wrench = np.zeros(6)
-        hand = w.cfg["hand"]
+        hand = w.cfg.hand
         # Per joint (thumb, index, ring × proximal, distal): the servos' stall and the brakes' holding torque.
-        self._stall = np.tile(hand["torque_limit_nm"], 3)
-        self._hold = np.tile(hand["holding_torque_nm"], 3)
+        self._stall = np.tile(hand.torque_limit_nm, 3)
+        self._hold = np.tile(hand.holding_torque_nm, 3)
         if self._wts:
-            cfg = w.cfg["fingertips"]["wts_ft"]
-            self._cells = wts.pad_geometry(cfg)[2]  # the cell area: centre x, 0, half extents (along, across)
+            # The cell area: centre x, 0, half extents (along, across).
+            self._cells = wts.pad_geometry(w.cfg.fingertips.wts_ft)[2]
 
     def on_start(self, loaded: Any, rig: Any, compiled: Any) -> None:
         self._shake_t0: float | None = None
+        self._zeta = loaded.document.fingertip.zeta
 
     def on_tick(self, now_s: float, state: Any) -> None:
         if state.phase == "shake":
@@ -162,7 +163,7 @@ class Probe:
             if s.force_n.size:
                 classes[k] = self._classify(w, k, s)
         act = [np.asarray(state.activation.get(f, np.zeros(1))) for f in FINGERS]
-        zeta = w.document["fingertips"][w.kind.value]["zeta"]
+        zeta = self._zeta
         # The BioTac's counted channels start with its 24 electrodes (fingertips.yaml's order).
         sensors = [a[:24] if not self._wts else a for a in act]
         over = np.array([int(np.count_nonzero(a >= zeta)) for a in sensors])
@@ -369,9 +370,9 @@ def figures(records: list[RunRecord], where: Path) -> list[Path]:
     # 1. Where the WTS-FT's skins meet the object during the grasp (pad frame).
     wts_cases = [c for c in CASES if c.fingertip == "wts_ft"]
     fig, axes = plt.subplots(1, len(wts_cases), figsize=(3.2 * len(wts_cases), 3.4), sharey=True)
-    cfg = load_task(REPO / "tasks" / "cube_box.yaml").document.sim.fingertips.wts_ft.model_dump()
+    cfg = load_task(REPO / "tasks" / "cube_box.yaml").document.sim.fingertips.wts_ft
     cells, _, area = wts.pad_geometry(cfg)
-    length, width, _ = cfg["size_mm"]
+    length, width, _ = cfg.size_mm
     for ax, case in zip(np.atleast_1d(axes), wts_cases, strict=True):
         ax.add_patch(Rectangle((-wts.INSET_X_M * 1e3, -width / 2), length, width, fill=False, lw=1.2))
         ax.add_patch(Rectangle(((area[0] - area[2]) * 1e3, -area[3] * 1e3), 2e3 * area[2], 2e3 * area[3],

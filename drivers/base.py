@@ -67,6 +67,8 @@ SAWYER_REACH_M = 1.26
 
 MAESTRO_MIN = 4200
 MAESTRO_MAX = 7950
+AR10_SLOPE_RANGE = (-20.0, -2.0)
+"""What a sensible AR10 feedback fit (target = intercept + slope · raw) looks like; far outside is a fault."""
 
 # BioTac SP frame: 54 samples, PAC interleaved with every other channel
 # (E1, PAC, E2, PAC, ..., E24, PAC, PDC, PAC, TAC, PAC, TDC, PAC).

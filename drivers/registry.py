@@ -7,29 +7,38 @@ serial stack and a stub test never imports MuJoCo.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from drivers.base import FingertipKind, Rig
 from drivers.errors import DriverError
+from drivers.model import MaterialsSpec, ObjectSpec, RobotSpec
+
+if TYPE_CHECKING:  # each backend's own config is imported only with its backend
+    from drivers.hardware.config import HardwareSpec
+    from drivers.sim.config import SimSpec
 
 
 @dataclass(frozen=True)
 class RigSpec:
-    """What a backend needs to build a rig for one run.
+    """What a backend needs to build a rig for one run, typed and validated once at load.
 
-    ``document`` is the fully resolved, validated task file as plain data
-    (library includes merged): backends read their own sections from it
-    (``sim`` the object, materials and physics; ``hardware`` its ports), so
-    that no driver imports the application's models.
+    Every backend gets the robot; each reads its own parts as they are (``sim``
+    the object, its mass, the materials and the ``sim`` settings; ``hardware``
+    its devices) and none walks the task file.
     """
 
     backend: str
     fingertip: FingertipKind
     seed: int
     tick_s: float
-    document: Mapping[str, Any]
+    robot: RobotSpec
+    object: ObjectSpec
+    mass_g: float
+    materials: MaterialsSpec | None = None
+    sim: SimSpec | None = None
+    hardware: HardwareSpec | None = None
 
 
 RigFactory = Callable[[RigSpec], Rig]

@@ -9,10 +9,17 @@ from typing import Any
 
 import cv2
 import numpy as np
+import pydantic
 import pytest
 
-from drivers.errors import DeviceFault, DeviceNotFound, DriverError
+from drivers.errors import DeviceFault, DeviceNotFound
 from drivers.hardware.cameras import OpenCvCamera, RealSenseCamera, open_camera
+from drivers.hardware.config import CameraHardware
+
+
+def _camera(section: dict[str, Any]) -> CameraHardware:
+    """The section as the loader hands it over: validated."""
+    return CameraHardware.model_validate(section)
 
 
 class FakeCapture:
@@ -41,7 +48,7 @@ class FakeCapture:
 def test_opencv_colour_only_with_estimated_intrinsics() -> None:
     frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     cap = FakeCapture([frame])
-    cam = open_camera({"kind": "opencv", "device": 2}, capture_factory=lambda d: cap)
+    cam = open_camera(_camera({"kind": "opencv", "device": 2}), capture_factory=lambda d: cap)
     assert isinstance(cam, OpenCvCamera)
     img = cam.capture()
     assert np.array_equal(img.color_bgr, frame)
@@ -66,7 +73,7 @@ def test_opencv_grey_frames_become_bgr_and_intrinsics_come_from_config() -> None
         "width": 6,
         "height": 4,
     }
-    cam = open_camera(section, capture_factory=lambda d: cap)
+    cam = open_camera(_camera(section), capture_factory=lambda d: cap)
     img = cam.capture()
     assert img.color_bgr.shape == (4, 6, 3) and np.all(img.color_bgr == 77)
     assert img.intrinsics == (500.0, 501.0, 3.0, 2.0)
@@ -75,26 +82,27 @@ def test_opencv_grey_frames_become_bgr_and_intrinsics_come_from_config() -> None
 
 def test_opencv_missing_device_is_not_found() -> None:
     with pytest.raises(DeviceNotFound, match="could not be opened"):
-        open_camera({"kind": "opencv", "device": 5}, capture_factory=lambda d: FakeCapture([], opened=False))
+        open_camera(_camera({"kind": "opencv", "device": 5}), capture_factory=lambda d: FakeCapture([], opened=False))
 
 
 @pytest.mark.parametrize(
     ("section", "match"),
     [
-        ({"kind": "webcam"}, "kind must be"),
-        ({"type": "opencv"}, "kind must be"),
-        ({"kind": "realsense", "device": 1.5}, "serial number"),
-        ({"kind": "opencv", "devcie": 0}, "unknown key"),
-        ({"kind": "realsense", "serial": "123"}, "unknown key"),
+        ({"kind": "webcam"}, "kind"),
+        ({"type": "opencv"}, "kind"),
+        ({"kind": "realsense", "device": 1.5}, "device"),
+        ({"kind": "opencv", "devcie": 0}, "devcie"),
+        ({"kind": "realsense", "serial": "123"}, "serial"),
         ({"kind": "opencv", "intrinsics": [1, 2]}, "intrinsics"),
         ({"kind": "opencv", "intrinsics": "500"}, "intrinsics"),
         ({"kind": "opencv", "hfov_deg": "wide"}, "hfov_deg"),
         ({"kind": "realsense", "fps": 0}, "fps"),
+        ({"kind": "opencv", "timeout_ms": 100}, "timeout_ms: not a setting of a opencv camera"),
     ],
 )
-def test_bad_sections_are_refused(section: dict[str, Any], match: str) -> None:
-    with pytest.raises(DriverError, match=match):
-        open_camera(section, capture_factory=lambda d: FakeCapture([]), rs_module=FakeRs())
+def test_bad_sections_are_refused_at_load(section: dict[str, Any], match: str) -> None:
+    with pytest.raises(pydantic.ValidationError, match=match):
+        CameraHardware.model_validate(section)
 
 
 # -- a fake pyrealsense2 --------------------------------------------------------------------------
@@ -175,7 +183,7 @@ class FakeRs:
 @pytest.mark.parametrize("scale", [0.001, 0.0001])
 def test_realsense_streams_aligned_depth_in_metres(scale: float) -> None:
     rs = FakeRs(scale=scale)
-    cam = open_camera({"kind": "realsense", "device": 123456}, rs_module=rs)  # type: ignore[arg-type]
+    cam = open_camera(_camera({"kind": "realsense", "device": 123456}), rs_module=rs)  # type: ignore[arg-type]
     assert isinstance(cam, RealSenseCamera)
     assert rs.enabled == [("depth", 640, 480, "z16", 30), ("color", 640, 480, "bgr8", 30)]
     assert rs.devices == ["123456"]
@@ -191,14 +199,14 @@ def test_realsense_streams_aligned_depth_in_metres(scale: float) -> None:
 
 def test_realsense_device_zero_means_first_found() -> None:
     rs = FakeRs()
-    open_camera({"kind": "realsense", "device": 0}, rs_module=rs).close()  # type: ignore[arg-type]
+    open_camera(_camera({"kind": "realsense", "device": 0}), rs_module=rs).close()  # type: ignore[arg-type]
     assert rs.devices == []
 
 
 def test_realsense_failures() -> None:
     with pytest.raises(DeviceNotFound, match="could not start"):
-        open_camera({"kind": "realsense"}, rs_module=FakeRs(start_error=True))  # type: ignore[arg-type]
-    cam = open_camera({"kind": "realsense"}, rs_module=FakeRs(frame_error=True))  # type: ignore[arg-type]
+        open_camera(_camera({"kind": "realsense"}), rs_module=FakeRs(start_error=True))  # type: ignore[arg-type]
+    cam = open_camera(_camera({"kind": "realsense"}), rs_module=FakeRs(frame_error=True))  # type: ignore[arg-type]
     with pytest.raises(DeviceFault, match="no frames"):
         cam.capture()
 
@@ -206,10 +214,10 @@ def test_realsense_failures() -> None:
 def test_missing_pyrealsense2_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)
     with pytest.raises(DeviceNotFound, match=r"pip install graspapp\[realsense\]"):
-        open_camera({"kind": "realsense"})
+        open_camera(_camera({"kind": "realsense"}))
 
 
 def test_real_opencv_on_a_missing_device_is_not_found(tmp_path) -> None:
     missing = str(tmp_path / "video9")
     with pytest.raises(DeviceNotFound, match="video9"):
-        open_camera({"kind": "opencv", "device": missing})
+        open_camera(_camera({"kind": "opencv", "device": missing}))

@@ -20,8 +20,9 @@ force_sensor = Sensor(0.002, lambda contacts: np.array([contacts.total_n]))
 
 
 def scene(kind: FingertipKind, modulus: float, tilt=(0.0, 0.0)) -> SpongeScene:
-    doc = load_task(TASK, overrides={"task.fingertip": kind.value}).resolved
-    return SpongeScene(doc, kind, modulus_kpa=modulus, tilt_rad=tilt)
+    sim = load_task(TASK, overrides={"task.fingertip": kind.value}).document.sim
+    assert sim is not None
+    return SpongeScene(sim, kind, modulus_kpa=modulus, tilt_rad=tilt)
 
 
 def depth_at(kind: FingertipKind, modulus: float, force: float) -> tuple[float, float]:
@@ -46,8 +47,9 @@ def test_a_curved_skin_dents_it_as_the_square_root() -> None:
 
 def test_a_flat_pad_pressed_square_compresses_the_sponge_by_e_a_over_t() -> None:
     kind = FingertipKind.WTS_FT
-    doc = load_task(TASK, overrides={"task.fingertip": kind.value}).resolved
-    length, width = doc["sim"]["fingertips"]["wts_ft"]["size_mm"][:2]
+    sim = load_task(TASK, overrides={"task.fingertip": kind.value}).document.sim
+    assert sim is not None
+    length, width = sim.fingertips.wts_ft.size_mm[:2]
     result = scene(kind, 10.0).push(5.0, force_sensor, lambda frame: frame.values[0] >= 2.0, kind)
     # the pins reaching the pad: its face plus about one pin pitch around it
     area_mm2 = (length + PIN_PITCH_MM) * (width + PIN_PITCH_MM)

@@ -147,4 +147,5 @@ def test_devices_check_gives_the_sawyer_driver_the_library_limits(tmp_path: Path
     config = tmp_path / "hw.yaml"
     config.write_text("hardware:\n  sawyer: {rosbridge_host: robot}\n")
     arm = devices_cmd.arm_section(config)
-    assert len(arm["max_speed_rad_s"]) == 7 and set(arm["limits_rad"]) == {f"right_j{i}" for i in range(7)}
+    assert len(arm.max_speed_rad_s) == 7 and arm.joints == [f"right_j{i}" for i in range(7)]
+    assert arm.limits_rad.of("right_j1") == (-3.8095, 2.2736)

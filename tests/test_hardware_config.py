@@ -8,10 +8,10 @@ import pydantic
 import pytest
 import yaml
 
-from app.hardware_model import HardwareSpec
 from app.task_loader import load_task
 from app.yaml_marks import TaskFileError
-from drivers.hardware import defaults
+from drivers.hardware import config as hw
+from drivers.hardware.config import HardwareSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 HARDWARE = ROOT / "tasks" / "hardware"
@@ -45,11 +45,11 @@ def test_defaults_are_the_drivers_defaults() -> None:
         "sawyer": {"rosbridge_host": "robot"},
         "biotac": {"cheetah_library": "cheetah.so"},
     })
-    assert spec.wts_ft.rate_hz == defaults.WTS_RATE_HZ and spec.wts_ft.mode == defaults.WTS_MODE
-    assert spec.ar10.error_poll_s == defaults.AR10_ERROR_POLL_S
-    assert spec.sawyer.command_rate_hz == defaults.SAWYER_COMMAND_RATE_HZ
-    assert spec.biotac.selects.model_dump() == defaults.BIOTAC_SELECTS
-    assert spec.biotac.bitrate_khz == defaults.BIOTAC_BITRATE_KHZ
+    assert spec.wts_ft.rate_hz == hw.WTS_RATE_HZ and spec.wts_ft.mode == hw.WTS_MODE
+    assert spec.ar10.error_poll_s == hw.AR10_ERROR_POLL_S
+    assert spec.sawyer.command_rate_hz == hw.SAWYER_COMMAND_RATE_HZ
+    assert spec.biotac.selects.model_dump() == hw.BIOTAC_SELECTS
+    assert spec.biotac.bitrate_khz == hw.BIOTAC_BITRATE_KHZ
 
 
 @pytest.mark.parametrize(
@@ -66,6 +66,8 @@ def test_defaults_are_the_drivers_defaults() -> None:
         ({"camera": {"kind": "kinect"}}, "kind"),
         ({"camera": {"kind": "opencv", "intrinsics": [600, 600, 320]}}, "intrinsics"),
         ({"camera": {"kind": "realsense", "fps": 0}}, "fps"),
+        ({"camera": {"kind": "opencv", "fps": 30}}, "fps: not a setting of a opencv camera"),
+        ({"camera": {"kind": "realsense", "hfov_deg": 70}}, "hfov_deg: not a setting of a realsense camera"),
         ({"gripper": {}}, "gripper"),
     ],
 )

@@ -11,17 +11,22 @@ from typing import Any
 import numpy as np
 import pytest
 
-from drivers.base import FINGERS, Arm, FingertipKind, MotionState
+from app.task_loader import load_task
+from drivers.base import ARM_JOINTS, FINGERS, Arm, FingertipKind, MotionState
 from drivers.clock import ManualClock
 from drivers.emulators.maestro_emulator import MaestroEmulator
 from drivers.emulators.wts_emulator import WtsEmulator
 from drivers.errors import DeviceNotFound, DriverError
 from drivers.hardware.ar10 import Ar10Hand
 from drivers.hardware.ar10_calibration import Ar10Calibration, JointFit, write_calibration
+from drivers.hardware.config import CameraHardware, HardwareSpec
 from drivers.hardware.rig import TickPacer, open_rig
 from drivers.hardware.wts_ft import WtsFingertip
 from drivers.registry import RigSpec
 from tests.waiting import wait_until
+
+CAN = load_task(Path(__file__).resolve().parents[1] / "tasks" / "can_850g.yaml").document
+"""A task's robot and object: the hardware rig reads only its ``hardware`` section and the arm."""
 
 
 class FakeArm(Arm):
@@ -66,34 +71,35 @@ def devices(tmp_path: Path) -> Iterator[dict[str, Any]]:
         em.close()
 
 
-def _document(devices: dict[str, Any], **changes: Any) -> dict[str, Any]:
+def _hardware(devices: dict[str, Any], **changes: Any) -> dict[str, Any]:
     hardware: dict[str, Any] = {
         "wts_ft": {"ports": {f: em.device_path for f, em in devices["tips"].items()}, "rate_hz": 100},
         "ar10": {"port": devices["maestro"].device_path, "calibration_file": str(devices["calibration"])},
         "sawyer": {"rosbridge_host": "robot.local"},
     }
     hardware.update(changes)
-    return {
-        "hardware": hardware,
-        "robot": {"arm": {"limits_rad": {"right_j0": [-3.05, 3.05]}, "max_speed_rad_s": [1.74] * 7}},
-    }
+    return hardware
 
 
-def _spec(document: dict[str, Any]) -> RigSpec:
-    return RigSpec(backend="hardware", fingertip=FingertipKind.WTS_FT, seed=0, tick_s=0.01, document=document)
+def _spec(hardware: dict[str, Any] | None, fingertip: FingertipKind = FingertipKind.WTS_FT) -> RigSpec:
+    """The spec the runner hands the backend: every section validated, as at load."""
+    return RigSpec("hardware", fingertip, 0, 0.01, CAN.robot, CAN.object, CAN.task.mass_g,
+                   hardware=None if hardware is None else HardwareSpec.model_validate(hardware))
 
 
 def test_open_rig_builds_every_configured_device(
     devices: dict[str, Any], fake_sawyer: type[FakeArm]
 ) -> None:
-    rig = open_rig(_spec(_document(devices)))
+    rig = open_rig(_spec(_hardware(devices)))
     try:
         assert rig.backend == "hardware"
         assert set(rig.fingertips) == set(FINGERS)
         assert all(isinstance(t, WtsFingertip) for t in rig.fingertips.values())
         assert isinstance(rig.hand, Ar10Hand)
         (arm,) = fake_sawyer.instances
-        assert arm.args == ("robot.local", 9090, 100.0, {"right_j0": (-3.05, 3.05)}, [1.74] * 7)
+        limits = {j: CAN.robot.arm.limits_rad.of(j) for j in ARM_JOINTS}
+        assert arm.args == ("robot.local", 9090, 100.0, limits, list(CAN.robot.arm.max_speed_rad_s))
+        assert limits["right_j0"] == (-3.0503, 3.0503)
         assert rig.camera is None and rig.imu is None and rig.tracker is None
         assert wait_until(lambda: rig.fingertips["ring"].poll())
         assert rig.fingertips["index"].info.matrix.res_y == 8
@@ -108,7 +114,7 @@ def test_the_registry_opens_the_hardware_backend(
 ) -> None:
     from drivers.registry import open_rig as registry_open_rig
 
-    rig = registry_open_rig(_spec(_document(devices)))
+    rig = registry_open_rig(_spec(_hardware(devices)))
     rig.close()
     assert fake_sawyer.instances[0].closed
 
@@ -117,23 +123,21 @@ def test_a_missing_device_closes_the_ones_already_open(
     devices: dict[str, Any], fake_sawyer: type[FakeArm]
 ) -> None:
     gone = {"port": "/dev/ttyACM-gone", "calibration_file": str(devices["calibration"])}
-    document = _document(devices, ar10=gone)
     with pytest.raises(DeviceNotFound, match="/dev/ttyACM-gone.*devices list"):
-        open_rig(_spec(document))
+        open_rig(_spec(_hardware(devices, ar10=gone)))
     assert wait_until(lambda: not any(em.streaming for em in devices["tips"].values()))
     assert fake_sawyer.instances == []
 
 
 def test_missing_sections_say_what_is_needed(devices: dict[str, Any]) -> None:
     with pytest.raises(DriverError, match="no hardware: section.*include tasks/hardware/lab.yaml"):
-        open_rig(_spec({"robot": {}}))
-    document = _document(devices)
-    del document["hardware"]["sawyer"]
+        open_rig(_spec(None))
+    hardware = _hardware(devices)
+    del hardware["sawyer"]
     with pytest.raises(DriverError, match="hardware.sawyer is missing"):
-        open_rig(_spec(document))
-    biotac = RigSpec("hardware", FingertipKind.BIOTAC_SP, 0, 0.01, _document(devices))
+        open_rig(_spec(hardware))
     with pytest.raises(DriverError, match="hardware.biotac is missing"):
-        open_rig(biotac)
+        open_rig(_spec(_hardware(devices), FingertipKind.BIOTAC_SP))
 
 
 def test_tick_pacer_sleeps_until_the_next_tick_and_does_not_burst() -> None:
@@ -169,10 +173,9 @@ def test_biotac_and_an_absent_imu_driver(devices: dict[str, Any], fake_sawyer: t
     module.open_biotacs = open_biotacs  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "drivers.hardware.biotac", module)
     monkeypatch.setitem(sys.modules, "drivers.hardware.ros_imu", None)  # import fails: driver absent
-    document = _document(devices, biotac={"cheetah_library": "/opt/cheetah.so", "selects": {"ring": 2,
-                                                                                            "index": 4}},
+    hardware = _hardware(devices, biotac={"cheetah_library": "/opt/cheetah.so", "selects": {"ring": 2, "index": 4}},
                          imu={"topic": "/imu"})
-    rig = open_rig(RigSpec("hardware", FingertipKind.BIOTAC_SP, 0, 0.01, document))
+    rig = open_rig(_spec(hardware, FingertipKind.BIOTAC_SP))
     try:
         assert calls == [("/opt/cheetah.so", {"thumb": 1, "index": 4, "ring": 2}, 4400)]
         assert rig.imu is None
@@ -183,19 +186,16 @@ def test_biotac_and_an_absent_imu_driver(devices: dict[str, Any], fake_sawyer: t
 def test_a_validated_document_opens_with_driver_defaults_for_unset_keys(
     devices: dict[str, Any], fake_sawyer: type[FakeArm], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from app.hardware_model import HardwareSpec
-
-    seen: list[dict] = []
+    seen: list[CameraHardware] = []
     module = types.ModuleType("drivers.hardware.cameras")
-    module.open_camera = lambda section: seen.append(dict(section))  # type: ignore[attr-defined]
+    module.open_camera = seen.append  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "drivers.hardware.cameras", module)
-    raw = _document(devices, camera={"kind": "opencv", "device": 2, "width": 320})
-    # The runner hands backends model_dump(mode="json"): every key present, unset ones None.
-    raw["hardware"] = HardwareSpec.model_validate(raw["hardware"]).model_dump(mode="json")
-    assert raw["hardware"]["camera"]["height"] is None and raw["hardware"]["imu"] is None
-    rig = open_rig(_spec(raw))
+    spec = _spec(_hardware(devices, camera={"kind": "opencv", "device": 2, "width": 320}))
+    assert spec.hardware is not None and spec.hardware.camera is not None
+    assert spec.hardware.camera.height is None and spec.hardware.imu is None
+    rig = open_rig(spec)
     try:
-        assert seen == [{"kind": "opencv", "device": 2, "width": 320}]
+        assert seen == [CameraHardware(kind="opencv", device=2, width=320)]
         assert rig.fingertips["thumb"].rate_hz == 100
         assert rig.imu is None
     finally:

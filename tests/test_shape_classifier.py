@@ -12,23 +12,24 @@ import pytest
 import yaml
 
 from drivers.base import CameraImage
+from drivers.model import Shape, shape_from
 from drivers.sim.camera import SimTopCamera
 from drivers.sim.shapes import add_shape
 from trees.numerics.shape_classifier import SHAPE_CLASSES, ShapeResult, classify_shape, count_corners
 
 OBJECTS = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
 
-CASES: dict[str, tuple[dict, str]] = {
-    **{name: (entry["shape"], entry["shape_class"]) for name, entry in OBJECTS.items()},
-    "ball": ({"kind": "sphere", "diameter_mm": 70}, "sphere"),
-    "wedge": ({"kind": "prism", "side_mm": 80, "height_mm": 60}, "prism"),
+CASES: dict[str, tuple[Shape, str]] = {
+    **{name: (shape_from(entry["shape"]), entry["shape_class"]) for name, entry in OBJECTS.items()},
+    "ball": (shape_from({"kind": "sphere", "diameter_mm": 70}), "sphere"),
+    "wedge": (shape_from({"kind": "prism", "side_mm": 80, "height_mm": 60}), "prism"),
 }
 
 TABLE_RGBA = [0.55, 0.5, 0.45, 1.0]
 OBJECT_RGBA = [0.85, 0.25, 0.2, 1.0]
 
 
-def _capture(shape: dict, rng: np.random.Generator, *, seed: int, **camera_args) -> CameraImage:
+def _capture(shape: Shape, rng: np.random.Generator, *, seed: int, **camera_args) -> CameraImage:
     """One object at a random yaw and offset on a table, seen from 0.8 m above."""
     yaw = rng.uniform(0.0, 2.0 * math.pi)
     offset = rng.uniform(-0.04, 0.04, size=2)
@@ -94,12 +95,12 @@ def test_given_table_depth_matches_estimated() -> None:
     assert classify_shape(image, table_depth_m=0.81).height_mm == pytest.approx(given.height_mm + 10, abs=1.0)
 
 
-def _height_mm(shape: dict) -> float:
-    if shape["kind"] == "sphere":
-        return shape["diameter_mm"]
-    if "height_mm" in shape:
-        return shape["height_mm"]
-    return shape["size_mm"][2]
+def _height_mm(shape: Shape) -> float:
+    if shape.kind == "sphere":
+        return shape.diameter_mm
+    if shape.kind in ("box", "tapered_box"):
+        return shape.size_mm[2]
+    return shape.height_mm
 
 
 # --- plain images, no MuJoCo -------------------------------------------------

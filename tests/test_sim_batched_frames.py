@@ -23,6 +23,7 @@ from sim_scripted import REPO, scripted_grasp
 from app.task_loader import load_task
 from drivers.base import FINGERS
 from drivers.sim import biotac, wts
+from drivers.sim.config import SimWts
 from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
 from tests.tolerance import assert_close, assert_counts_close
 
@@ -164,7 +165,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         assert np.allclose(np.diff(times), run.world.frame_s)
 
 
-def _contacts(rng: np.random.Generator, cfg: dict, n: int) -> SkinContacts:
+def _contacts(rng: np.random.Generator, cfg: SimWts, n: int) -> SkinContacts:
     """Random contacts on and around a WTS pad: mostly on the face, some on edges, a few geoms."""
     centres, face_z, area = wts.pad_geometry(cfg)
     x = area[0] + rng.uniform(-1.3, 1.3, n) * area[2]
@@ -178,19 +179,20 @@ def _contacts(rng: np.random.Generator, cfg: dict, n: int) -> SkinContacts:
 
 
 def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
-    doc = load_task(REPO / "tasks" / "can_850g.yaml").document.model_dump(mode="json")
-    tips = doc["sim"]["fingertips"]
+    sim = load_task(REPO / "tasks" / "can_850g.yaml").document.sim
+    assert sim is not None
+    tips = sim.fingertips
     rng = np.random.default_rng(11)
-    w, b = wts.WtsModel(tips["wts_ft"], np.random.default_rng(3)), biotac.BiotacModel(
-        tips["biotac_sp"], np.random.default_rng(4))
+    w, b = wts.WtsModel(tips.wts_ft, np.random.default_rng(3)), biotac.BiotacModel(
+        tips.biotac_sp, np.random.default_rng(4))
     w_ref, b_ref = copy.deepcopy(w), copy.deepcopy(b)
-    three = [wts.WtsModel(tips["wts_ft"], np.random.default_rng(20 + i)) for i in range(3)]
+    three = [wts.WtsModel(tips.wts_ft, np.random.default_rng(20 + i)) for i in range(3)]
     three_ref = copy.deepcopy(three)
-    three_bt = [biotac.BiotacModel(tips["biotac_sp"], np.random.default_rng(30 + i)) for i in range(3)]
+    three_bt = [biotac.BiotacModel(tips.biotac_sp, np.random.default_rng(30 + i)) for i in range(3)]
     three_bt_ref = copy.deepcopy(three_bt)
     lit = 0
     for _ in range(60):
-        batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips["wts_ft"], int(rng.integers(1, 9)))
+        batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9)))
                  for _ in range(int(rng.integers(1, 7)))]
         got = w.frames(batch)
         assert_counts_close(got, np.array([w_ref.frame(c) for c in batch]))

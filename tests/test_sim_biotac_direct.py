@@ -100,8 +100,9 @@ def _random_data(rng: np.random.Generator, skin_geoms: list[int], bodies: list[i
 
 
 def test_direct_frames_equal_the_general_path_on_random_contacts() -> None:
-    doc = load_task(REPO / "tasks" / "can_850g.yaml").document.model_dump(mode="json")
-    cfg = doc["sim"]["fingertips"]["biotac_sp"]
+    sim = load_task(REPO / "tasks" / "can_850g.yaml").document.sim
+    assert sim is not None
+    cfg = sim.fingertips.biotac_sp
     skin_geoms, bodies, ngeom = [5, 9, 2], [4, 1, 6], 14
     reader = SkinReader(_FakeModel(ngeom), skin_geoms, bodies)  # type: ignore[arg-type]
     models = [biotac.BiotacModel(cfg, np.random.default_rng(40 + i)) for i in range(3)]

@@ -8,6 +8,7 @@ import pytest
 
 from drivers.base import CameraImage
 from drivers.errors import DriverError
+from drivers.model import Box, shape_from
 from drivers.sim.camera import AMBIENT, SimTopCamera
 from drivers.sim.shapes import add_shape
 
@@ -24,13 +25,15 @@ def _scene(*, table_size: float = 1.0, shield: bool = False):
     table.size = [table_size, table_size, 0.01]
     table.rgba = TABLE_RGBA
     box = spec.worldbody.add_body(name="box")
-    add_shape(spec, box, {"kind": "box", "size_mm": [80, 80, 80]}, "box", rgba=BOX_RGBA)
+    add_shape(spec, box, shape_from({"kind": "box", "size_mm": [80, 80, 80]}), "box", rgba=BOX_RGBA)
     ball = spec.worldbody.add_body(name="ball", pos=[0.15, 0.05, 0.0])
-    add_shape(spec, ball, {"kind": "sphere", "diameter_mm": 70}, "ball", rgba=BALL_RGBA)
+    add_shape(spec, ball, shape_from({"kind": "sphere", "diameter_mm": 70}), "ball", rgba=BALL_RGBA)
     if shield:
         # A plate between camera and table, standing in for the camera's own mount.
         plate = spec.worldbody.add_body(name="shield", pos=[0.0, 0.0, 0.5])
-        add_shape(spec, plate, {"kind": "box", "size_mm": [2000, 2000, 5]}, "shield", rgba=[1, 1, 1, 1])
+        # A shield larger than the schema allows an object (1 m): built unvalidated.
+        shield = Box.model_construct(kind="box", size_mm=[2000.0, 2000.0, 5.0])
+        add_shape(spec, plate, shield, "shield", rgba=[1, 1, 1, 1])
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

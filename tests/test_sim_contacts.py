@@ -51,12 +51,12 @@ def test_the_skin_reader_matches_mujocos_own_contact_forces_and_frames(squeezed)
 def test_the_skin_pairs_get_the_configured_cone_noslip_friction_and_torsion(squeezed) -> None:
     _, w, doc = squeezed
     m = w.model
-    physics = w.cfg["physics"]
+    physics = w.cfg.physics
     assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-    assert m.opt.noslip_iterations == physics["noslip_iterations"] > 0
-    tip = w.cfg["fingertips"]["biotac_sp"]
-    mu = doc.materials.friction[tip["skin"]][doc.objects["can"].material].mu
-    torsion = mu * tip["patch_radius_mm"] / 1000.0
+    assert m.opt.noslip_iterations == physics.noslip_iterations > 0
+    tip = w.cfg.fingertips.biotac_sp
+    mu = doc.materials.friction[tip.skin][doc.objects["can"].material].mu
+    torsion = mu * tip.patch_radius_mm / 1000.0
     pairs = {(int(a), int(b)) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True)}
     for k, skin in enumerate(w.h.skin_geoms):
         for obj in w.h.object_geoms:

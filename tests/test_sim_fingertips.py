@@ -17,17 +17,20 @@ from drivers.base import (
 )
 from drivers.sim import biotac
 from drivers.sim.bench import FingertipBench
+from drivers.sim.config import SimSpec
 
 ELECTRODES = list(BIOTAC_ELECTRODE_SLOTS)
 PAC = list(BIOTAC_PAC_SLOTS)
 
 
 @pytest.fixture(scope="module")
-def doc() -> dict:
-    return load_task(REPO / "tasks" / "can_850g.yaml").document.model_dump(mode="json")
+def doc() -> SimSpec:
+    sim = load_task(REPO / "tasks" / "can_850g.yaml").document.sim
+    assert sim is not None
+    return sim
 
 
-def _pressed(doc: dict, kind: FingertipKind, depth_m: float, **bench_kw) -> tuple[FingertipBench, np.ndarray,
+def _pressed(doc: SimSpec, kind: FingertipKind, depth_m: float, **bench_kw) -> tuple[FingertipBench, np.ndarray,
                                                                                 np.ndarray]:
     bench = FingertipBench(doc, kind, **bench_kw)
     bench.run(0.1)
@@ -38,7 +41,7 @@ def _pressed(doc: dict, kind: FingertipKind, depth_m: float, **bench_kw) -> tupl
     return bench, rest, pressed
 
 
-def test_biotac_rests_in_its_published_ranges(doc: dict) -> None:
+def test_biotac_rests_in_its_published_ranges(doc: SimSpec) -> None:
     bench = FingertipBench(doc, FingertipKind.BIOTAC_SP, seed=5)
     bench.run(0.2)
     frame = bench.frames[-1][1]
@@ -48,7 +51,7 @@ def test_biotac_rests_in_its_published_ranges(doc: dict) -> None:
     assert np.all(np.abs(frame[PAC].astype(float) - 2048) < 40)
 
 
-def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(doc: dict) -> None:
+def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(doc: SimSpec) -> None:
     bench, rest, pressed = _pressed(doc, FingertipKind.BIOTAC_SP, 1.5e-3)
     drop = rest[ELECTRODES] - pressed[ELECTRODES]
     contact = bench.contacts(with_slip=False)
@@ -62,18 +65,18 @@ def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(
     assert pressed[BIOTAC_PDC_SLOT] - rest[BIOTAC_PDC_SLOT] > 60
 
 
-def test_biotac_electrodes_fall_toward_a_few_hundred_under_firm_contact(doc: dict) -> None:
+def test_biotac_electrodes_fall_toward_a_few_hundred_under_firm_contact(doc: SimSpec) -> None:
     _, rest, pressed = _pressed(doc, FingertipKind.BIOTAC_SP, 6e-3)
     assert pressed[ELECTRODES].min() < 800
     light = _pressed(doc, FingertipKind.BIOTAC_SP, 0.5e-3)[2]
     assert pressed[BIOTAC_PDC_SLOT] > light[BIOTAC_PDC_SLOT]
 
 
-def test_wts_pressed_by_a_bar_lights_the_cells_under_it_and_not_the_others(doc: dict) -> None:
-    cfg = doc["sim"]["fingertips"]["wts_ft"]
-    pitch = cfg["cell_pitch_mm"] / 1000.0
+def test_wts_pressed_by_a_bar_lights_the_cells_under_it_and_not_the_others(doc: SimSpec) -> None:
+    cfg = doc.fingertips.wts_ft
+    pitch = cfg.cell_pitch_mm / 1000.0
     # A bar two cells wide across the pad, over rows 2 and 3 (counted from the finger's base).
-    centre_x = cfg["size_mm"][0] / 2000.0 - 0.004
+    centre_x = cfg.size_mm[0] / 2000.0 - 0.004
     row_x = (np.arange(WTS_ROWS) - (WTS_ROWS - 1) / 2) * pitch + centre_x
     bar_x = (row_x[2] + row_x[3]) / 2 - centre_x
     bench, _, pressed = _pressed(doc, FingertipKind.WTS_FT, 0.6e-3, plate_half_m=(pitch * 0.95, 0.03),
@@ -84,24 +87,24 @@ def test_wts_pressed_by_a_bar_lights_the_cells_under_it_and_not_the_others(doc: 
     assert np.all(cells[[0, 1, 4, 5, 6, 7]] == 0)
 
 
-def test_wts_gives_nothing_for_a_contact_on_its_edge(doc: dict) -> None:
+def test_wts_gives_nothing_for_a_contact_on_its_edge(doc: SimSpec) -> None:
     bench, rest, pressed = _pressed(doc, FingertipKind.WTS_FT, 1.0e-3, side=True)
     assert bench.normal_force_n > 2.0  # pressed hard, on the side of the pad
     assert np.all(pressed == 0) and np.all(rest == 0)
 
 
-def test_wts_counts_grow_linearly_with_pressure_above_the_threshold(doc: dict) -> None:
+def test_wts_counts_grow_linearly_with_pressure_above_the_threshold(doc: SimSpec) -> None:
     light = _pressed(doc, FingertipKind.WTS_FT, 0.5e-3)
     firm = _pressed(doc, FingertipKind.WTS_FT, 1.0e-3)
-    cfg = doc["sim"]["fingertips"]["wts_ft"]
-    area = np.prod(np.array(cfg["size_mm"][:2]) / 1000.0)
+    cfg = doc.fingertips.wts_ft
+    area = np.prod(np.array(cfg.size_mm[:2]) / 1000.0)
     for bench, _, cells in (light, firm):
         kpa = bench.normal_force_n / area / 1000.0
-        expected = cfg["cell_counts_per_kpa"] * (kpa - cfg["cell_threshold_kpa"])
+        expected = cfg.cell_counts_per_kpa * (kpa - cfg.cell_threshold_kpa)
         assert np.mean(cells) == pytest.approx(expected, rel=0.1)
 
 
-def test_pac_bursts_while_the_surface_slides_under_the_skin(doc: dict) -> None:
+def test_pac_bursts_while_the_surface_slides_under_the_skin(doc: SimSpec) -> None:
     bench = FingertipBench(doc, FingertipKind.BIOTAC_SP, friction=1.5)
     bench.set_height(-1.0e-3)
     bench.run(0.3)

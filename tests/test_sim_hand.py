@@ -75,14 +75,14 @@ def test_targets_are_clamped_and_bad_commands_refused() -> None:
 
 def test_feedback_reads_on_the_potentiometer_grid() -> None:
     rig, w = _free_hand()
-    cfg = w.cfg["hand"]
-    raw = (rig.hand.positions() - cfg["feedback_intercept"]) / cfg["feedback_slope"]
+    cfg = w.cfg.hand
+    raw = (rig.hand.positions() - cfg.feedback_intercept) / cfg.feedback_slope
     assert np.allclose(raw, np.round(raw), atol=1e-6)
 
 
 def test_fingers_stall_at_the_force_limit_against_the_object_and_keep_their_squeeze() -> None:
     rig, w, _ = open_at_pick_up("can_850g", {"task.mass_g": 45})
-    limits = w.cfg["hand"]["torque_limit_nm"]
+    limits = w.cfg.hand.torque_limit_nm
     rig.hand.set_targets(np.full(6, 4300.0))
     for _ in range(300):
         rig.advance(0.01)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from sim_scripted import REPO, open_at_pick_up
@@ -59,10 +61,8 @@ def got_before_start(frames: list) -> bool:
 def test_the_registry_opens_the_sim_backend_and_refuses_a_task_without_sim_settings() -> None:
     spec = _spec()
     assert open_rig(spec).backend == "sim"
-    doc = dict(spec.document)
-    doc["sim"] = None
     with pytest.raises(DriverError, match="sim"):
-        open_rig(RigSpec("sim", spec.fingertip, spec.seed, spec.tick_s, doc))
+        open_rig(dataclasses.replace(spec, sim=None))
 
 
 def test_the_seed_decides_placement_and_noise() -> None:
@@ -81,10 +81,10 @@ def test_the_seed_decides_placement_and_noise() -> None:
 
 def test_a_joint_move_is_synchronised_and_within_the_speed_limit() -> None:
     rig, w = open_world(_spec())
-    doc = w.document
-    vmax = np.asarray(doc["robot"]["arm"]["max_speed_rad_s"])
+    robot = w.config.robot
+    vmax = np.asarray(robot.arm.max_speed_rad_s)
     start = rig.arm.joint_positions()
-    goal = np.asarray(doc["robot"]["poses"]["pick_up"])
+    goal = np.asarray(robot.poses["pick_up"])
     assert rig.arm.motion_state() is MotionState.IDLE
     rig.arm.move_to(goal, 0.3)
     dt, t, qs = 0.01, 0.0, [start]
@@ -133,15 +133,16 @@ def test_follow_streams_a_trajectory() -> None:
 
 
 def test_library_poses_are_the_ik_solutions_and_place_the_hand_at_the_grasp_region() -> None:
-    doc = load_task(CAN).document.model_dump(mode="json")
-    computed = poses.compute_poses(doc)
-    targets = poses.grasp_targets(doc)
+    doc = load_task(CAN).document
+    assert doc.sim is not None
+    computed = poses.compute_poses(doc.sim.world, doc.robot.arm)
+    targets = poses.grasp_targets(doc.sim.world)
     for name, q in computed.items():
-        assert np.allclose(doc["robot"]["poses"][name], q, atol=2e-3), name
-        pos, rot = sawyer.forward(doc["robot"]["poses"][name], world.hand_tool())
+        assert np.allclose(doc.robot.poses[name], q, atol=2e-3), name
+        pos, rot = sawyer.forward(doc.robot.poses[name], world.hand_tool())
         assert np.allclose(pos, targets[name], atol=2e-3), name
         assert np.allclose(rot, poses.HAND_ROTATION, atol=5e-3), name
-    assert doc["robot"]["poses"]["home"] == [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
+    assert doc.robot.poses["home"] == [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
     lift = targets["lift"][2] - targets["pick_up"][2]
     assert lift == pytest.approx(0.15)
 

@@ -7,24 +7,26 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pydantic
 import pytest
 import yaml
 
+from drivers.model import Shape, shape_from
 from drivers.sim.shapes import ShapeError, add_shape, shape_half_extents, shape_volume_m3
 
 OBJECTS = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
 
-SHAPES: dict[str, dict] = {
+SHAPES: dict[str, Shape] = {name: shape_from(data) for name, data in {
     **{name: entry["shape"] for name, entry in OBJECTS.items()},
     "ball": {"kind": "sphere", "diameter_mm": 70},
     "wedge": {"kind": "prism", "side_mm": 80, "height_mm": 60},
     "brick": {"kind": "box", "size_mm": [50, 60, 70]},
-}
+}.items()}
 
 DENSITY = 500.0  # kg/m³, so mass / DENSITY is the compiled volume
 
 
-def _build(shape: dict, *, free: bool = True, z0: float = 0.0, plane: bool = False):
+def _build(shape: Shape, *, free: bool = True, z0: float = 0.0, plane: bool = False):
     spec = mujoco.MjSpec()
     if plane:
         floor = spec.worldbody.add_geom(name="floor")
@@ -85,19 +87,21 @@ def test_shape_volume_matches_compiled_mass(name: str) -> None:
 
 
 def test_volume_formulas_against_hand_computed_values() -> None:
-    assert shape_volume_m3({"kind": "box", "size_mm": [10, 20, 30]}) == pytest.approx(6e-6)
-    assert shape_volume_m3({"kind": "cylinder", "diameter_mm": 20, "height_mm": 10}) == pytest.approx(
+    assert shape_volume_m3(shape_from({"kind": "box", "size_mm": [10, 20, 30]})) == pytest.approx(6e-6)
+    assert shape_volume_m3(shape_from({"kind": "cylinder", "diameter_mm": 20, "height_mm": 10})) == pytest.approx(
         math.pi * 1e-4 * 1e-2
     )
     # A frustum with equal diameters is a cylinder; a zero-taper box is a box.
-    frustum = {"kind": "frustum", "top_diameter_mm": 20, "bottom_diameter_mm": 20, "height_mm": 10}
+    frustum = shape_from({"kind": "frustum", "top_diameter_mm": 20, "bottom_diameter_mm": 20, "height_mm": 10})
     assert shape_volume_m3(frustum) == pytest.approx(math.pi * 1e-4 * 1e-2)
-    assert shape_volume_m3({"kind": "tapered_box", "size_mm": [10, 20, 30], "taper_deg": 0}) == pytest.approx(6e-6)
+    untapered = shape_from({"kind": "tapered_box", "size_mm": [10, 20, 30], "taper_deg": 0})
+    assert shape_volume_m3(untapered) == pytest.approx(6e-6)
 
 
 def test_tapered_box_opposite_sides_are_not_parallel() -> None:
-    shape = OBJECTS["cube_box"]["shape"]
-    taper = math.radians(shape["taper_deg"])
+    shape = SHAPES["cube_box"]
+    assert shape.kind == "tapered_box"
+    taper = math.radians(shape.taper_deg)
     model, data = _build(shape, free=False)
     mesh = model.geom_dataid[0]
     verts = _world_points(model, data, 0)
@@ -134,19 +138,17 @@ def test_object_rests_stably_on_a_plane(name: str) -> None:
 @pytest.mark.parametrize(
     ("shape", "message"),
     [
-        ({"kind": "torus"}, "unknown shape kind"),
-        ({"kind": "cylinder", "diameter_mm": 10}, "height_mm"),
-        ({"kind": "cylinder", "diameter_mm": -1, "height_mm": 5}, "positive"),
-        ({"kind": "box", "size_mm": [1, 2]}, "size_mm"),
-        ({"kind": "sphere", "diameter_mm": 5, "height_mm": 3}, "no field"),
-        ({"kind": "tapered_box", "size_mm": [10, 10, 100], "taper_deg": 10}, "closes the box"),
+        ({"kind": "torus"}, "does not match any of the expected tags"),
+        ({"kind": "cylinder", "diameter_mm": 10}, "height_mm\n  Field required"),
+        ({"kind": "cylinder", "diameter_mm": -1, "height_mm": 5}, "greater than 0"),
+        ({"kind": "box", "size_mm": [1, 2]}, "size_mm\n  List should have at least 3 items"),
+        ({"kind": "sphere", "diameter_mm": 5, "height_mm": 3}, "height_mm\n  Extra inputs are not permitted"),
+        ({"kind": "tapered_box", "size_mm": [10, 10, 100], "taper_deg": 10}, "closes the 10.0 mm box"),
     ],
 )
-def test_bad_shapes_raise_naming_the_object(shape: dict, message: str) -> None:
-    spec = mujoco.MjSpec()
-    with pytest.raises(ShapeError, match=message) as info:
-        add_shape(spec, spec.worldbody, shape, "thing")
-    assert "thing" in str(info.value)
+def test_bad_shapes_are_refused_naming_the_field(shape: dict, message: str) -> None:
+    with pytest.raises(pydantic.ValidationError, match=message):
+        shape_from(shape)
 
 
 def test_unknown_geom_attribute_is_rejected() -> None:
@@ -180,10 +182,3 @@ def test_geom_attributes_reach_every_geom() -> None:
     assert model.geom_solref[0] == pytest.approx([0.004, 1.0])
     assert model.geom_solimp[0] == pytest.approx([0.9, 0.95, 0.001, 0.5, 2.0])
     assert model.body_mass[1] == pytest.approx(0.14)
-
-
-def test_helpers_name_the_object_in_errors() -> None:
-    with pytest.raises(ShapeError, match="can:"):
-        shape_volume_m3({"kind": "cylinder", "diameter_mm": 79}, name="can")
-    with pytest.raises(ShapeError, match="can:"):
-        shape_half_extents({"kind": "cylinder", "height_mm": 79}, name="can")

@@ -12,7 +12,7 @@ import pytest
 from app.cli import main
 from app.commands.devices import load_hardware
 from app.task_loader import load_task
-from app.yaml_marks import Problem, TaskFileError
+from app.yaml_marks import Problem, TaskFileError, load_marked
 from tests.conftest import LIBRARY, TASKS
 
 CAN = TASKS / "can_850g.yaml"
@@ -234,8 +234,8 @@ def test_every_shipped_task_still_validates(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(p.name for p in (TASKS / "hardware").glob("*.yaml")))
 def test_every_shipped_hardware_file_still_validates(name: str) -> None:
-    spec, section = load_hardware(TASKS / "hardware" / name)
-    assert spec.ar10 is not None and set(section) >= {"ar10", "wts_ft"}
+    spec = load_hardware(TASKS / "hardware" / name)
+    assert spec.ar10 is not None and spec.wts_ft is not None
 
 
 def test_a_hardware_file_with_a_nan_rate_is_refused(tmp_path: Path) -> None:
@@ -285,7 +285,7 @@ def _with(data: dict, leaf: tuple, value: float) -> dict:
 def test_no_number_anywhere_in_a_shipped_task_may_be_nan_or_infinite() -> None:
     import pydantic
 
-    from app.task_model import Document
+    from trees.task_model import Document
 
     resolved = load_task(CAN).resolved
     leaves = _numeric_leaves(resolved)
@@ -299,9 +299,9 @@ def test_no_number_anywhere_in_a_shipped_task_may_be_nan_or_infinite() -> None:
 def test_no_number_of_the_lab_hardware_file_may_be_nan_or_infinite() -> None:
     import pydantic
 
-    from app.hardware_model import HardwareSpec
+    from drivers.hardware.config import HardwareSpec
 
-    _, section = load_hardware(TASKS / "hardware" / "lab.yaml")
+    section = load_marked(TASKS / "hardware" / "lab.yaml").data["hardware"]
     section = {**section, "camera": {**section["camera"], "kind": "opencv", "intrinsics": [600, 600, 320, 240]}}
     leaves = _numeric_leaves(section)
     assert len(leaves) >= 10

@@ -49,8 +49,8 @@ import numpy as np
 import py_trees
 from py_trees.common import ParallelPolicy
 
-from app.task_model import Document, FilterReference, PreGrasp, ShapeClass
 from drivers.base import HAND_JOINTS, Rig
+from drivers.model import ShapeClass
 from trees.leaves.arm import FollowTrajectory, MoveArm
 from trees.leaves.hand import AdaptiveGraspGuard, CloseGrasp, GraspLimits, MoveHand
 from trees.leaves.sensing import DeviceHealth, SenseFingertips, StopRequested
@@ -59,6 +59,7 @@ from trees.numerics.detector import ContactDetector
 from trees.numerics.shake import OscillationPlan, shake_trajectory
 from trees.state import GraspState
 from trees.stop import StopRequest
+from trees.task_model import Document, FilterReference, PreGrasp
 
 
 @dataclass

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from drivers.base import AR10_JOINT_IDS, HAND_JOINTS
-from drivers.hardware import defaults
+from drivers.hardware import config as hardware_config
 from drivers.hardware.ar10_calibration import (
     Ar10Calibration,
     CalibrationError,
@@ -39,9 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="calibration file to write (default calibration/ar10.txt)")
     ar10.add_argument("--joints", type=int, nargs="+", default=list(AR10_JOINT_IDS), metavar="J",
                       help="AR10 joint ids 0..9 (default: the six used joints)")
-    ar10.add_argument("--speed", type=int, default=defaults.AR10_SPEED,
+    ar10.add_argument("--speed", type=int, default=hardware_config.AR10_SPEED,
                       help="Maestro speed while calibrating (0.25 us / 10 ms, 0 = unlimited)")
-    ar10.add_argument("--acceleration", type=int, default=defaults.AR10_ACCELERATION,
+    ar10.add_argument("--acceleration", type=int, default=hardware_config.AR10_ACCELERATION,
                       help="Maestro acceleration while calibrating (0..255, 0 = unlimited)")
     ar10.add_argument("--settle-s", type=float, default=0.5,
                       help="seconds to wait after the pulses stop, for the actuators to catch up")

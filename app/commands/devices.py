@@ -15,7 +15,6 @@ import pydantic
 import serial
 from serial.tools import list_ports
 
-from app.hardware_model import HardwareSpec
 from app.task_loader import load_task
 from app.yaml_marks import Problem, TaskFileError, dotted, load_marked
 from drivers.base import FINGERS, HAND_JOINTS
@@ -24,6 +23,16 @@ from drivers.errors import DriverError
 from drivers.hardware import rig
 from drivers.hardware import wts_protocol as wp
 from drivers.hardware.ar10_calibration import read_calibration
+from drivers.hardware.config import (
+    Ar10Hardware,
+    BiotacHardware,
+    CameraHardware,
+    HardwareSpec,
+    ImuHardware,
+    SawyerHardware,
+    WtsFtHardware,
+)
+from drivers.model import ArmSpec
 
 EXIT_BAD_INPUT = 2
 EXIT_FAULT = 3
@@ -116,9 +125,9 @@ class Status:
         return f"{'ok  ' if self.ok else 'FAIL'} {self.device:14} {self.message}"
 
 
-def load_hardware(path: Path) -> tuple[HardwareSpec, dict[str, Any]]:
+def load_hardware(path: Path) -> HardwareSpec:
     """The validated hardware section of ``path`` (a hardware file, or a whole task
-    file whose includes are resolved) and its plain data; raises TaskFileError."""
+    file whose includes are resolved); raises TaskFileError."""
     marked = load_marked(path)
     data = marked.data if isinstance(marked.data, dict) else {}
     if "task" in data:
@@ -126,12 +135,12 @@ def load_hardware(path: Path) -> tuple[HardwareSpec, dict[str, Any]]:
         if loaded.document.hardware is None:
             raise TaskFileError([Problem(marked.marks[()], "hardware",
                                          "the task has no hardware: section (include tasks/hardware/lab.yaml)")])
-        return loaded.document.hardware, loaded.resolved["hardware"]
+        return loaded.document.hardware
     section = data.get("hardware")
     if not isinstance(section, dict):
         raise TaskFileError([Problem(marked.marks[()], "hardware", "this file has no hardware: section")])
     try:
-        return HardwareSpec.model_validate(section), section
+        return HardwareSpec.model_validate(section)
     except pydantic.ValidationError as exc:
         problems = []
         for err in exc.errors():
@@ -149,7 +158,7 @@ def _attempt(device: str, action: Callable[[], str]) -> Status:
         return Status(device, False, str(exc))
 
 
-def check_wts(finger: str, section: dict[str, Any]) -> Status:
+def check_wts(finger: str, section: WtsFtHardware) -> Status:
     def action() -> str:
         tip = rig.open_wts_fingertip(section, finger, WallClock())
         try:
@@ -172,7 +181,7 @@ def check_wts(finger: str, section: dict[str, Any]) -> Status:
     return _attempt(f"wts_ft.{finger}", action)
 
 
-def check_ar10(section: dict[str, Any]) -> Status:
+def check_ar10(section: Ar10Hardware) -> Status:
     def action() -> str:
         hand = rig.open_ar10(section, calibrated=False)
         try:
@@ -184,7 +193,7 @@ def check_ar10(section: dict[str, Any]) -> Status:
                 f"{n}={r}" for n, r in zip(HAND_JOINTS, raw, strict=True))
         finally:
             hand.close()
-        cal = section.get("calibration_file")
+        cal = section.calibration_file
         read_calibration(cal)
         return f"{message}; calibration {cal} ok"
 
@@ -193,7 +202,7 @@ def check_ar10(section: dict[str, Any]) -> Status:
 
 def run_check(args: argparse.Namespace) -> int:
     try:
-        spec, section = load_hardware(args.config)
+        spec = load_hardware(args.config)
     except TaskFileError as exc:
         for problem in exc.problems:
             print(problem, file=sys.stderr)
@@ -201,17 +210,17 @@ def run_check(args: argparse.Namespace) -> int:
     statuses: list[Status] = []
     clock = WallClock()
     if spec.wts_ft is not None:
-        statuses += [check_wts(f, section["wts_ft"]) for f in FINGERS]
+        statuses += [check_wts(f, spec.wts_ft) for f in FINGERS]
     if spec.ar10 is not None:
-        statuses.append(check_ar10(section["ar10"]))
-    if spec.biotac is not None:
-        statuses.append(_attempt("biotac", lambda: _check_biotac(section["biotac"], clock)))
-    if spec.sawyer is not None:
-        statuses.append(_attempt("sawyer", lambda: _check_sawyer(section, arm_section(args.config), clock)))
-    if spec.camera is not None:
-        statuses.append(_attempt("camera", lambda: _check_camera(section["camera"])))
-    if spec.imu is not None:
-        statuses.append(_attempt("imu", lambda: _check_imu(section, clock)))
+        statuses.append(check_ar10(spec.ar10))
+    if (biotac := spec.biotac) is not None:
+        statuses.append(_attempt("biotac", lambda: _check_biotac(biotac, clock)))
+    if (sawyer := spec.sawyer) is not None:
+        statuses.append(_attempt("sawyer", lambda: _check_sawyer(sawyer, arm_section(args.config), clock)))
+    if (camera := spec.camera) is not None:
+        statuses.append(_attempt("camera", lambda: _check_camera(camera)))
+    if (imu := spec.imu) is not None:
+        statuses.append(_attempt("imu", lambda: _check_imu(imu, spec.sawyer, clock)))
     if not statuses:
         print(f"{args.config}: the hardware: section configures no device")
         return EXIT_BAD_INPUT
@@ -220,7 +229,7 @@ def run_check(args: argparse.Namespace) -> int:
     return 0 if all(s.ok for s in statuses) else EXIT_FAULT
 
 
-def _check_biotac(section: dict[str, Any], clock: WallClock) -> str:
+def _check_biotac(section: BiotacHardware, clock: WallClock) -> str:
     tips = rig.open_biotacs(section, clock)
     try:
         time.sleep(0.2)
@@ -238,21 +247,21 @@ def _check_biotac(section: dict[str, Any], clock: WallClock) -> str:
 LIBRARY_ROBOT = Path(__file__).resolve().parents[2] / "tasks" / "library" / "robot.yaml"
 
 
-def arm_section(config: Path) -> dict[str, Any]:
+def arm_section(config: Path) -> ArmSpec:
     """The ``robot.arm`` limits and speeds the Sawyer driver needs: the task's own if
     CONFIG is a task file, else the shipped library's."""
     data = load_marked(config).data
     if isinstance(data, dict) and "task" in data:
-        return load_task(config).resolved["robot"]["arm"]
+        return load_task(config).document.robot.arm
     try:
-        return load_marked(LIBRARY_ROBOT).data["robot"]["arm"]
-    except (KeyError, TypeError, TaskFileError) as exc:
+        return ArmSpec.model_validate(load_marked(LIBRARY_ROBOT).data["robot"]["arm"])
+    except (KeyError, TypeError, TaskFileError, pydantic.ValidationError) as exc:
         raise DriverError(f"cannot read the Sawyer limits from {LIBRARY_ROBOT} ({exc}); "
                           "check a task file that includes library/robot.yaml instead") from exc
 
 
-def _check_sawyer(section: dict[str, Any], arm_spec: dict[str, Any], clock: WallClock) -> str:
-    arm = rig.open_sawyer(section["sawyer"], arm_spec, clock)
+def _check_sawyer(section: SawyerHardware, arm_spec: ArmSpec, clock: WallClock) -> str:
+    arm = rig.open_sawyer(section, arm_spec, clock)
     try:
         q = arm.joint_positions()
         if arm.fault() is not None:
@@ -262,17 +271,17 @@ def _check_sawyer(section: dict[str, Any], arm_spec: dict[str, Any], clock: Wall
         arm.close()
 
 
-def _check_camera(section: dict[str, Any]) -> str:
+def _check_camera(section: CameraHardware) -> str:
     camera = rig.open_camera(section)
     try:
         image = camera.capture()
-        return f"{section.get('kind')} image {image.color_bgr.shape[1]}x{image.color_bgr.shape[0]}"
+        return f"{section.kind} image {image.color_bgr.shape[1]}x{image.color_bgr.shape[0]}"
     finally:
         camera.close()
 
 
-def _check_imu(section: dict[str, Any], clock: WallClock) -> str:
-    imu = rig.open_imu(section["imu"], section.get("sawyer"), clock)
+def _check_imu(section: ImuHardware, sawyer: SawyerHardware | None, clock: WallClock) -> str:
+    imu = rig.open_imu(section, sawyer, clock)
     if imu is None:
         raise DriverError("the IMU driver is not in this build")
     try:

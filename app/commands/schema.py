@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from app.cli_io import write_output
-from app.task_model import Document
+from trees.task_model import Document
 
 
 def task_schema() -> dict:

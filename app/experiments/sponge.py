@@ -35,7 +35,7 @@ sponge when the system reports contact).
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,6 +44,8 @@ import numpy as np
 
 from app.experiments.trials import Trial, TrialRecord
 from drivers.base import FINGERS, FingertipFrame, FingertipKind
+from drivers.errors import DriverError
+from drivers.sim.config import SimSpec
 
 SPONGE_MODULUS_KPA = 10.0
 SPONGE_THICKNESS_MM = 40.0
@@ -89,12 +91,11 @@ class PushResult:
 class SpongeScene:
     """The compiled scene and the handles a push needs."""
 
-    def __init__(self, document: Mapping[str, Any], kind: FingertipKind, *, modulus_kpa: float,
+    def __init__(self, sim: SimSpec, kind: FingertipKind, *, modulus_kpa: float,
                  tilt_rad: tuple[float, float]) -> None:
         from drivers.sim import world as sim_world
 
-        sim = document["sim"]
-        physics, tips = sim["physics"], sim["fingertips"]
+        physics, tips = sim.physics, sim.fingertips
         # The world's own fingertip body (geometry, skin spring); a hook would need its private builder.
         tip_xml = sim_world._fingertip_xml(FINGER, kind, tips)
         thick, pitch, radius = SPONGE_THICKNESS_MM / 1e3, PIN_PITCH_MM / 1e3, PIN_RADIUS_MM / 1e3
@@ -104,7 +105,7 @@ class SpongeScene:
         xs = (np.arange(nx) - (nx - 1) / 2.0) * pitch
         ys = (np.arange(ny) - (ny - 1) / 2.0) * pitch
         pins, pairs = [], []
-        solref, solimp = _vec(physics["contact_solref"]), _vec(physics["contact_solimp"])
+        solref, solimp = _vec(physics.contact_solref), _vec(physics.contact_solimp)
         for i, x in enumerate(xs):
             for j, y in enumerate(ys):
                 name = f"pin_{i}_{j}"
@@ -118,8 +119,8 @@ class SpongeScene:
                              f'solimp="{solimp}"/>')
         xml = (
             '<mujoco model="sponge_test"><compiler angle="radian" autolimits="true"/>'
-            f'<option timestep="{physics["timestep_s"]}" integrator="{physics["integrator"]}" '
-            f'cone="{physics["cone"]}" iterations="{physics["solver_iterations"]}" gravity="0 0 0"/>'
+            f'<option timestep="{physics.timestep_s}" integrator="{physics.integrator}" '
+            f'cone="{physics.cone}" iterations="{physics.solver_iterations}" gravity="0 0 0"/>'
             '<worldbody>'
             f'<body name="{FINGER}_distal" pos="0 0 0">{tip_xml}</body>'
             '<body name="plate" mocap="true" pos="0 0 1">'
@@ -212,14 +213,17 @@ def run_trial(trial: Trial) -> TrialRecord:
     rng = np.random.default_rng(trial.seed)
     tilt = tuple(np.deg2rad(rng.uniform(-TILT_DEG, TILT_DEG, 2)))
     modulus = float(trial.param("modulus_kpa", SPONGE_MODULUS_KPA))
-    scene = SpongeScene(loaded.resolved, kind, modulus_kpa=modulus, tilt_rad=tilt)
+    sim = loaded.document.sim
+    if sim is None:
+        raise DriverError(f"{trial.task_path}: the touch test runs in simulation; include library/sim.yaml")
+    scene = SpongeScene(sim, kind, modulus_kpa=modulus, tilt_rad=tilt)
     detector = detector_for(loaded.document)
     k = FINGERS.index(FINGER)
 
     def detect(frame: FingertipFrame) -> bool:
         return bool(detector.update({FINGER: [frame]})[k])
 
-    sensor = sim_sensor(loaded.resolved, kind, rng)
+    sensor = sim_sensor(sim, kind, rng)
     result = scene.push(trial.level, sensor, detect, kind)
     return TrialRecord(
         experiment="touch", object="sponge", fingertip=trial.fingertip, level=trial.level, rep=trial.rep,
@@ -230,17 +234,17 @@ def run_trial(trial: Trial) -> TrialRecord:
                "max_deformation_mm": result.max_deformation_mm})
 
 
-def sim_sensor(document: Mapping[str, Any], kind: FingertipKind, rng: np.random.Generator) -> Sensor:
+def sim_sensor(sim: SimSpec, kind: FingertipKind, rng: np.random.Generator) -> Sensor:
     """The simulated world's own sensor model for ``kind`` at the device's frame rate
     (BioTac SP ≈ 81.5 frames/s, WTS-FT 400 frames/s)."""
-    cfg = document["sim"]["fingertips"][kind.value]
-    latency = float(cfg.get("host_latency_s", 0.0))
     if kind is FingertipKind.BIOTAC_SP:
         from drivers.sim import biotac
 
+        cfg = sim.fingertips.biotac_sp
+        latency = cfg.host_latency_s
         model = biotac.BiotacModel(cfg, rng)
         return Sensor(biotac.FRAME_S, lambda contacts: model.frame(contacts, biotac.FRAME_S), latency)
     from drivers.sim import wts
 
-    wts_model = wts.WtsModel(cfg, rng)
-    return Sensor(wts.FRAME_S, wts_model.frame, latency)
+    wts_model = wts.WtsModel(sim.fingertips.wts_ft, rng)
+    return Sensor(wts.FRAME_S, wts_model.frame, sim.fingertips.wts_ft.host_latency_s)

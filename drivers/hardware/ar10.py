@@ -9,16 +9,12 @@ import numpy as np
 
 from drivers.base import AR10_JOINT_IDS, HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand
 from drivers.errors import DeviceFault, DriverError
-from drivers.hardware import defaults
 from drivers.hardware import maestro_protocol as mp
 from drivers.hardware.ar10_calibration import SERVO_OFFSET, Ar10Calibration
+from drivers.hardware.config import AR10_ACCELERATION, AR10_ERROR_POLL_S, AR10_SPEED
 from drivers.hardware.maestro_link import MaestroLink
 
 log = logging.getLogger(__name__)
-
-DEFAULT_SPEED = defaults.AR10_SPEED
-DEFAULT_ACCELERATION = defaults.AR10_ACCELERATION
-DEFAULT_ERROR_POLL_S = defaults.AR10_ERROR_POLL_S
 
 CHANNELS: tuple[int, ...] = tuple(j + SERVO_OFFSET for j in AR10_JOINT_IDS)
 """Servo channel of each ``HAND_JOINTS`` entry."""
@@ -40,9 +36,9 @@ class Ar10Hand(Hand):
         self,
         port: str,
         calibration: Ar10Calibration | None,
-        speed: int = DEFAULT_SPEED,
-        acceleration: int = DEFAULT_ACCELERATION,
-        error_poll_s: float = DEFAULT_ERROR_POLL_S,
+        speed: int = AR10_SPEED,
+        acceleration: int = AR10_ACCELERATION,
+        error_poll_s: float = AR10_ERROR_POLL_S,
     ) -> None:
         if calibration is not None and calibration.missing():
             raise DriverError(f"AR10 calibration lacks joints {calibration.missing()}")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.base import AR10_JOINT_IDS, MAESTRO_MAX, MAESTRO_MIN
+from drivers.base import AR10_JOINT_IDS, AR10_SLOPE_RANGE, MAESTRO_MAX, MAESTRO_MIN
 from drivers.errors import DeviceFault, DriverError
 from drivers.hardware import maestro_protocol as mp
 from drivers.hardware.maestro_link import MaestroLink
@@ -31,8 +31,6 @@ CALIBRATION_TARGETS: tuple[int, ...] = tuple(range(4500, 7501, 500))
 SERVO_OFFSET = 10
 AR10_JOINT_COUNT = 10
 
-# What a sensible fit looks like (see the module docstring); far outside is a fault.
-SLOPE_RANGE = (-20.0, -2.0)
 MIN_RAW_SPAN = 100
 """Raw counts a working potentiometer spans over the calibration targets (typically ≈ 480)."""
 MAX_RESIDUAL = 300.0
@@ -88,8 +86,8 @@ def fit_problem(fit: JointFit) -> str | None:
     if fit.raw_span < MIN_RAW_SPAN:
         return (f"feedback moved only {fit.raw_span:.0f} raw counts over the whole range "
                 f"(expected about 480): dead or disconnected potentiometer")
-    if not SLOPE_RANGE[0] <= fit.slope <= SLOPE_RANGE[1]:
-        lo, hi = SLOPE_RANGE
+    if not AR10_SLOPE_RANGE[0] <= fit.slope <= AR10_SLOPE_RANGE[1]:
+        lo, hi = AR10_SLOPE_RANGE
         return (f"slope {fit.slope:.2f} is far from the typical -6.3 (allowed {lo}..{hi}): "
                 "wrong channel, reversed wiring or a slipping linkage")
     if fit.residual > MAX_RESIDUAL:

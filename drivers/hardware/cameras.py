@@ -1,7 +1,8 @@
 """Cameras looking down at the table: a RealSense D435 (colour + aligned depth) or a plain USB camera.
 
-``open_camera(section)`` picks the backend from the section's ``kind`` (the
-``hardware.camera`` section: ``kind``, ``device``, plus optional tuning keys):
+``open_camera(camera)`` picks the backend from the typed ``hardware.camera``
+section's ``kind`` (``drivers.hardware.config.CameraHardware``, validated at load;
+keys it leaves unset take the defaults below):
 
 - ``realsense``: ``pyrealsense2`` (optional extra ``realsense``), z16 depth
   and bgr8 colour (640×480 @ 30 by default), depth aligned to colour with
@@ -11,44 +12,28 @@
   no depth, so ``depth_m`` is all zeros, which ``CameraImage`` defines as
   "no return": shape classification falls back to the contour alone.
   Intrinsics come from the section, or are estimated from ``hfov_deg``.
-
-Unknown keys are refused with the list of allowed ones.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from drivers.base import Camera, CameraImage
-from drivers.errors import DeviceFault, DeviceNotFound, DriverError
+from drivers.errors import DeviceFault, DeviceNotFound
+from drivers.hardware.config import CameraHardware
 
 LOG = logging.getLogger(__name__)
 
-OPENCV_KEYS = {"kind", "device", "width", "height", "intrinsics", "hfov_deg"}
-REALSENSE_KEYS = {"kind", "device", "width", "height", "fps", "timeout_ms"}
-"""``device`` is the OpenCV index or path, or the RealSense serial number (0 or absent: the first found)."""
-
-
-def _check_keys(section: Mapping[str, Any], allowed: set[str], kind: str) -> None:
-    unknown = sorted(set(section) - allowed)
-    if unknown:
-        raise DriverError(
-            f"camera section ({kind}): unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}"
-        )
-
-
-def _positive_int(section: Mapping[str, Any], key: str, default: int) -> int:
-    value = section.get(key, default)
-    if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-        raise DriverError(f"camera section: {key} must be a positive integer, got {value!r}")
-    return value
-
+DEFAULT_WIDTH, DEFAULT_HEIGHT, DEFAULT_FPS = 640, 480, 30
+DEFAULT_TIMEOUT_MS = 5000
+DEFAULT_HFOV_DEG = 60.0
+"""A plain camera's horizontal field of view when the section gives no intrinsics."""
 
 class OpenCvCamera(Camera):
     """A USB camera through OpenCV; colour only (depth all zeros = no return)."""
@@ -58,7 +43,7 @@ class OpenCvCamera(Camera):
         capture: Any,
         device: int | str,
         intrinsics: tuple[float, float, float, float] | None = None,
-        hfov_deg: float = 60.0,
+        hfov_deg: float = DEFAULT_HFOV_DEG,
     ) -> None:
         self._cap = capture
         self._device = device
@@ -101,10 +86,10 @@ class RealSenseCamera(Camera):
         rs: ModuleType,
         *,
         serial: str | None = None,
-        width: int = 640,
-        height: int = 480,
-        fps: int = 30,
-        timeout_ms: int = 5000,
+        width: int = DEFAULT_WIDTH,
+        height: int = DEFAULT_HEIGHT,
+        fps: int = DEFAULT_FPS,
+        timeout_ms: int = DEFAULT_TIMEOUT_MS,
     ) -> None:
         self._rs = rs
         self._timeout_ms = timeout_ms
@@ -169,62 +154,38 @@ def _import_realsense() -> ModuleType:
 
 
 def open_camera(
-    section: Mapping[str, Any],
+    camera: CameraHardware,
     *,
     capture_factory: Callable[[int | str], Any] | None = None,
     rs_module: ModuleType | None = None,
 ) -> Camera:
-    """Open the camera a hardware config section describes (``kind: realsense | opencv``).
+    """Open the camera a typed ``hardware.camera`` section describes (``kind: realsense | opencv``).
 
     ``capture_factory`` replaces ``cv2.VideoCapture`` and ``rs_module`` the
-    ``pyrealsense2`` module (tests inject fakes). Raises DriverError for a bad
-    section, DeviceNotFound when the camera or its package is missing.
+    ``pyrealsense2`` module (tests inject fakes). Raises DeviceNotFound when the
+    camera or its package is missing.
     """
-    kind = section.get("kind")
-    if kind == "opencv":
-        _check_keys(section, OPENCV_KEYS, kind)
-        device = section.get("device", 0)
-        if not isinstance(device, int | str) or isinstance(device, bool):
-            raise DriverError(f"camera section (opencv): device must be an index or a path, got {device!r}")
-        intrinsics = section.get("intrinsics")
-        if intrinsics is not None:
-            numbers = isinstance(intrinsics, list | tuple) and all(
-                isinstance(v, int | float) and not isinstance(v, bool) for v in intrinsics
-            )
-            if not numbers or len(intrinsics) != 4 or not (intrinsics[0] > 0 and intrinsics[1] > 0):
-                raise DriverError(f"camera section (opencv): intrinsics must be [fx, fy, cx, cy] px, got {intrinsics}")
-            intrinsics = tuple(float(v) for v in intrinsics)
-        hfov = section.get("hfov_deg", 60.0)
-        if not isinstance(hfov, int | float) or isinstance(hfov, bool) or not 1.0 < hfov < 179.0:
-            raise DriverError(f"camera section (opencv): hfov_deg must be in (1, 179), got {hfov}")
+    if camera.kind == "opencv":
         if capture_factory is None:
             import cv2
 
             capture_factory = cv2.VideoCapture
-        cap = capture_factory(device)
+        cap = capture_factory(camera.device)
         if not cap.isOpened():
             cap.release()
-            raise DeviceNotFound(f"camera {device!r} could not be opened by OpenCV (not plugged in, or busy?)")
-        if "width" in section or "height" in section:
+            raise DeviceNotFound(f"camera {camera.device!r} could not be opened by OpenCV (not plugged in, or busy?)")
+        if camera.width is not None or camera.height is not None:
             import cv2
 
-            cap.set(cv2.CAP_PROP_FRAME_WIDTH, _positive_int(section, "width", 640))
-            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, _positive_int(section, "height", 480))
-        return OpenCvCamera(cap, device, intrinsics, hfov)  # type: ignore[arg-type]
-    if kind == "realsense":
-        _check_keys(section, REALSENSE_KEYS, kind)
-        serial = section.get("device")
-        if serial in (None, 0, "", "0"):
-            serial = None  # the first RealSense found
-        elif isinstance(serial, bool) or not isinstance(serial, int | str):
-            raise DriverError(f"camera section (realsense): device must be a serial number, got {serial!r}")
-        rs = rs_module if rs_module is not None else _import_realsense()
-        return RealSenseCamera(
-            rs,
-            serial=None if serial is None else str(serial),
-            width=_positive_int(section, "width", 640),
-            height=_positive_int(section, "height", 480),
-            fps=_positive_int(section, "fps", 30),
-            timeout_ms=_positive_int(section, "timeout_ms", 5000),
-        )
-    raise DriverError(f"camera section: kind must be 'realsense' or 'opencv', got {kind!r}")
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, camera.width or DEFAULT_WIDTH)
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, camera.height or DEFAULT_HEIGHT)
+        return OpenCvCamera(cap, camera.device, camera.intrinsics, camera.hfov_deg or DEFAULT_HFOV_DEG)
+    rs = rs_module if rs_module is not None else _import_realsense()
+    return RealSenseCamera(
+        rs,
+        serial=None if camera.device in (0, "", "0") else str(camera.device),  # 0: the first RealSense found
+        width=camera.width or DEFAULT_WIDTH,
+        height=camera.height or DEFAULT_HEIGHT,
+        fps=camera.fps or DEFAULT_FPS,
+        timeout_ms=camera.timeout_ms or DEFAULT_TIMEOUT_MS,
+    )

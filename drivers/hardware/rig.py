@@ -1,7 +1,7 @@
 """The hardware backend: open every device the task needs, on wall time.
 
-Reads the ``hardware:`` section of the resolved task document (plain data;
-``app.hardware_model`` validated it and documents each key). The BioTac,
+Reads the typed ``hardware:`` section (``drivers.hardware.config``, validated
+once at load, documents each key). The BioTac,
 Sawyer, camera and IMU drivers are imported only when used, so a WTS-FT run
 never loads the Cheetah library and tests of one device need no other.
 """
@@ -12,21 +12,29 @@ import contextlib
 import importlib
 import logging
 import time
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from drivers.base import FINGERS, Arm, Camera, Fingertip, FingertipKind, Hand, Imu, Rig
 from drivers.clock import Clock, WallClock
 from drivers.errors import DriverError
-from drivers.hardware import defaults
 from drivers.hardware.ar10 import Ar10Hand
 from drivers.hardware.ar10_calibration import read_calibration
+from drivers.hardware.config import (
+    Ar10Hardware,
+    BiotacHardware,
+    CameraHardware,
+    ImuHardware,
+    SawyerHardware,
+    WtsFtHardware,
+)
 from drivers.hardware.wts_ft import WtsFingertip
+from drivers.model import ArmSpec
 from drivers.registry import RigSpec
 
 log = logging.getLogger(__name__)
 
-Section = Mapping[str, Any]
+_Part = TypeVar("_Part")
 
 
 class TickPacer:
@@ -57,29 +65,12 @@ class TickPacer:
         self._next += dt
 
 
-def section(data: Section, key: str, why: str) -> Section:
-    """``data[key]`` as a mapping, or a DriverError saying which section is missing and why it is needed."""
-    value = data.get(key)
-    if not isinstance(value, Mapping):
-        raise DriverError(f"hardware.{key} is missing: {why} (see tasks/hardware/lab.yaml)")
-    return value
-
-
-def open_wts_fingertip(wts: Section, finger: str, clock: Clock) -> WtsFingertip:
+def open_wts_fingertip(wts: WtsFtHardware, finger: str, clock: Clock) -> WtsFingertip:
     """The WTS-FT of one finger from a ``hardware.wts_ft`` section."""
-    ports = section(wts, "ports", "the WTS-FT fingertips need a port per finger")
-    if finger not in ports:
-        raise DriverError(f"hardware.wts_ft.ports.{finger} is missing: every finger needs its port")
-    return WtsFingertip(
-        finger,
-        str(ports[finger]),
-        clock,
-        rate_hz=float(wts.get("rate_hz", defaults.WTS_RATE_HZ)),
-        mode=wts.get("mode", defaults.WTS_MODE),
-    )
+    return WtsFingertip(finger, getattr(wts.ports, finger), clock, rate_hz=wts.rate_hz, mode=wts.mode)
 
 
-def open_wts_fingertips(wts: Section, clock: Clock) -> dict[str, Fingertip]:
+def open_wts_fingertips(wts: WtsFtHardware, clock: Clock) -> dict[str, Fingertip]:
     """One WtsFingertip per finger from a ``hardware.wts_ft`` section."""
     out: dict[str, Fingertip] = {}
     try:
@@ -91,62 +82,32 @@ def open_wts_fingertips(wts: Section, clock: Clock) -> dict[str, Fingertip]:
     return out
 
 
-def open_ar10(ar10: Section, calibrated: bool = True) -> Ar10Hand:
+def open_ar10(ar10: Ar10Hardware, calibrated: bool = True) -> Ar10Hand:
     """The hand from a ``hardware.ar10`` section, with its calibration file unless not ``calibrated``."""
-    if "port" not in ar10:
-        raise DriverError("hardware.ar10.port is missing: the Maestro's command port")
-    calibration = None
-    if calibrated:
-        if "calibration_file" not in ar10:
-            raise DriverError(
-                "hardware.ar10.calibration_file is missing: run `graspapp calibrate ar10` first"
-            )
-        calibration = read_calibration(ar10["calibration_file"])
-    return Ar10Hand(
-        str(ar10["port"]),
-        calibration,
-        speed=int(ar10.get("speed", defaults.AR10_SPEED)),
-        acceleration=int(ar10.get("acceleration", defaults.AR10_ACCELERATION)),
-        error_poll_s=float(ar10.get("error_poll_s", defaults.AR10_ERROR_POLL_S)),
-    )
+    calibration = read_calibration(ar10.calibration_file) if calibrated else None
+    return Ar10Hand(ar10.port, calibration, speed=ar10.speed, acceleration=ar10.acceleration,
+                    error_poll_s=ar10.error_poll_s)
 
 
-def open_biotacs(biotac: Section, clock: Clock) -> dict[str, Fingertip]:
+def open_biotacs(biotac: BiotacHardware, clock: Clock) -> dict[str, Fingertip]:
     module = _driver_module("drivers.hardware.biotac", "BioTac SP")
-    if "cheetah_library" not in biotac:
-        raise DriverError("hardware.biotac.cheetah_library is missing: the path to Total Phase's cheetah.so")
-    selects = {**defaults.BIOTAC_SELECTS, **dict(biotac.get("selects") or {})}
-    return module.open_biotacs(
-        str(biotac["cheetah_library"]),
-        {f: int(selects[f]) for f in FINGERS},
-        clock,
-        int(biotac.get("bitrate_khz", defaults.BIOTAC_BITRATE_KHZ)),
-    )
+    return module.open_biotacs(biotac.cheetah_library, biotac.selects.model_dump(), clock, biotac.bitrate_khz)
 
 
-def open_sawyer(sawyer: Section, arm_spec: Section, clock: Clock) -> Arm:
+def open_sawyer(sawyer: SawyerHardware, arm: ArmSpec, clock: Clock) -> Arm:
     """The Sawyer from ``hardware.sawyer`` and the task's ``robot.arm`` limits and speeds."""
     module = _driver_module("drivers.hardware.sawyer", "Sawyer")
-    if "rosbridge_host" not in sawyer:
-        raise DriverError("hardware.sawyer.rosbridge_host is missing: the machine running rosbridge")
-    limits = {str(k): (float(v[0]), float(v[1])) for k, v in dict(arm_spec.get("limits_rad") or {}).items()}
-    return module.SawyerArm(
-        str(sawyer["rosbridge_host"]),
-        int(sawyer.get("rosbridge_port", defaults.SAWYER_ROSBRIDGE_PORT)),
-        clock,
-        float(sawyer.get("command_rate_hz", defaults.SAWYER_COMMAND_RATE_HZ)),
-        limits,
-        [float(v) for v in arm_spec.get("max_speed_rad_s") or []],
-    )
+    limits = {joint: arm.limits_rad.of(joint) for joint in arm.joints}
+    return module.SawyerArm(sawyer.rosbridge_host, sawyer.rosbridge_port, clock, sawyer.command_rate_hz, limits,
+                            list(arm.max_speed_rad_s))
 
 
-def open_camera(camera: Section) -> Camera:
-    """The camera of a ``hardware.camera`` section; keys left unset (None) take the driver's defaults."""
-    given = {k: v for k, v in camera.items() if v is not None}
-    return _driver_module("drivers.hardware.cameras", "camera").open_camera(given)
+def open_camera(camera: CameraHardware) -> Camera:
+    """The camera of a ``hardware.camera`` section; keys left unset take the driver's defaults."""
+    return _driver_module("drivers.hardware.cameras", "camera").open_camera(camera)
 
 
-def open_imu(imu: Section, sawyer: Section | None, clock: Clock) -> Imu | None:
+def open_imu(imu: ImuHardware, sawyer: SawyerHardware | None, clock: Clock) -> Imu | None:
     """The hand's IMU over rosbridge, or None (logged) if its driver is not in this build."""
     try:
         module = importlib.import_module("drivers.hardware.ros_imu")
@@ -154,38 +115,42 @@ def open_imu(imu: Section, sawyer: Section | None, clock: Clock) -> Imu | None:
         log.warning("hardware.imu is configured but its driver is not available (%s); "
                     "running without it", exc)
         return None
-    if not sawyer or not sawyer.get("rosbridge_host"):
+    if sawyer is None:
         raise DriverError("hardware.imu is read over the Sawyer's rosbridge: set hardware.sawyer.rosbridge_host")
-    port = sawyer.get("rosbridge_port") or defaults.SAWYER_ROSBRIDGE_PORT
-    return module.RosImu(host=str(sawyer["rosbridge_host"]), port=int(port), topic=str(imu["topic"]), clock=clock)
+    return module.RosImu(host=sawyer.rosbridge_host, port=sawyer.rosbridge_port, topic=imu.topic, clock=clock)
+
+
+def _needed(part: _Part | None, key: str, why: str) -> _Part:
+    """``hardware.<key>``, or a DriverError saying that it is missing and why the run needs it."""
+    if part is None:
+        raise DriverError(f"hardware.{key} is missing: {why} (see tasks/hardware/lab.yaml)")
+    return part
 
 
 def open_rig(spec: RigSpec) -> Rig:
     """Open every device the task needs; on any failure close what was opened and re-raise."""
-    document = spec.document
-    hw = document.get("hardware")
-    if not isinstance(hw, Mapping):
+    hw = spec.hardware
+    if hw is None:
         raise DriverError(
             "the task has no hardware: section saying where the devices are; "
             "include tasks/hardware/lab.yaml (or write your own) in the task file"
         )
-    arm_spec = document.get("robot", {}).get("arm", {}) if isinstance(document.get("robot"), Mapping) else {}
     clock = WallClock()
     opened: list[Any] = []
     try:
         if spec.fingertip is FingertipKind.WTS_FT:
-            fingertips = open_wts_fingertips(section(hw, "wts_ft", "task.fingertip is wts_ft"), clock)
+            fingertips = open_wts_fingertips(_needed(hw.wts_ft, "wts_ft", "task.fingertip is wts_ft"), clock)
         else:
-            fingertips = open_biotacs(section(hw, "biotac", "task.fingertip is biotac_sp"), clock)
+            fingertips = open_biotacs(_needed(hw.biotac, "biotac", "task.fingertip is biotac_sp"), clock)
         opened.extend(fingertips.values())
-        hand: Hand = open_ar10(section(hw, "ar10", "the hand is driven through its Maestro"))
+        hand: Hand = open_ar10(_needed(hw.ar10, "ar10", "the hand is driven through its Maestro"))
         opened.append(hand)
-        sawyer = section(hw, "sawyer", "the arm is driven through rosbridge")
-        arm = open_sawyer(sawyer, arm_spec, clock)
+        sawyer = _needed(hw.sawyer, "sawyer", "the arm is driven through rosbridge")
+        arm = open_sawyer(sawyer, spec.robot.arm, clock)
         opened.append(arm)
-        camera = open_camera(hw["camera"]) if isinstance(hw.get("camera"), Mapping) else None
+        camera = open_camera(hw.camera) if hw.camera is not None else None
         opened.append(camera)
-        imu = open_imu(hw["imu"], sawyer, clock) if isinstance(hw.get("imu"), Mapping) else None
+        imu = open_imu(hw.imu, sawyer, clock) if hw.imu is not None else None
     except BaseException:
         _close_all(reversed(opened))
         raise

@@ -12,16 +12,13 @@ from typing import Literal
 from drivers.base import WTS_COLS, WTS_ROWS, Fingertip, FingertipFrame, FingertipKind
 from drivers.clock import Clock
 from drivers.errors import DeviceFault, DriverError, ProtocolError
-from drivers.hardware import defaults
 from drivers.hardware import wts_protocol as wp
+from drivers.hardware.config import WTS_MAX_RATE_HZ, WTS_MODE, WTS_RATE_HZ
 from drivers.hardware.serial_port import PORT_ERRORS, open_serial
 
 log = logging.getLogger(__name__)
 
 Mode = Literal["stream", "poll"]
-DEFAULT_RATE_HZ = defaults.WTS_RATE_HZ
-MAX_RATE_HZ = defaults.WTS_MAX_RATE_HZ
-DEFAULT_MODE: Mode = "stream"
 MAX_BAD_IN_A_ROW = 25
 """Corrupt packets in a row after which the stream is declared faulty."""
 MAX_QUEUED = 4096
@@ -55,12 +52,12 @@ class WtsFingertip(Fingertip):
         finger: str,
         port: str,
         clock: Clock,
-        rate_hz: float = DEFAULT_RATE_HZ,
-        mode: Mode = DEFAULT_MODE,
+        rate_hz: float = WTS_RATE_HZ,
+        mode: Mode = WTS_MODE,
         reply_timeout_s: float = 1.0,
     ) -> None:
-        if not 0 < rate_hz <= MAX_RATE_HZ:
-            raise ValueError(f"WTS-FT rate {rate_hz} Hz is outside (0, {MAX_RATE_HZ}]")
+        if not 0 < rate_hz <= WTS_MAX_RATE_HZ:
+            raise ValueError(f"WTS-FT rate {rate_hz} Hz is outside (0, {WTS_MAX_RATE_HZ}]")
         if mode not in ("stream", "poll"):
             raise ValueError(f"WTS-FT mode {mode!r} is not 'stream' or 'poll'")
         self.finger = finger

@@ -12,7 +12,6 @@ of a rig. (The touch-sensitivity sponge is the experiment's own scene,
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import mujoco
@@ -20,6 +19,7 @@ import numpy as np
 
 from drivers.base import FingertipKind
 from drivers.sim import biotac, wts
+from drivers.sim.config import SimSpec
 from drivers.sim.skin import SkinContacts, SkinReader
 from drivers.sim.world import DISTAL_LEN, _fingertip_xml, _option_xml
 
@@ -30,20 +30,19 @@ PROBE_Z_M = 0.05
 class FingertipBench:
     """One fingertip over a surface. Heights in m, forces in N, time in s."""
 
-    def __init__(self, document: Mapping[str, Any], kind: FingertipKind, *, seed: int = 0, side: bool = False,
+    def __init__(self, sim: SimSpec, kind: FingertipKind, *, seed: int = 0, side: bool = False,
                  friction: float = 1.0,
                  plate_half_m: tuple[float, float] = (0.06, 0.06), plate_offset_m: tuple[float, float] = (0.0, 0.0)
                  ) -> None:
-        sim = document["sim"]
         self.kind = FingertipKind(kind)
-        tips = sim["fingertips"]
+        tips = sim.fingertips
         # Palmar side (+z of the finger frame) down; on its side: the +y edge down.
         quat = "0.7071068 0.7071068 0 0" if side else "0 1 0 0"
         # Centre the skin over the origin of the surface.
         if self.kind == FingertipKind.BIOTAC_SP:
             centre_x = float(biotac.SKIN_CENTRE[0])
         else:
-            centre_x = tips["wts_ft"]["size_mm"][0] / 2000.0 - wts.INSET_X_M
+            centre_x = tips.wts_ft.size_mm[0] / 2000.0 - wts.INSET_X_M
         surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="1 0 0" '
                    'damping="0" armature="10"/>'
                    f'<geom name="surface" type="box" size="{plate_half_m[0]} {plate_half_m[1]} 0.01" '
@@ -51,7 +50,7 @@ class FingertipBench:
                    f'friction="{friction} 0.005 0.0001" contype="1" conaffinity="7" condim="4"/></body>')
         xml = (
             '<mujoco model="fingertip_bench"><compiler angle="radian" autolimits="true"/>'
-            f'{_option_xml(sim["physics"])}<worldbody>{surface}'
+            f'{_option_xml(sim.physics)}<worldbody>{surface}'
             '<body name="probe" pos="0 0 0.05"><joint name="probe" type="slide" axis="0 0 1" armature="5"/>'
             '<inertial pos="0 0 0" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>'
             f'<body name="finger" quat="{quat}" pos="{-DISTAL_LEN - centre_x} 0 0">'
@@ -69,10 +68,10 @@ class FingertipBench:
         self._skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         rng = np.random.default_rng(seed)
         if self.kind == FingertipKind.BIOTAC_SP:
-            self.sensor: Any = biotac.BiotacModel(tips["biotac_sp"], rng)
+            self.sensor: Any = biotac.BiotacModel(tips.biotac_sp, rng)
             self.frame_s = biotac.FRAME_S
         else:
-            self.sensor = wts.WtsModel(tips["wts_ft"], rng)
+            self.sensor = wts.WtsModel(tips.wts_ft, rng)
             self.frame_s = wts.FRAME_S
         self.height = 0.05
         self.surface_speed = 0.0

@@ -30,7 +30,7 @@ Signals per frame (all 12-bit counts, seeded Gaussian noise on each):
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ from drivers.base import (
     BIOTAC_TAC_SLOT,
     BIOTAC_TDC_SLOT,
 )
+from drivers.sim.config import SimBiotac
 from drivers.sim.skin import SkinContacts
 
 SKIN_CENTRE = np.array([0.011, 0.0, 0.003])
@@ -80,28 +81,28 @@ _PAC_DECAY = np.exp(-np.arange(_N_PAC) / 6.0)
 class BiotacModel:
     """The signal model of one BioTac SP (see the module docstring)."""
 
-    def __init__(self, cfg: Mapping[str, Any], rng: np.random.Generator) -> None:
+    def __init__(self, cfg: SimBiotac, rng: np.random.Generator) -> None:
         self._rng = rng
-        lo, hi = cfg["electrode_rest_counts"]
+        lo, hi = cfg.electrode_rest_counts
         self._rest = rng.uniform(lo, hi, 24)
-        self._span = self._rest - float(cfg["electrode_floor_counts"])
-        self._sigma2 = 2.0 * (cfg["electrode_spread_mm"] / 1000.0) ** 2
-        self._sat = float(cfg["electrode_saturation_n"])
+        self._span = self._rest - float(cfg.electrode_floor_counts)
+        self._sigma2 = 2.0 * (cfg.electrode_spread_mm / 1000.0) ** 2
+        self._sat = float(cfg.electrode_saturation_n)
         # One draw per frame: electrodes, PDC, the PAC vibration's unit carrier, PAC noise, TDC/TAC.
         self._noise_scale = np.concatenate([
-            np.full(24, float(cfg["electrode_noise_counts"])), [float(cfg["pdc_noise_counts"])],
-            np.ones(_N_PAC), np.full(_N_PAC, float(cfg["pac_noise_counts"])),
-            np.full(2, float(cfg["thermal_noise_counts"]))])
+            np.full(24, float(cfg.electrode_noise_counts)), [float(cfg.pdc_noise_counts)],
+            np.ones(_N_PAC), np.full(_N_PAC, float(cfg.pac_noise_counts)),
+            np.full(2, float(cfg.thermal_noise_counts))])
         self._n_noise = self._noise_scale.size
-        self._pdc = (float(cfg["pdc_rest_counts"]), float(cfg["pdc_counts_per_n"]), float(cfg["pdc_knee_n"]),
-                     float(cfg["pdc_counts_per_n_above_knee"]))
-        self._pac = (float(cfg["pac_rest_counts"]), float(cfg["pac_counts_per_n_s"]),
-                     float(cfg["pac_slip_counts_per_m_s"]))
-        self._thermal = (float(cfg["ambient_temp_c"]), float(cfg["skin_start_temp_c"]),
-                         float(cfg["contact_heat_rate_per_s"]), float(cfg["core_heat_rate_per_s"]),
-                         float(cfg["tdc_rest_counts"]), float(cfg["tdc_counts_per_k"]),
-                         float(cfg["tac_rest_counts"]), float(cfg["tac_counts_per_k_s"]))
-        self._temp = float(cfg["skin_start_temp_c"])
+        self._pdc = (float(cfg.pdc_rest_counts), float(cfg.pdc_counts_per_n), float(cfg.pdc_knee_n),
+                     float(cfg.pdc_counts_per_n_above_knee))
+        self._pac = (float(cfg.pac_rest_counts), float(cfg.pac_counts_per_n_s),
+                     float(cfg.pac_slip_counts_per_m_s))
+        self._thermal = (float(cfg.ambient_temp_c), float(cfg.skin_start_temp_c),
+                         float(cfg.contact_heat_rate_per_s), float(cfg.core_heat_rate_per_s),
+                         float(cfg.tdc_rest_counts), float(cfg.tdc_counts_per_k),
+                         float(cfg.tac_rest_counts), float(cfg.tac_counts_per_k_s))
+        self._temp = float(cfg.skin_start_temp_c)
         self._prev_force = 0.0
 
     def frame(self, contacts: SkinContacts, dt_s: float) -> np.ndarray:

@@ -14,12 +14,12 @@ tests/test_sim_rig.py checks that tasks/library/robot.yaml holds these.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
-
 import numpy as np
 
+from drivers.base import ARM_JOINTS
+from drivers.model import ArmSpec
 from drivers.sim import sawyer, world
+from drivers.sim.config import SimWorld
 
 HAND_ROTATION = np.column_stack([(1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)])
 """Hand frame in the arm base frame for the side grasp: fingers +x, palm normal +y."""
@@ -29,11 +29,10 @@ DROP_ABOVE_M = 0.01
 RETREAT_M = 0.10
 
 
-def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def grasp_targets(w: SimWorld) -> dict[str, np.ndarray]:
     """Grasp-centre positions (m, arm base frame) of each computed pose."""
-    w = document["sim"]["world"]
-    x, y = w["grasp_region_xy_m"]
-    z = w["table_top_z_m"] + w["grasp_height_m"]
+    x, y = w.grasp_region_xy_m
+    z = w.table_top_z_m + w.grasp_height_m
     return {
         "pick_up": np.array([x, y, z]),
         "lift": np.array([x, y, z + LIFT_M]),
@@ -47,17 +46,16 @@ def grasp_targets(document: Mapping[str, Any]) -> dict[str, np.ndarray]:
     }
 
 
-def compute_poses(document: Mapping[str, Any]) -> dict[str, list[float]]:
+def compute_poses(w: SimWorld, arm: ArmSpec) -> dict[str, list[float]]:
     """Joint angles (rad) of ``pick_up``, ``lift``, ``drop_off`` and ``retreat``: each solved from
     the previous one so the moves between them stay short in joint space."""
-    arm = document["robot"]["arm"]
-    limits = np.array([arm["limits_rad"][f"right_j{i}"] for i in range(7)], dtype=float)
+    limits = np.array([arm.limits_rad.of(j) for j in ARM_JOINTS], dtype=float)
     # A seed with the forearm level and the elbow up: IK from it lands on the
     # branch whose move from home is collision-free (checked in tests).
     seed = np.array([0.17, -0.05, -0.03, 1.39, 0.17, -1.34, 3.29])
     tool = world.hand_tool()
     out: dict[str, list[float]] = {}
-    for name, target in grasp_targets(document).items():
+    for name, target in grasp_targets(w).items():
         q = sawyer.inverse(target, HAND_ROTATION, seed, limits, tool)
         out[name] = [round(float(v), 4) for v in q]
         seed = q

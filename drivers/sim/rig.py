@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import mujoco
@@ -44,6 +43,8 @@ from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
 from drivers.sim.biotac_direct import BiotacDirect
+from drivers.sim.config import SimSpec
+from drivers.sim.config import SimWorld as SimWorldSpec
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
 from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
 from drivers.sim.world import build_world
@@ -61,49 +62,47 @@ when the task starts."""
 class SimWorld:
     """The stepped MuJoCo world and the drivers that read and drive it."""
 
-    def __init__(self, document: Mapping[str, Any], kind: FingertipKind, seed: int,
-                 extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,
+    def __init__(self, config: RigSpec, sim: SimSpec, extra_bodies: str = "",
+                 object_xy_yaw: tuple[np.ndarray, float] | None = None,
                  arm_start: str = "home", hand_start: np.ndarray | None = None) -> None:
-        self.document = document
-        self.kind = kind
-        streams = np.random.SeedSequence(seed).spawn(8)
+        self.config = config
+        self.kind = kind = config.fingertip
+        streams = np.random.SeedSequence(config.seed).spawn(8)
         self._rng = [np.random.default_rng(s) for s in streams]
-        sim = document["sim"]
         self.cfg = sim
-        w = sim["world"]
         if object_xy_yaw is None:
-            object_xy_yaw = self._placement(w, self._rng[0])
-        self.model, self.h, self.spec = build_world(document, kind, object_xy_yaw, extra_bodies)
+            object_xy_yaw = self._placement(sim.world, self._rng[0])
+        self.model, self.h, self.spec = build_world(config, object_xy_yaw, extra_bodies)
         self.data = mujoco.MjData(self.model)
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
         self._log = SkinLog(self._skins)
         self.dt = float(self.model.opt.timestep)
-        robot = document["robot"]
-        arm = robot["arm"]
-        limits = np.array([arm["limits_rad"][j] for j in ARM_JOINTS], dtype=float)
-        home = np.asarray(robot["poses"][arm_start], dtype=float)
+        robot = config.robot
+        arm = robot.arm
+        limits = np.array([arm.limits_rad.of(j) for j in ARM_JOINTS], dtype=float)
+        home = np.asarray(robot.poses[arm_start], dtype=float)
         # The world starts SETTLE_S before the task's t = 0: the object settles on the
         # table and the fingertips are already streaming when the tree starts.
         self.time_s = -SETTLE_S
-        self.arm = SimArm(home, limits, np.asarray(arm["max_speed_rad_s"], float), lambda: self.time_s)
-        hand_cfg = sim["hand"]
-        ranges = np.tile([hand_cfg["proximal_range_rad"], hand_cfg["distal_range_rad"]], 3)
-        self.hand = SimHand(ranges, hand_cfg["feedback_slope"], hand_cfg["feedback_intercept"],
-                            hand_cfg["feedback_noise_raw"], self._rng[1],
-                            np.asarray(robot["hand"]["open"] if hand_start is None else hand_start),
-                            robot["hand"]["speed"], robot["hand"]["acceleration"])
-        tips = sim["fingertips"]
-        tip_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
-        self.fingertips = {f: FrameQueue(f, kind, tip_cfg["host_latency_s"], lambda: self.time_s)
+        self.arm = SimArm(home, limits, np.asarray(arm.max_speed_rad_s, float), lambda: self.time_s)
+        hand_cfg = sim.hand
+        ranges = np.tile([hand_cfg.proximal_range_rad, hand_cfg.distal_range_rad], 3)
+        self.hand = SimHand(ranges, hand_cfg.feedback_slope, hand_cfg.feedback_intercept,
+                            hand_cfg.feedback_noise_raw, self._rng[1],
+                            np.asarray(robot.hand.open if hand_start is None else hand_start),
+                            robot.hand.speed, robot.hand.acceleration)
+        tips = sim.fingertips
+        tip_cfg = tips.biotac_sp if kind == FingertipKind.BIOTAC_SP else tips.wts_ft
+        self.fingertips = {f: FrameQueue(f, kind, tip_cfg.host_latency_s, lambda: self.time_s)
                            for f in FINGERS}
         if kind == FingertipKind.BIOTAC_SP:
-            self._models: list[Any] = [biotac.BiotacModel(tips["biotac_sp"], self._rng[2 + i])
+            self._models: list[Any] = [biotac.BiotacModel(tips.biotac_sp, self._rng[2 + i])
                                        for i in range(3)]
             self.frame_s = biotac.FRAME_S
         else:
-            self._models = [wts.WtsModel(tips["wts_ft"], self._rng[2 + i]) for i in range(3)]
+            self._models = [wts.WtsModel(tips.wts_ft, self._rng[2 + i]) for i in range(3)]
             self.frame_s = wts.FRAME_S
-        self._kv_over_kp = hand_cfg["servo_damping_nms_per_rad"] / hand_cfg["servo_stiffness_nm_per_rad"]
+        self._kv_over_kp = hand_cfg.servo_damping_nms_per_rad / hand_cfg.servo_stiffness_nm_per_rad
         self._next_frame = -SETTLE_S + self.frame_s
         self._with_slip = kind == FingertipKind.BIOTAC_SP
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
@@ -124,11 +123,11 @@ class SimWorld:
         self._start_state()
 
     @staticmethod
-    def _placement(w: Mapping[str, Any], rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        radius = w["placement_offset_mm"] / 1000.0 * np.sqrt(rng.uniform())
+    def _placement(w: SimWorldSpec, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        radius = w.placement_offset_mm / 1000.0 * np.sqrt(rng.uniform())
         angle = rng.uniform(0, 2 * np.pi)
-        xy = np.asarray(w["grasp_region_xy_m"], float) + radius * np.array([np.cos(angle), np.sin(angle)])
-        yaw = np.deg2rad(rng.uniform(-w["placement_yaw_deg"], w["placement_yaw_deg"]))
+        xy = np.asarray(w.grasp_region_xy_m, float) + radius * np.array([np.cos(angle), np.sin(angle)])
+        yaw = np.deg2rad(rng.uniform(-w.placement_yaw_deg, w.placement_yaw_deg))
         return xy, float(yaw)
 
     def _start_state(self) -> None:
@@ -338,9 +337,9 @@ class SimTracker(ObjectTracker):
         slip = float(np.linalg.norm(rel - self._zero) * 1000.0)
         self._max_slip = max(self._max_slip, slip)
         touching = w.hand_touches_object()
-        table_z = w.cfg["world"]["table_top_z_m"]
+        table_z = w.cfg.world.table_top_z_m
         obj = w.object_pos()  # read once: nothing moves while the ground truth is read
-        low = obj[2] < table_z - w.cfg["world"]["drop_below_table_m"]
+        low = obj[2] < table_z - w.cfg.world.drop_below_table_m
         away = np.linalg.norm(obj - w.hand_pose()[0]) > 0.06 + w.h.object_height_m / 2
         dropped = bool(low or (not touching and (away or w.object_on_table())))
         return GroundTruth(slip, dropped, {"marked": True, "max_slip_mm": self._max_slip,
@@ -351,9 +350,9 @@ def _camera(world: SimWorld, seed: int) -> Any:
     """The top camera, 80 cm above the table's grasp region looking straight down."""
     from drivers.sim.camera import SimTopCamera
 
-    w = world.cfg["world"]
-    x, y = w["grasp_region_xy_m"]
-    z = w["table_top_z_m"]
+    w = world.cfg.world
+    x, y = w.grasp_region_xy_m
+    z = w.table_top_z_m
     # Group 0 only: the table, the object and the hand; the arm's links are visual-only (group 1).
     return SimTopCamera(world.model, world.data, position_m=(x, y, z + CAMERA_HEIGHT_M), look_at_m=(x, y, z),
                         seed=seed, geom_groups=[0])
@@ -363,10 +362,9 @@ def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.nd
                arm_start: str = "home", hand_start: np.ndarray | None = None) -> tuple[Rig, SimWorld]:
     """The rig and the world behind it (tests and benches look at the world). The arm
     starts at the pose named ``arm_start``, the hand at ``hand_start`` (default: open)."""
-    if spec.document.get("sim") is None:
+    if spec.sim is None:
         raise DriverError("sim backend: the task has no `sim` section (include library/sim.yaml)")
-    world = SimWorld(spec.document, FingertipKind(spec.fingertip), spec.seed, extra_bodies, object_xy_yaw,
-                     arm_start, hand_start)
+    world = SimWorld(spec, spec.sim, extra_bodies, object_xy_yaw, arm_start, hand_start)
     clock = ManualClock()
 
     def advance(dt_s: float) -> None:
@@ -380,7 +378,7 @@ def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.nd
         hand=world.hand,
         arm=world.arm,
         camera=_camera(world, spec.seed),
-        imu=SimImu(world, noise_rad=np.deg2rad(world.cfg["world"]["imu_noise_deg"]), rng=world._rng[6]),
+        imu=SimImu(world, noise_rad=np.deg2rad(world.cfg.world.imu_noise_deg), rng=world._rng[6]),
         tracker=SimTracker(world),
         advance_fn=advance,
         close_fn=world.close,

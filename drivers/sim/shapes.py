@@ -21,9 +21,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-# The checks and the volume need no MuJoCo (task loading uses them); re-exported here for callers.
-from drivers.sim.shape_math import _MM, ShapeError, _parse
-from drivers.sim.shape_math import SHAPE_KINDS as SHAPE_KINDS
+from drivers.model import Prism, Shape, TaperedBox
+
+# The volume needs no MuJoCo (task loading uses it); re-exported here for callers.
+from drivers.sim.shape_math import _MM, ShapeError
 from drivers.sim.shape_math import shape_volume_m3 as shape_volume_m3
 
 RING_SEGMENTS = 48
@@ -36,32 +37,32 @@ def _ring(rx: float, ry: float, z: float, n: int = RING_SEGMENTS) -> np.ndarray:
     return np.column_stack([rx * np.cos(angle), ry * np.sin(angle), np.full(n, z)])
 
 
-def _tapered_box_vertices(v: Mapping[str, Any]) -> np.ndarray:
+def _tapered_box_vertices(v: TaperedBox) -> np.ndarray:
     """Bottom footprint ``size_mm`` x/y; each side face leans inward by ``taper_deg``."""
-    x, y, z = (s * _MM for s in v["size_mm"])
-    inset = z * math.tan(math.radians(v["taper_deg"]))
+    x, y, z = (s * _MM for s in v.size_mm)
+    inset = z * math.tan(math.radians(v.taper_deg))
     bottom = [(sx * x / 2, sy * y / 2, 0.0) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
     top = [(sx * (x / 2 - inset), sy * (y / 2 - inset), z) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
     return np.array(bottom + top)
 
 
-def _prism_vertices(v: Mapping[str, Any]) -> np.ndarray:
+def _prism_vertices(v: Prism) -> np.ndarray:
     """Equilateral triangle of side ``side_mm`` centred on its centroid, one corner on +x."""
-    radius = v["side_mm"] * _MM / math.sqrt(3.0)
-    height = v["height_mm"] * _MM
+    radius = v.side_mm * _MM / math.sqrt(3.0)
+    height = v.height_mm * _MM
     return np.vstack([_ring(radius, radius, 0.0, 3), _ring(radius, radius, height, 3)])
 
 
-def shape_vertices(shape: Mapping[str, Any], *, name: str = "shape") -> np.ndarray | None:
+def shape_vertices(shape: Shape) -> np.ndarray | None:
     """The (n, 3) vertices (m, body frame) of a mesh shape, or None for a MuJoCo primitive."""
-    kind, v = _parse(shape, name)
+    kind, v = shape.kind, shape
     if kind == "frustum":
-        h = v["height_mm"] * _MM
-        rb, rt = v["bottom_diameter_mm"] * _MM / 2, v["top_diameter_mm"] * _MM / 2
+        h = v.height_mm * _MM
+        rb, rt = v.bottom_diameter_mm * _MM / 2, v.top_diameter_mm * _MM / 2
         return np.vstack([_ring(rb, rb, 0.0), _ring(rt, rt, h)])
     if kind == "elliptic_cylinder":
-        h = v["height_mm"] * _MM
-        a, b = v["width_mm"] * _MM / 2, v["depth_mm"] * _MM / 2
+        h = v.height_mm * _MM
+        a, b = v.width_mm * _MM / 2, v.depth_mm * _MM / 2
         return np.vstack([_ring(a, b, 0.0), _ring(a, b, h)])
     if kind == "tapered_box":
         return _tapered_box_vertices(v)
@@ -70,27 +71,27 @@ def shape_vertices(shape: Mapping[str, Any], *, name: str = "shape") -> np.ndarr
     return None
 
 
-def shape_half_extents(shape: Mapping[str, Any], *, name: str = "shape") -> tuple[float, float, float]:
+def shape_half_extents(shape: Shape) -> tuple[float, float, float]:
     """Half extents in x and y and the full height (hx, hy, h), in m, of the
     smallest box centred on the body origin that holds the shape (for a prism,
     whose centroid is not its box centre, hx is the corner's distance)."""
-    kind, v = _parse(shape, name)
+    kind, v = shape.kind, shape
     if kind == "cylinder":
-        r = v["diameter_mm"] * _MM / 2
-        return r, r, v["height_mm"] * _MM
+        r = v.diameter_mm * _MM / 2
+        return r, r, v.height_mm * _MM
     if kind == "frustum":
-        r = max(v["top_diameter_mm"], v["bottom_diameter_mm"]) * _MM / 2
-        return r, r, v["height_mm"] * _MM
+        r = max(v.top_diameter_mm, v.bottom_diameter_mm) * _MM / 2
+        return r, r, v.height_mm * _MM
     if kind == "elliptic_cylinder":
-        return v["width_mm"] * _MM / 2, v["depth_mm"] * _MM / 2, v["height_mm"] * _MM
+        return v.width_mm * _MM / 2, v.depth_mm * _MM / 2, v.height_mm * _MM
     if kind in ("box", "tapered_box"):
-        x, y, z = v["size_mm"]
+        x, y, z = v.size_mm
         return x * _MM / 2, y * _MM / 2, z * _MM
     if kind == "sphere":
-        r = v["diameter_mm"] * _MM / 2
+        r = v.diameter_mm * _MM / 2
         return r, r, 2 * r
     # prism
-    return v["side_mm"] * _MM / math.sqrt(3.0), v["side_mm"] * _MM / 2, v["height_mm"] * _MM
+    return v.side_mm * _MM / math.sqrt(3.0), v.side_mm * _MM / 2, v.height_mm * _MM
 
 
 def _apply_attrs(geom: mujoco.MjsGeom, attrs: Mapping[str, Any], where: str) -> None:
@@ -106,7 +107,7 @@ def _apply_attrs(geom: mujoco.MjsGeom, attrs: Mapping[str, Any], where: str) -> 
 def add_shape(
     spec: mujoco.MjSpec,
     body: mujoco.MjsBody,
-    shape: Mapping[str, Any],
+    shape: Shape,
     name: str,
     **geom_attrs: Any,
 ) -> list[mujoco.MjsGeom]:
@@ -118,26 +119,26 @@ def add_shape(
     created; an attribute MjsGeom does not have raises ShapeError. Every shape
     is currently one geom, so ``mass`` is the object's mass.
     """
-    kind, v = _parse(shape, name)
+    kind, v = shape.kind, shape
     geom = body.add_geom()
     geom.name = name
     if kind == "cylinder":
-        r, h = v["diameter_mm"] * _MM / 2, v["height_mm"] * _MM
+        r, h = v.diameter_mm * _MM / 2, v.height_mm * _MM
         geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
         geom.size = [r, h / 2, 0.0]
         geom.pos = [0.0, 0.0, h / 2]
     elif kind == "box":
-        x, y, z = (s * _MM / 2 for s in v["size_mm"])
+        x, y, z = (s * _MM / 2 for s in v.size_mm)
         geom.type = mujoco.mjtGeom.mjGEOM_BOX
         geom.size = [x, y, z]
         geom.pos = [0.0, 0.0, z]
     elif kind == "sphere":
-        r = v["diameter_mm"] * _MM / 2
+        r = v.diameter_mm * _MM / 2
         geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
         geom.size = [r, 0.0, 0.0]
         geom.pos = [0.0, 0.0, r]
     else:
-        vertices = shape_vertices(shape, name=name)
+        vertices = shape_vertices(shape)
         assert vertices is not None  # every non-primitive kind has vertices
         mesh = spec.add_mesh()
         mesh.name = f"{name}_mesh"

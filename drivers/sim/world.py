@@ -37,9 +37,12 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from drivers.base import FINGERS, HAND_JOINTS, FingertipKind
+from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, FingertipKind
 from drivers.errors import DriverError
+from drivers.model import MaterialsSpec, Shape
+from drivers.registry import RigSpec
 from drivers.sim import biotac, sawyer, wts
+from drivers.sim.config import SimBiotac, SimFingertips, SimHand, SimPhysics, SimWts
 from drivers.sim.memory import return_large_blocks_to_os
 from drivers.sim.shapes import add_shape
 from drivers.sim.surfaces import FLOOR_BELOW_TABLE_M, HAND_SURFACE, TABLE_SURFACE
@@ -149,38 +152,38 @@ def _arm_xml(limits: np.ndarray) -> tuple[str, str]:
     return "".join(opened), "".join(reversed(closing))
 
 
-def _fingertip_xml(finger: str, kind: FingertipKind, tips: Mapping[str, Any]) -> str:
+def _fingertip_xml(finger: str, kind: FingertipKind, tips: SimFingertips) -> str:
     """The skin body on its slide at the end of the distal link (local finger frame)."""
     if kind == FingertipKind.BIOTAC_SP:
-        cfg = tips["biotac_sp"]
+        cfg: SimBiotac | SimWts = tips.biotac_sp
         geom = (f'<geom name="{finger}_skin" type="ellipsoid" size="{_vec(biotac.SKIN_SEMI_AXES)}" '
                 f'pos="{_vec(biotac.SKIN_CENTRE)}" rgba=".9 .75 .6 1" {_attrs(_SKIN)} condim="4"/>')
     else:
-        cfg = tips["wts_ft"]
-        length, width, thick = (x / 1000.0 for x in cfg["size_mm"])
+        cfg = tips.wts_ft
+        length, width, thick = (x / 1000.0 for x in tips.wts_ft.size_mm)
         geom = (f'<geom name="{finger}_skin" type="box" size="{length / 2} {width / 2} {thick / 2}" '
                 f'pos="{length / 2 - wts.INSET_X_M} 0 {thick / 2 - wts.INSET_Z_M}" rgba=".15 .15 .15 1" '
                 f'{_attrs(_SKIN)} condim="4"/>')
-    k = cfg["skin_stiffness_n_per_mm"] * 1000.0
-    travel = cfg["skin_travel_mm"] / 1000.0
-    mass = cfg["mass_g"] / 1000.0
+    k = cfg.skin_stiffness_n_per_mm * 1000.0
+    travel = cfg.skin_travel_mm / 1000.0
+    mass = cfg.mass_g / 1000.0
     return (
         f'<body name="{finger}_tip" pos="{DISTAL_LEN} 0 0">'
         f'<inertial pos="0.01 0 0" mass="{mass}" diaginertia="{mass * 2e-4} {mass * 2e-4} {mass * 2e-4}"/>'
         f'<joint name="{finger}_skin" type="slide" axis="0 0 1" range="{-travel} 0" limited="true" '
         f'solreflimit="0.004 1" '
-        f'stiffness="{k}" springref="0" damping="{cfg["skin_damping_ns_per_m"]}" armature="0.005"/>'
+        f'stiffness="{k}" springref="0" damping="{cfg.skin_damping_ns_per_m}" armature="0.005"/>'
         f'{geom}'
         f'<site name="{finger}_skin_frame" pos="0 0 0" size="0.002"/>'
         f'</body>')
 
 
-def _finger_xml(finger: str, kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, Any]) -> str:
+def _finger_xml(finger: str, kind: FingertipKind, hand: SimHand, tips: SimFingertips) -> str:
     pos, rot = FINGER_BASES[finger]
-    link_mass = hand["link_mass_g"] / 1000.0
-    arm = hand["armature_kgm2"]
+    link_mass = hand.link_mass_g / 1000.0
+    arm = hand.armature_kgm2
     damp = 0.002  # the joints' own friction; the servo's damping is in its actuator
-    ranges = (hand["proximal_range_rad"], hand["distal_range_rad"])
+    ranges = (hand.proximal_range_rad, hand.distal_range_rad)
     inertia = f'<inertial pos="0.02 0 0" mass="{link_mass}" diaginertia="5e-6 5e-6 5e-6"/>'
     return (
         f'<body name="{finger}_proximal" pos="{_vec(pos)}" quat="{_quat(rot)}">{inertia}'
@@ -197,7 +200,7 @@ def _finger_xml(finger: str, kind: FingertipKind, hand: Mapping[str, Any], tips:
         f'</body></body>')
 
 
-def _hand_xml(kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, Any]) -> str:
+def _hand_xml(kind: FingertipKind, hand: SimHand, tips: SimFingertips) -> str:
     fingers = "".join(_finger_xml(f, kind, hand, tips) for f in FINGERS)
     return (
         f'<body name="hand" pos="{_vec(HAND_OFFSET_FLANGE)}" quat="{_quat(HAND_IN_FLANGE)}" gravcomp="1">'
@@ -211,11 +214,11 @@ def _hand_xml(kind: FingertipKind, hand: Mapping[str, Any], tips: Mapping[str, A
         f'{fingers}</body>')
 
 
-def _actuators_xml(hand: Mapping[str, Any]) -> str:
+def _actuators_xml(hand: SimHand) -> str:
     """Per joint: the servo drive (stall-limited) and the lead screw's ratchet brake."""
-    kp = hand["servo_stiffness_nm_per_rad"]
-    kv = hand["servo_damping_nms_per_rad"]
-    stall, hold = hand["torque_limit_nm"], hand["holding_torque_nm"]
+    kp = hand.servo_stiffness_nm_per_rad
+    kv = hand.servo_damping_nms_per_rad
+    stall, hold = hand.torque_limit_nm, hand.holding_torque_nm
     out = []
     for name in HAND_JOINTS:
         k = 0 if name.endswith("proximal") else 1
@@ -230,61 +233,50 @@ def _actuators_xml(hand: Mapping[str, Any]) -> str:
     return "<actuator>" + "".join(out) + "</actuator>"
 
 
-def _option_xml(physics: Mapping[str, Any]) -> str:
-    return (f'<option timestep="{physics["timestep_s"]}" integrator="{physics["integrator"]}" '
-            f'cone="{physics["cone"]}" noslip_iterations="{physics["noslip_iterations"]}" '
-            f'iterations="{physics["solver_iterations"]}" impratio="1"/>')
+def _option_xml(physics: SimPhysics) -> str:
+    return (f'<option timestep="{physics.timestep_s}" integrator="{physics.integrator}" '
+            f'cone="{physics.cone}" noslip_iterations="{physics.noslip_iterations}" '
+            f'iterations="{physics.solver_iterations}" impratio="1"/>')
 
 
-def shape_size_m(shape: Mapping[str, Any]) -> tuple[float, float]:
+def shape_size_m(shape: Shape) -> tuple[float, float]:
     """(height, largest horizontal half extent) of an object shape, m."""
-    kind = shape["kind"]
-    if kind in ("box", "tapered_box"):
-        x, y, z = shape["size_mm"]
+    if shape.kind in ("box", "tapered_box"):
+        x, y, z = shape.size_mm
         return z / 1000.0, max(x, y) / 2000.0
-    if kind == "sphere":
-        return shape["diameter_mm"] / 1000.0, shape["diameter_mm"] / 2000.0
-    if kind == "frustum":
-        return shape["height_mm"] / 1000.0, max(shape["top_diameter_mm"], shape["bottom_diameter_mm"]) / 2000.0
-    if kind == "elliptic_cylinder":
-        return shape["height_mm"] / 1000.0, max(shape["width_mm"], shape["depth_mm"]) / 2000.0
-    if kind == "prism":
-        return shape["height_mm"] / 1000.0, shape["side_mm"] / np.sqrt(3) / 1000.0
-    return shape["height_mm"] / 1000.0, shape["diameter_mm"] / 2000.0
+    if shape.kind == "sphere":
+        return shape.diameter_mm / 1000.0, shape.diameter_mm / 2000.0
+    if shape.kind == "frustum":
+        return shape.height_mm / 1000.0, max(shape.top_diameter_mm, shape.bottom_diameter_mm) / 2000.0
+    if shape.kind == "elliptic_cylinder":
+        return shape.height_mm / 1000.0, max(shape.width_mm, shape.depth_mm) / 2000.0
+    if shape.kind == "prism":
+        return shape.height_mm / 1000.0, shape.side_mm / np.sqrt(3) / 1000.0
+    return shape.height_mm / 1000.0, shape.diameter_mm / 2000.0
 
 
-def _section(document: Mapping[str, Any], *path: str) -> Any:
-    node: Any = document
-    for i, key in enumerate(path):
-        if not isinstance(node, Mapping) or node.get(key) is None:
-            where = ".".join(path[: i + 1])
-            raise DriverError(f"sim backend: the task has no `{where}` section "
-                              "(include library/sim.yaml and library/materials.yaml)")
-        node = node[key]
-    return node
-
-
-def friction_of(document: Mapping[str, Any], surface: str, material: str) -> float:
-    table = _section(document, "materials", "friction")
+def friction_of(materials: MaterialsSpec, surface: str, material: str) -> float:
     try:
-        return float(table[surface][material]["mu"])
+        return materials.friction[surface][material].mu
     except KeyError:
         raise DriverError(f"materials.friction has no value for {surface!r} against {material!r}") from None
 
 
-def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: tuple[np.ndarray, float],
+def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
                 extra_bodies: str = "") -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
-    """Compile the world for ``document`` with the object at ``object_pose`` =
+    """Compile the world for ``config`` with the object at ``object_pose`` =
     (xy position m in the arm base frame, yaw rad) on the table."""
     return_large_blocks_to_os()  # each trial's world is freed whole: its memory must go back (issue 11)
-    sim = _section(document, "sim")
-    physics, world, hand, tips = sim["physics"], sim["world"], sim["hand"], sim["fingertips"]
-    arm = _section(document, "robot", "arm")
-    limits = np.array([arm["limits_rad"][f"right_j{i}"] for i in range(7)], dtype=float)
-    task = _section(document, "task")
-    obj = _section(document, "objects", task["object"])
-    table_z = world["table_top_z_m"]
-    gx, gy = world["grasp_region_xy_m"]
+    sim, materials, kind = config.sim, config.materials, config.fingertip
+    if sim is None or materials is None:
+        raise DriverError(f"sim backend: the task has no `{'sim' if sim is None else 'materials'}` section "
+                          "(include library/sim.yaml and library/materials.yaml)")
+    physics, world, hand, tips = sim.physics, sim.world, sim.hand, sim.fingertips
+    arm = config.robot.arm
+    limits = np.array([arm.limits_rad.of(j) for j in ARM_JOINTS], dtype=float)
+    obj = config.object
+    table_z = world.table_top_z_m
+    gx, gy = world.grasp_region_xy_m
     arm_open, arm_close = _arm_xml(limits)
     xml = (
         '<mujoco model="graspapp_sim">'
@@ -307,30 +299,30 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
         f'{_actuators_xml(hand)}'
         '</mujoco>')
     spec = mujoco.MjSpec.from_string(xml)
-    solref, solimp = physics["contact_solref"], physics["contact_solimp"]
+    solref, solimp = physics.contact_solref, physics.contact_solimp
     spec.option.o_solref = solref
-    material = obj["material"]
+    material = obj.material
     body = spec.body("object")
-    obj_mu = friction_of(document, TABLE_SURFACE, material)
-    geoms = add_shape(spec, body, obj["shape"], "object", rgba=[0.2, 0.4, 0.8, 1.0],
+    obj_mu = friction_of(materials, TABLE_SURFACE, material)
+    geoms = add_shape(spec, body, obj.shape, "object", rgba=[0.2, 0.4, 0.8, 1.0],
                             friction=[obj_mu, 0.005, 0.0001], contype=_WORLD["contype"],
                             conaffinity=_WORLD["conaffinity"], condim=4, solref=solref, solimp=solimp)
     object_names = [g.name for g in geoms]
     # Two geoms of equal priority take the larger friction, and MuJoCo's default is 1.0:
     # without this the table would grip every object at 1.0, not the library's value.
     spec.geom("table").friction = [obj_mu, 0.005, 0.0001]
-    hand_mu = friction_of(document, HAND_SURFACE, material)
+    hand_mu = friction_of(materials, HAND_SURFACE, material)
     for name in ("palm", *(f"{f}_{p}_link" for f in FINGERS for p in ("proximal", "distal"))):
         g = spec.geom(name)
         g.friction = [hand_mu, 0.002, 0.0001]
         g.priority = 1
         g.solref, g.solimp = solref, solimp
-    skin_cfg = tips["biotac_sp" if kind == FingertipKind.BIOTAC_SP else "wts_ft"]
-    skin_mu = friction_of(document, skin_cfg["skin"], material)
-    torsion = skin_mu * skin_cfg["patch_radius_mm"] / 1000.0
-    pair_solref = physics["deformable_solref"] if obj["deformable"] else solref
-    pair_solimp = physics["deformable_solimp"] if obj["deformable"] else solimp
-    table_mu = friction_of(document, TABLE_SURFACE, material)
+    skin_cfg = tips.biotac_sp if kind == FingertipKind.BIOTAC_SP else tips.wts_ft
+    skin_mu = friction_of(materials, skin_cfg.skin, material)
+    torsion = skin_mu * skin_cfg.patch_radius_mm / 1000.0
+    pair_solref = physics.deformable_solref if obj.deformable else solref
+    pair_solimp = physics.deformable_solimp if obj.deformable else solimp
+    table_mu = friction_of(materials, TABLE_SURFACE, material)
     for finger in FINGERS:
         skin = spec.geom(f"{finger}_skin")
         skin.friction = [table_mu, torsion, 0.0001]
@@ -341,8 +333,8 @@ def build_world(document: Mapping[str, Any], kind: FingertipKind, object_pose: t
             pair.condim = 4
             pair.friction = [skin_mu, skin_mu, torsion, 0.0001, 0.0001]
             pair.solref, pair.solimp = pair_solref, pair_solimp
-    model = _compile_with_mass(spec, task["mass_g"] / 1000.0)
-    height, half = shape_size_m(obj["shape"])
+    model = _compile_with_mass(spec, config.mass_g / 1000.0)
+    height, half = shape_size_m(obj.shape)
     return model, _handles(model, object_names, height, half), spec
 
 

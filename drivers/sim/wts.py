@@ -22,12 +22,12 @@ below, plus seeded noise, clipped to 12 bits.
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 
 from drivers.base import WTS_COLS, WTS_ROWS
+from drivers.sim.config import SimWts
 from drivers.sim.skin import FlatContacts, SkinContacts
 
 FRAME_S = 1.0 / 400.0
@@ -37,10 +37,10 @@ INSET_X_M, INSET_Z_M = 0.004, 0.002
 """The pad box starts this far behind the skin body origin along x and below it along z."""
 
 
-def pad_geometry(cfg: Mapping[str, Any]) -> tuple[np.ndarray, float, np.ndarray]:
+def pad_geometry(cfg: SimWts) -> tuple[np.ndarray, float, np.ndarray]:
     """(32, 2) cell centres (x, y m), the face height z (m), and the face's half extents (m)."""
-    length, width, thick = (v / 1000.0 for v in cfg["size_mm"])
-    pitch = cfg["cell_pitch_mm"] / 1000.0
+    length, width, thick = (v / 1000.0 for v in cfg.size_mm)
+    pitch = cfg.cell_pitch_mm / 1000.0
     centre_x = length / 2.0 - INSET_X_M
     face_z = thick - INSET_Z_M
     rows = (np.arange(WTS_ROWS) - (WTS_ROWS - 1) / 2.0) * pitch + centre_x
@@ -54,7 +54,7 @@ def pad_geometry(cfg: Mapping[str, Any]) -> tuple[np.ndarray, float, np.ndarray]
 class WtsModel:
     """The signal model of one WTS-FT (see the module docstring)."""
 
-    def __init__(self, cfg: Mapping[str, Any], rng: np.random.Generator) -> None:
+    def __init__(self, cfg: SimWts, rng: np.random.Generator) -> None:
         self._cfg = cfg
         self._rng = rng
         self._cells, self._face_z, area = pad_geometry(cfg)
@@ -62,13 +62,13 @@ class WtsModel:
         # Cell centres along the finger (one per row) and across it (one per column), ascending.
         self._row_x = self._cells[::WTS_COLS, 0].tolist()
         self._col_y = self._cells[:WTS_COLS, 1].tolist()
-        length, width, _ = (v / 1000.0 for v in cfg["size_mm"])
+        length, width, _ = (v / 1000.0 for v in cfg.size_mm)
         self._face_half = np.array([length / 2.0, width / 2.0])
-        self._cos_max = float(np.cos(np.deg2rad(cfg["face_angle_deg"])))
-        self._sigma2 = 2.0 * (cfg["cell_spread_mm"] / 1000.0) ** 2
-        self._gain = float(cfg["cell_counts_per_kpa"])
-        self._threshold = float(cfg["cell_threshold_kpa"])
-        self._noise = float(cfg["cell_noise_counts"])
+        self._cos_max = float(np.cos(np.deg2rad(cfg.face_angle_deg)))
+        self._sigma2 = 2.0 * (cfg.cell_spread_mm / 1000.0) ** 2
+        self._gain = float(cfg.cell_counts_per_kpa)
+        self._threshold = float(cfg.cell_threshold_kpa)
+        self._noise = float(cfg.cell_noise_counts)
         self._cell_x = self._cells[:, 0].copy()
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2

@@ -1,64 +1,79 @@
-"""The validated shape of a task file's ``hardware:`` section: where each device is.
+"""The ``hardware:`` section of a task file, typed: where each device is, and its settings.
 
 Every section is optional here so that a partial file (only the hand, say)
 can be checked with ``graspapp devices check``; the hardware rig says which
-sections a run needs. Defaults come from the drivers, so the rig (which reads
-plain data and cannot import this module) falls back to the same values.
+sections a run needs. Each default is set here once (the drivers' own
+constructors default to the same constants), and the rig reads these typed
+objects as they are, never the raw file.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from drivers.hardware import defaults as d
+from drivers.model import Strict
+
+WTS_RATE_HZ = 200.0
+"""Frames per second asked of each WTS-FT (the device allows up to about 400)."""
+WTS_MAX_RATE_HZ = 400.0
+WTS_MODE: Literal["stream", "poll"] = "stream"
+
+AR10_SPEED = 20
+"""Maestro speed, 0.25 µs / 10 ms (the published default)."""
+AR10_ACCELERATION = 10
+AR10_ERROR_POLL_S = 0.2
+"""Seconds between *get errors* polls: keeps a Maestro serial timeout from firing
+and notices promptly when the Maestro has sent the servos home."""
+
+BIOTAC_SELECTS = {"thumb": 0x01, "index": 0x02, "ring": 0x04}
+BIOTAC_BITRATE_KHZ = 4400
+
+SAWYER_ROSBRIDGE_PORT = 9090
+SAWYER_COMMAND_RATE_HZ = 100.0
+"""Intera's own move loop re-sends joint commands at 100 Hz."""
 
 Port = Annotated[str, Field(min_length=1, description="a serial device path or pyserial URL")]
 
 
-class _Strict(BaseModel):
-    # Finite numbers only (lists too): a NaN compares false with every bound and would pass them.
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class FingerPorts(_Strict):
+class FingerPorts(Strict):
     thumb: Port
     index: Port
     ring: Port
 
 
-class WtsFtHardware(_Strict):
+class WtsFtHardware(Strict):
     ports: FingerPorts
-    rate_hz: Annotated[float, Field(gt=0, le=d.WTS_MAX_RATE_HZ, description=(
-        f"frames per second; positive, at most the WTS-FT's {d.WTS_MAX_RATE_HZ:g}"))] = (
-        d.WTS_RATE_HZ
+    rate_hz: Annotated[float, Field(gt=0, le=WTS_MAX_RATE_HZ, description=(
+        f"frames per second; positive, at most the WTS-FT's {WTS_MAX_RATE_HZ:g}"))] = (
+        WTS_RATE_HZ
     )
-    mode: Literal["stream", "poll"] = d.WTS_MODE
+    mode: Literal["stream", "poll"] = WTS_MODE
 
 
-class Ar10Hardware(_Strict):
+class Ar10Hardware(Strict):
     port: Port
     calibration_file: Annotated[str, Field(min_length=1, description="relative to the working directory")]
     speed: Annotated[int, Field(ge=0, le=16383, description="0.25 µs / 10 ms, 0 = unlimited")] = (
-        d.AR10_SPEED
+        AR10_SPEED
     )
     acceleration: Annotated[int, Field(ge=0, le=255, description="Maestro acceleration 0..255, 0 = unlimited")] = (
-        d.AR10_ACCELERATION
+        AR10_ACCELERATION
     )
     error_poll_s: Annotated[float, Field(gt=0, le=5, description=(
         "seconds between error-bit polls; positive, at most 5 (a fault must be seen quickly)"))] = (
-        d.AR10_ERROR_POLL_S
+        AR10_ERROR_POLL_S
     )
 
 
 Select = Literal[0x01, 0x02, 0x04]
 
 
-class BiotacSelects(_Strict):
-    thumb: Select = d.BIOTAC_SELECTS["thumb"]  # type: ignore[assignment]
-    index: Select = d.BIOTAC_SELECTS["index"]  # type: ignore[assignment]
-    ring: Select = d.BIOTAC_SELECTS["ring"]  # type: ignore[assignment]
+class BiotacSelects(Strict):
+    thumb: Select = BIOTAC_SELECTS["thumb"]  # type: ignore[assignment]
+    index: Select = BIOTAC_SELECTS["index"]  # type: ignore[assignment]
+    ring: Select = BIOTAC_SELECTS["ring"]  # type: ignore[assignment]
 
     @model_validator(mode="after")
     def _distinct(self) -> BiotacSelects:
@@ -68,34 +83,34 @@ class BiotacSelects(_Strict):
         return self
 
 
-class BiotacHardware(_Strict):
+class BiotacHardware(Strict):
     cheetah_library: Annotated[str, Field(min_length=1, description="path to Total Phase's cheetah.so")]
     selects: BiotacSelects = BiotacSelects()
     bitrate_khz: Annotated[int, Field(ge=1, le=8000, description="SPI kHz, 1..8000 (the Cheetah's range)")] = (
-        d.BIOTAC_BITRATE_KHZ
+        BIOTAC_BITRATE_KHZ
     )
 
 
-class SawyerHardware(_Strict):
+class SawyerHardware(Strict):
     rosbridge_host: Annotated[str, Field(min_length=1)]
     rosbridge_port: Annotated[int, Field(ge=1, le=65535, description="a TCP port, 1..65535")] = (
-        d.SAWYER_ROSBRIDGE_PORT
+        SAWYER_ROSBRIDGE_PORT
     )
     command_rate_hz: Annotated[float, Field(gt=0, le=1000, description=(
         "joint commands per second; positive, at most 1000 (Intera's own loop runs at 100 Hz)"))] = (
-        d.SAWYER_COMMAND_RATE_HZ
+        SAWYER_COMMAND_RATE_HZ
     )
 
 
-class ImuHardware(_Strict):
+class ImuHardware(Strict):
     topic: Annotated[str, Field(min_length=1, description="ROS topic of the hand's IMU")]
 
 
 Pixels = Annotated[int, Field(ge=1, le=8192, description="pixels, 1..8192 (larger than any supported camera)")]
 
 
-class CameraHardware(_Strict):
-    """A camera; unset optional keys take the camera driver's defaults (640x480 at 30 fps)."""
+class CameraHardware(Strict):
+    """A camera; unset optional keys take the camera driver's defaults (``drivers.hardware.cameras``)."""
 
     kind: Literal["opencv", "realsense"]
     device: Annotated[int, Field(ge=0)] | str = Field(
@@ -112,8 +127,17 @@ class CameraHardware(_Strict):
     ] = None
     hfov_deg: Annotated[float | None, Field(gt=1, lt=179, description="opencv only, when no intrinsics")] = None
 
+    @model_validator(mode="after")
+    def _keys_of_its_kind(self) -> CameraHardware:
+        # A key of the other kind would be silently ignored by the driver: refuse it here, at its line.
+        other = ("fps", "timeout_ms") if self.kind == "opencv" else ("intrinsics", "hfov_deg")
+        given = [key for key in other if getattr(self, key) is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)}: not a setting of a {self.kind} camera")
+        return self
 
-class HardwareSpec(_Strict):
+
+class HardwareSpec(Strict):
     """Where every device of the rig is connected."""
 
     wts_ft: WtsFtHardware | None = None
