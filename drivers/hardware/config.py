@@ -110,7 +110,7 @@ Pixels = Annotated[int, Field(ge=1, le=8192, description="pixels, 1..8192 (large
 
 
 class CameraHardware(Strict):
-    """A camera; unset optional keys take the camera driver's defaults (``drivers.hardware.cameras``)."""
+    """A camera; unset optional keys take the camera driver's defaults (640x480 at 30 fps)."""
 
     kind: Literal["opencv", "realsense"]
     device: Annotated[int, Field(ge=0)] | str = Field(
