@@ -60,7 +60,10 @@ when the task starts."""
 
 
 class SimWorld:
-    """The stepped MuJoCo world and the drivers that read and drive it."""
+    """The stepped MuJoCo world and the drivers that read and drive it.
+
+    ``sim`` is ``config.sim``, passed once its presence is checked (``open_world``).
+    """
 
     def __init__(self, config: RigSpec, sim: SimSpec, extra_bodies: str = "",
                  object_xy_yaw: tuple[np.ndarray, float] | None = None,
