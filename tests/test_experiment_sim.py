@@ -95,3 +95,26 @@ def test_slip_end_to_end_pulls_and_writes_its_files(tmp_path: Path) -> None:
         assert record.extra["forces_n"] == [0.0, 0.5, 1.0][: len(record.extra["forces_n"])]
         reached = [s for s in record.extra["slip_mm"] if s is not None]
         assert all(s >= 0.0 for s in reached)
+
+
+def test_curve_end_to_end_counts_every_seed_and_writes_its_files(tmp_path: Path) -> None:
+    from app.experiments.curve import CurveConfig, run_curve
+    from app.experiments.curve import write_outputs as write_curve
+
+    short = {**QUICK_SHAKE, "task.shake.oscillations": [
+        {"axis": "horizontal", "joint": "right_j0", "count": 1}, {"axis": "vertical", "joint": "right_j5", "count": 1}]}
+    config = CurveConfig(tasks=[TASKS / "can_850g.yaml"], fingertips=["biotac_sp"], masses_g=[45.0, 145.0],
+                         reps=2, overrides=short)
+    result = run_curve(config, progress=False)
+    assert not result.partial and len(result.records) == 4
+    assert {r.seed for r in result.records} == {trial_seed(0, "can", "biotac_sp", m, rep)
+                                                for m in (45.0, 145.0) for rep in (0, 1)}
+    data = write_curve(tmp_path, result, {"reps": 2})
+    row = data["results"][0]
+    assert [p["reps"] for p in row["points"]] == [2, 2]
+    held = sum(r.outcome == "held" for r in result.records)
+    assert sum(p["held"] for p in row["points"]) == held
+    for name in ("trials.csv", "summary.md", "summary.json", "curve.png"):
+        assert (tmp_path / name).is_file()
+    with (tmp_path / "trials.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == 4

@@ -60,5 +60,5 @@ def test_heavier_mass_holding_more_beyond_the_noise_is_reported() -> None:
 
 def test_default_grid_runs_from_the_empty_object_to_the_top() -> None:
     grid = default_grid(45.0, 1054.0, 6)
-    assert grid[0] == 45.0 and grid[-1] == pytest.approx(1050.0)
+    assert grid[0] == 45.0 and grid[-1] == 1054.0  # never above the full object
     assert len(grid) == 6 and grid == sorted(grid)

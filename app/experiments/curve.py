@@ -50,12 +50,13 @@ class CurveResult:
 
 
 def default_grid(empty_g: float, top_g: float, points: int) -> list[float]:
-    """``points`` masses from the empty object to ``top_g``, rounded to 10 g above the empty one."""
+    """``points`` masses from the empty object to ``top_g``: the empty and the top mass themselves, the
+    ones between rounded to 10 g."""
     if points < 2 or top_g <= empty_g:
         return [empty_g]
     step = (top_g - empty_g) / (points - 1)
-    grid = [empty_g] + [round((empty_g + k * step) / 10.0) * 10.0 for k in range(1, points)]
-    return sorted(set(grid))
+    between = [round((empty_g + k * step) / 10.0) * 10.0 for k in range(1, points - 1)]
+    return sorted({empty_g, *between, top_g})
 
 
 def _plan(config: CurveConfig) -> tuple[list[Trial], dict[tuple[str, str], list[float]]]:
