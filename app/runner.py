@@ -14,8 +14,9 @@ Faults reach the safe-stop branch of the tree, never past it:
   that raised is in an unknown state, and a run whose recording or live view
   broke half way is not one to keep moving the robot for. ``on_finish``
   raising is logged (the run is over by then) and the next observer is told;
-- the IMU is read only by observers (the recorder), so the runner watches
-  its ``read``: one that raises requests the safe stop naming the IMU;
+- observers see the run through ``GraspState`` and its tick record, which the
+  runner starts anew before each tick (``TickRecord.begin``); they touch no
+  device, so they cannot change a run;
 - the time limit requests the safe stop too;
 - ``stop`` (``trees.stop.StopRequest``), set by the command line's signal
   handler, ends the task in the safe stop on the next tick;
@@ -26,7 +27,6 @@ Faults reach the safe-stop branch of the tree, never past it:
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import logging
 import time
@@ -38,17 +38,15 @@ import py_trees
 from py_trees.common import Status
 
 from app.task_loader import LoadedTask
-from drivers.base import GroundTruth, Imu, ImuSample, Rig
+from drivers.base import GroundTruth, Rig
 from drivers.errors import describe
 from drivers.registry import RigSpec, open_rig
 from trees.builder import CompiledTask, build_tree
-from trees.state import GraspState
+from trees.state import HELD_PHASES, GraspState
 from trees.stop import StopRequest
 
 log = logging.getLogger(__name__)
 
-# Phases during which the object is supposed to be in the hand.
-_HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
 _HALT_AFTER_TICKS = 10
 """Ticks the tree gets to reach its safe stop after the time limit before it is halted outright."""
 
@@ -185,33 +183,6 @@ class _Observers:
                 log.error("observer %s (on_finish): %s", type(observer).__name__, describe(exc))
 
 
-class _WatchedImu(Imu):
-    """The rig's IMU as observers see it: a ``read`` that raises requests the safe stop."""
-
-    def __init__(self, imu: Imu, stop: StopRequest) -> None:
-        self._imu, self._stop = imu, stop
-
-    def read(self) -> ImuSample:
-        try:
-            return self._imu.read()
-        except Exception as exc:
-            self._stop.request(f"imu: {describe(exc)}")
-            raise
-
-    def fault(self) -> str | None:
-        return self._imu.fault()
-
-    def close(self) -> None:
-        self._imu.close()
-
-
-def _observed_rig(rig: Rig, stop: StopRequest) -> Rig:
-    """``rig`` with its IMU watched (the tree never reads the IMU; see the module docstring)."""
-    if rig.imu is None:
-        return rig
-    return dataclasses.replace(rig, imu=_WatchedImu(rig.imu, stop))
-
-
 def _run(
     loaded: LoadedTask, rig: Rig, tick_s: float, observers: Sequence[RunObserver], options: RunOptions,
     stop: StopRequest,
@@ -220,7 +191,7 @@ def _run(
     compiled = build_tree(doc, rig, tick_s=tick_s, stop=stop)
     root, state = compiled.root, compiled.state
     watchers = _Observers(observers, state, stop)
-    watchers.start(loaded, _observed_rig(rig, stop), compiled)
+    watchers.start(loaded, rig, compiled)
     wall0, clock0 = time.perf_counter(), rig.clock.now()
     max_slip: float | None = None
     dropped = False
@@ -245,10 +216,11 @@ def _run(
                 rig.advance(tick_s)
             except Exception as exc:  # noqa: BLE001 - the tree still ticks: its safe stop runs now
                 stop.request(f"rig ({rig.backend}): moving time on raised {describe(exc)}")
+            state.record.begin(ticks)
             root.tick_once()
             ticks += 1
-            if rig.tracker is not None and state.phase in _HELD_PHASES and ticks % options.slip_every_ticks == 0:
-                truth = _ground_truth(rig, stop)
+            if rig.tracker is not None and state.phase in HELD_PHASES and ticks % options.slip_every_ticks == 0:
+                truth = state.record.truth = _ground_truth(rig, stop)
                 if truth is not None:
                     max_slip = truth.slip_mm if max_slip is None else max(max_slip, truth.slip_mm)
                     dropped = dropped or truth.dropped
@@ -269,7 +241,7 @@ def _run(
         state.fail(stop.reason or "interrupted (Ctrl-C)")
         state.note("stopped at once (a forced stop): the tree was halted and the arm stopped")
         _halt(root, rig)
-    if rig.tracker is not None and state.phase in _HELD_PHASES | {"safe_stop"}:
+    if rig.tracker is not None and state.phase in HELD_PHASES | {"safe_stop"}:
         truth = _ground_truth(rig, stop)
         dropped = dropped or (truth is not None and truth.dropped)
     state.close_phases(rig.clock.now())

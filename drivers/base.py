@@ -10,15 +10,20 @@ mean the same in simulation and on the robot:
 - time: seconds on the rig's clock (simulated or wall).
 
 Backends implement these classes; leaves of the tree call them and nothing
-else. Every call is non-blocking: motion is started and then polled.
+else. Motions are started and then polled, never waited for. What a call costs
+on hardware is said per method: most return at once (a cached value, a
+command queued); ``Hand.positions`` waits for a serial round trip (a few ms)
+and ``Camera.capture`` for a frame (the tree uses ``start_capture`` instead).
 """
 
 from __future__ import annotations
 
 import enum
 import logging
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -116,7 +121,8 @@ class Fingertip(ABC):
 
     @abstractmethod
     def poll(self) -> list[FingertipFrame]:
-        """Frames completed since the previous call, oldest first. Never blocks."""
+        """Frames completed since the previous call, oldest first. Never blocks: a reader thread
+        (hardware) or the simulation's ``advance`` fills the queue this empties."""
 
     @abstractmethod
     def last_receive_time(self) -> float | None:
@@ -135,7 +141,8 @@ class Hand(ABC):
 
     @abstractmethod
     def set_targets(self, targets: np.ndarray) -> None:
-        """Command six targets (quarter-µs). Backends clamp to 4200..7950."""
+        """Command six targets (quarter-µs). Backends clamp to 4200..7950. Returns once the
+        command is written (hardware: one serial write, no reply awaited)."""
 
     @abstractmethod
     def targets(self) -> np.ndarray:
@@ -143,7 +150,8 @@ class Hand(ABC):
 
     @abstractmethod
     def positions(self) -> np.ndarray:
-        """The six measured joint positions in Maestro units (from feedback)."""
+        """The six measured joint positions in Maestro units (from feedback). Blocks on
+        hardware: a serial request and its reply (a few ms), so the tree reads it once a tick."""
 
     @abstractmethod
     def set_speed(self, speed: int, acceleration: int) -> None:
@@ -151,7 +159,7 @@ class Hand(ABC):
 
     @abstractmethod
     def is_moving(self) -> bool:
-        """True while any joint is still travelling to its target."""
+        """True while any joint is still travelling to its target (hardware: a serial round trip)."""
 
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
         """Clamp every later target to these per-joint limits (Maestro units), as a
@@ -193,11 +201,11 @@ class Arm(ABC):
 
     @abstractmethod
     def move_to(self, positions: np.ndarray, speed_fraction: float) -> None:
-        """Start a joint move; ``speed_fraction`` scales each joint's max speed."""
+        """Start a joint move; ``speed_fraction`` scales each joint's max speed. Returns at once."""
 
     @abstractmethod
     def follow(self, trajectory: JointTrajectory) -> None:
-        """Start streaming a joint trajectory (the shake)."""
+        """Start streaming a joint trajectory (the shake); a thread streams it, this returns at once."""
 
     @abstractmethod
     def motion_state(self) -> MotionState:
@@ -205,11 +213,11 @@ class Arm(ABC):
 
     @abstractmethod
     def joint_positions(self) -> np.ndarray:
-        """Measured joint angles (rad)."""
+        """Measured joint angles (rad): the latest state received (hardware), never waits."""
 
     @abstractmethod
     def stop(self) -> None:
-        """Stop now and hold position."""
+        """Stop now and hold position (hardware: one message sent, not waited on)."""
 
     def fault(self) -> str | None:
         return None
@@ -231,9 +239,40 @@ class CameraImage:
 class Camera(ABC):
     """A camera looking down at the table."""
 
+    capture_blocks = False
+    """True when ``capture`` waits for the device: ``start_capture`` then captures on a thread."""
+    _capture: Future[CameraImage] | None = None
+
     @abstractmethod
     def capture(self) -> CameraImage:
-        """One aligned colour + depth frame."""
+        """One aligned colour + depth frame. May block until the device delivers one."""
+
+    def start_capture(self) -> None:
+        """Begin taking one frame, for ``take_capture``. Never blocks: a camera whose
+        ``capture`` waits (``capture_blocks``) captures on a worker thread; others (the
+        simulation: the frame of this instant of simulated time) capture here."""
+        future: Future[CameraImage] = Future()
+
+        def take() -> None:
+            try:
+                future.set_result(self.capture())
+            except Exception as exc:  # noqa: BLE001 - handed to take_capture's caller
+                future.set_exception(exc)
+
+        self._capture = future
+        if self.capture_blocks:
+            threading.Thread(target=take, name=f"{type(self).__name__} capture", daemon=True).start()
+        else:
+            take()
+
+    def take_capture(self) -> CameraImage | None:
+        """The frame ``start_capture`` began once it is there, else None; raises what the
+        capture raised. Never blocks."""
+        future = self._capture
+        if future is None or not future.done():
+            return None
+        self._capture = None
+        return future.result()
 
     def close(self) -> None:
         pass
@@ -251,7 +290,7 @@ class ImuSample:
 class Imu(ABC):
     @abstractmethod
     def read(self) -> ImuSample:
-        """The latest sample."""
+        """The latest sample received; never waits for a new one."""
 
     def fault(self) -> str | None:
         """A description of a fault (stale topic, lost connection, a read that raised), or None."""

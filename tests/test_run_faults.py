@@ -121,14 +121,17 @@ def test_the_camera_raising_ends_in_the_safe_stop() -> None:
     assert "hand not moved yet" in result.reason  # nothing to hold: the hand never had a target
 
 
-def test_the_imu_raising_in_the_recorder_ends_in_the_safe_stop(tmp_path: Path) -> None:
-    """Only the recorder reads the IMU; a read that raises is still a device fault, not only a
-    recording problem."""
+@pytest.mark.parametrize("recording", [False, True])
+def test_the_imu_raising_ends_in_the_safe_stop(tmp_path: Path, recording: bool) -> None:
+    """The tree reads the IMU (device health), recording or not: a read that raises is a device
+    fault, and the recorder keeps what it had."""
     world = StubWorld(events=[raising(IN_SHAKE, "imu", "read", RuntimeError("IMU node crashed"))])
     recorder = Recorder(tmp_path / "run")  # not strict: the product's behaviour
-    result, state = run(world, observers=(recorder,))
+    result, state = run(world, observers=(recorder,) if recording else ())
     assert_safe_stopped(result, state, world, "imu: RuntimeError: IMU node crashed")
     assert IN_SHAKE <= round(result.phases[-1]["start_s"] / TICK_S) <= IN_SHAKE + 3
+    if not recording:
+        return
     assert read_recording(recorder.mcap_path).complete  # what was recorded before it is kept
 
 

@@ -137,9 +137,8 @@ def build_tree(
     ]
     if task.pre_grasp == "auto":
         steps.append(phase("detect", DetectObject(
-            "detect object", camera=rig.camera, state=state,
-            choose=lambda cls: document.pre_grasp_for(ShapeClass(cls)),
-        )))
+            "detect object", camera=rig.camera, choose=lambda cls: document.pre_grasp_for(ShapeClass(cls)),
+            **shared)))
     steps += [
         phase("pick_up", py_trees.composites.Parallel(
             name="reach with pre-grasp", policy=ParallelPolicy.SuccessOnAll(synchronise=True), children=[

@@ -1,9 +1,16 @@
 """What the leaves of one run share: the contact vector, the controller's
-command, the phase, and why a run stopped.
+command, the phase, why a run stopped, and the tick's record.
 
 A plain object handed to each leaf's constructor rather than py_trees'
 global blackboard: typed, one per run (tests build many trees in one
 process), and cheap to read on every tick.
+
+The tick's record (``GraspState.record``, a ``TickRecord``, with the frames,
+contact, activations, targets, command and phase kept on ``GraspState``) is
+what the leaves read from the devices and commanded on one tick, like
+py_trees' activity stream but typed. Observers (recorder, live view,
+progress) read the record and never a device, so each device is read once,
+in a leaf, and observing a run cannot change it.
 """
 
 from __future__ import annotations
@@ -12,8 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.base import FINGERS, FingertipFrame
+from drivers.base import FINGERS, CameraImage, FingertipFrame, GroundTruth, ImuSample
 from trees.numerics.controller import GraspCommand
+
+HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
+"""Phases during which the object is supposed to be in the hand (slip is judged over these)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,6 +39,35 @@ class PhaseSpan:
     name: str
     start_s: float
     end_s: float | None = None
+
+
+@dataclass(slots=True)
+class TickRecord:
+    """What one tick read from the devices, beyond what ``GraspState`` keeps.
+
+    ``begin`` starts a tick; it rebinds a list that was filled instead of clearing it,
+    so an observer may keep the lists of a tick it has seen.
+    """
+
+    tick: int = -1
+    hand_positions: list[np.ndarray] = field(default_factory=list)
+    """Each hand read of the tick, in order (two when Kp1 hands over to Kp2 on one tick)."""
+    arm_joints: np.ndarray | None = None
+    """The arm's joints (rad), on the ticks the device-health leaf samples them."""
+    imu: ImuSample | None = None
+    """The IMU, sampled with the arm."""
+    images: list[CameraImage] = field(default_factory=list)
+    """Camera captures completed on this tick."""
+    truth: GroundTruth | None = None
+    """The simulation's ground truth, on the ticks the runner reads it."""
+
+    def begin(self, tick: int) -> None:
+        self.tick = tick
+        if self.hand_positions:
+            self.hand_positions = []
+        if self.images:
+            self.images = []
+        self.arm_joints = self.imu = self.truth = None
 
 
 @dataclass
@@ -57,6 +96,8 @@ class GraspState:
     """What the safe stop did, action by action (``arm stopped, hand held``), once it ran."""
     problems: list[str] = field(default_factory=list)
     """Failures after the first reason (a cancel that raised, a disabled observer): logged, reported."""
+    record: TickRecord = field(default_factory=TickRecord)
+    """This tick's device reads (module docstring)."""
 
     @property
     def phase(self) -> str | None:

@@ -4,7 +4,8 @@ Redrawing is throttled by wall time (``refresh_s``), never done per tick: a
 tick costs one clock read here. The view shows the phase, the tree with each
 node's status, the contact vector, per-finger activation bars (sensors at or
 above ζ against ψ, and the strongest sensor), the slip so far when the rig
-knows it (simulation), and simulated against wall time.
+knows it (simulation: the ground truth the runner read, from the tick record),
+and simulated against wall time. It touches no device.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from drivers.base import FINGERS
 log = logging.getLogger(__name__)
 
 _STATUS_STYLE = {"RUNNING": "bold yellow", "SUCCESS": "green", "FAILURE": "bold red", "INVALID": "dim"}
-_HELD_PHASES = frozenset({"lift", "shake", "drop_off"})
 _BAR = 20
 
 
@@ -39,7 +39,7 @@ class LiveView:
 
     def on_start(self, loaded, rig, compiled) -> None:  # noqa: ANN001 - RunObserver protocol
         self._task = loaded.document.task
-        self._rig, self._root, self._state = rig, compiled.root, compiled.state
+        self._backend, self._root, self._state = rig.backend, compiled.root, compiled.state
         self._zeta, self._psi = compiled.detector.zeta, compiled.detector.psi
         self._clock0, self._wall0 = rig.clock.now(), time.perf_counter()
         self._now = self._clock0
@@ -50,6 +50,9 @@ class LiveView:
         self._next = time.perf_counter() + self.refresh_s
 
     def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001 - RunObserver protocol
+        truth = state.record.truth  # every one the runner read, not only those at redraw times
+        if truth is not None:
+            self._max_slip = truth.slip_mm if self._max_slip is None else max(self._max_slip, truth.slip_mm)
         wall = time.perf_counter()
         if wall < self._next or self._live is None:
             return
@@ -66,7 +69,7 @@ class LiveView:
 
     def on_finish(self, result) -> None:  # noqa: ANN001 - RunObserver protocol
         if self._live is not None:
-            self._now = self._rig.clock.now()
+            self._now = self._clock0 + result.sim_time_s
             self._outcome = result.outcome.value
             if result.max_slip_mm is not None:  # the runner's own maximum, sampled more often than we redraw
                 self._max_slip = result.max_slip_mm
@@ -86,15 +89,12 @@ class LiveView:
 
     def render(self) -> Text:
         """One styled Text: rich's Table and Tree widgets cost milliseconds to lay out each redraw."""
-        state, rig = self._state, self._rig
-        if rig.tracker is not None and state.phase in _HELD_PHASES:
-            slip = rig.tracker.read().slip_mm
-            self._max_slip = slip if self._max_slip is None else max(self._max_slip, slip)
+        state = self._state
         sim = self._now - self._clock0
         wall = time.perf_counter() - self._wall0
         t = self._task
         out = Text.assemble(
-            (f"{t.name}", "bold"), f"  {t.object} {t.mass_g:g} g, {t.fingertip.value}, {rig.backend}   ",
+            (f"{t.name}", "bold"), f"  {t.object} {t.mass_g:g} g, {t.fingertip.value}, {self._backend}   ",
             ("phase ", "dim"), (f"{state.phase or '-'}", "bold cyan"),
             f"   sim {sim:6.2f} s  wall {wall:5.1f} s  ({sim / max(wall, 1e-9):.1f}x)",
         )

@@ -2,13 +2,12 @@
 
 Per tick it writes what changed (fingertip frames, the contact vector with
 its activations, the controller's command and the hand positions it read,
-hand targets, phases), the arm joints and the IMU every ``sample_every_ticks``
-ticks, and the tree's status at phase changes and ``tree_status_hz``, through
-the checking encoder of ``cdr.py`` (a generated fast path per topic). It is
-passive towards what the tree uses: the fingertip frames come from
-``GraspState.frames`` (what the tree polled), the hand positions and camera
-images are the very values the tree read (the recorder watches those calls
-instead of reading the devices again; see ``_wrap``).
+hand targets, phases), the arm joints and the IMU when the tree sampled them,
+camera images, the ground truth the runner read, and the tree's status at
+phase changes and ``tree_status_hz``, through the checking encoder of
+``cdr.py`` (a generated fast path per topic). It touches no device: all of it
+comes from the run's ``GraspState`` and its tick record (``trees.state``),
+the very values the tree read, so recording cannot change a run.
 The MCAP is chunked: a chunk is closed and flushed to the OS every
 ``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
 killed run leaves a file readable up to its last complete chunk
@@ -54,6 +53,7 @@ from app.recording.filelock import hold_lock
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, CameraImage, FingertipKind
 from drivers.replay.format import fingertip_topic
+from trees.leaves.sensing import SAMPLE_EVERY_TICKS
 
 log = logging.getLogger(__name__)
 
@@ -143,7 +143,6 @@ class Recorder:
         *,
         strict: bool = False,
         tree_status_hz: float = 1.0,
-        sample_every_ticks: int = 2,
         flush_every_s: float = 1.0,
         batch_ticks: int = 16,
         chunk_size: int = 256 * 1024,
@@ -152,8 +151,6 @@ class Recorder:
         self.out_dir = Path(out_dir)
         self.strict = strict
         self.tree_status_hz = tree_status_hz
-        self.sample_every_ticks = max(1, int(sample_every_ticks))
-        """Arm joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
         self.flush_every_s = flush_every_s
         self.batch_ticks = max(1, int(batch_ticks))
         self.chunk_size = chunk_size
@@ -164,7 +161,6 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._restores: list[Callable[[], None]] = []
         self._ticks: list[tuple] = []
 
     @property
@@ -196,7 +192,7 @@ class Recorder:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
                 self._drain()
-                self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
+                self._tree_status(self._last_now, self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
                 self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
             (self.out_dir / RESULT_NAME).write_text(summary + "\n")
@@ -226,8 +222,6 @@ class Recorder:
             if self._file is not None:
                 self._file.close()
                 self._file = None
-            while self._restores:  # the watched device methods
-                self._restores.pop()()
             self.finished = True
 
     # -- setup -------------------------------------------------------------------------------
@@ -236,8 +230,8 @@ class Recorder:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: 20x faster than Python's
         (self.out_dir / TASK_NAME).write_text(yaml.dump(loaded.resolved, Dumper=dumper, sort_keys=False))
-        self._rig, self._state_ref = rig, compiled.state
-        self._clock0 = rig.clock.now()
+        self._state_ref = compiled.state
+        self._clock0 = self._last_now = rig.clock.now()
         self._origin_ns = time.time_ns()
         self._tick = 0
         tick_hz = doc.robot.control.tick_hz
@@ -268,7 +262,7 @@ class Recorder:
             "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
                                    "not rad: /hand/joint_states and /hand/targets position",
             "arm_position_units": "rad",
-            "arm_imu_every_ticks": str(self.sample_every_ticks),
+            "arm_imu_every_ticks": str(SAMPLE_EVERY_TICKS),
             "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
                                       if doc.task.fingertip is FingertipKind.BIOTAC_SP
                                       else "wts_ft: 8 rows x 4 columns, row-major",
@@ -297,49 +291,7 @@ class Recorder:
         self._cov_zero = np.zeros(9)
         self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
         self._next_flush = time.perf_counter() + self.flush_every_s
-        self._hand_reads: list[np.ndarray] = []
         self._frame_entries: list[tuple[Any, int, _Fast] | None] = [None, None, None]
-        self._wrap(rig.hand, "positions", self._hand_read)
-        self._truths: list[Any] = []
-        if rig.tracker is not None:  # reading the simulation's ground truth costs; the runner reads it anyway
-            self._wrap(rig.tracker, "read", self._truths.append)
-        if rig.camera is not None:
-            self._wrap(rig.camera, "capture", self._image)
-
-    def _wrap(self, device: Any, method: str, seen: Callable[[Any], None]) -> None:
-        """Watch what the tree gets from ``device.method()`` without calling it ourselves.
-
-        Reading a device only to record it would not be passive: the simulated
-        hand draws feedback noise from its own generator on every read (an extra
-        read would change what the controller sees next), a camera renders, real
-        devices cost a serial round trip. So the recorder wraps the method on
-        this instance for the run (``close`` restores it) and notes each result.
-        """
-        original = getattr(device, method)
-
-        def watched(*args: Any, **kwargs: Any) -> Any:
-            value = original(*args, **kwargs)
-            if self._writer is not None:
-                try:
-                    seen(value)
-                except Exception as exc:  # noqa: BLE001 - see the module docstring
-                    self._fail(exc)
-            return value
-
-        try:
-            setattr(device, method, watched)
-        except AttributeError:
-            log.warning("recording: cannot watch %s.%s; it is not recorded", type(device).__name__, method)
-            return
-
-        def restore() -> None:
-            with contextlib.suppress(AttributeError):
-                delattr(device, method)
-
-        self._restores.append(restore)
-
-    def _hand_read(self, positions: np.ndarray) -> None:
-        self._hand_reads.append(np.array(positions, dtype=np.float64))
 
     # -- per tick ----------------------------------------------------------------------------
     def _ns(self, t_s: float) -> int:
@@ -386,9 +338,9 @@ class Recorder:
             self._last_contact = state.contact
             a = state.activation  # copied: a detector may update its arrays in place
             detection = (state.contact, a["thumb"].copy(), a["index"].copy(), a["ring"].copy())
-        reads = None
-        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
-            reads, self._hand_reads = self._hand_reads, []
+        record = state.record
+        # What the controller read this tick, in order; the runner starts a new list each tick.
+        reads = record.hand_positions or None
         command = state.command
         # Targets the controller chose are in its command message; only other moves go here.
         targets = state.targets
@@ -402,18 +354,12 @@ class Recorder:
             self._last_command = command
         else:
             command = None
-        rig = self._rig
-        arm = imu = None
-        if tick % self.sample_every_ticks == 0:
-            arm = np.array(rig.arm.joint_positions(), dtype=np.float64)
-            if rig.imu is not None:
-                imu = rig.imu.read()
-        truths = None
-        if self._truths:  # the ground truth the runner read (it samples slip every few ticks)
-            truths = self._truths[:]
-            self._truths.clear()
-        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu,
-                            truths))
+        arm = record.arm_joints
+        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "",
+                            None if arm is None else np.asarray(arm, dtype=np.float64), record.imu, record.truth))
+        self._last_now = now_s
+        for image in record.images:
+            self._image(now_s, image)
         if len(state.phases) != self._n_phases:
             # Several phases can begin in one tick (idle ends at once when a grasp is requested).
             for span in state.phases[self._n_phases:]:
@@ -449,7 +395,7 @@ class Recorder:
             add(entry.channel, ns, data, ns)
 
     def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
-        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truths = captured
+        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truth = captured
         origin, clock0 = self._origin_ns, self._clock0
         ns = origin + round((now_s - clock0) * 1e9)
         sec, nsec = divmod(ns, 1_000_000_000)
@@ -490,7 +436,7 @@ class Recorder:
             emit((entry, values, ns))
         if reads is not None:
             for positions in reads:
-                values = (sec, nsec, positions)
+                values = (sec, nsec, np.asarray(positions, dtype=np.float64))
                 entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
                                                           self._hand_state, _JOINT_VARS, values)
                 emit((entry, values, ns))
@@ -524,14 +470,13 @@ class Recorder:
             values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
             entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
             emit((entry, values, ns))
-        if truths is not None:
-            for truth in truths:
-                values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
-                entry = templates.get("truth") or register(
-                    "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
-                        "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
-                    _TRUTH_VARS, values)
-                emit((entry, values, ns))
+        if truth is not None:
+            values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
+            entry = templates.get("truth") or register(
+                "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
+                    "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
+                _TRUTH_VARS, values)
+            emit((entry, values, ns))
 
     def _contact_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
@@ -562,8 +507,8 @@ class Recorder:
             "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
             "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
 
-    def _image(self, image: CameraImage) -> None:
-        ns = self._ns(self._rig.clock.now())
+    def _image(self, now_s: float, image: CameraImage) -> None:
+        ns = self._ns(now_s)
         color = np.ascontiguousarray(image.color_bgr, dtype=np.uint8)
         h, w = color.shape[:2]
         self._write("/camera/color/image_raw", m.IMAGE, {

@@ -28,8 +28,7 @@ from drivers.base import FINGER_OF_JOINT, FINGERS, FingertipKind
 from drivers.replay import open_replay
 from trees.builder import detector_for
 from trees.numerics.controller import GraspCommand, control_step, initial_command
-
-_HELD = frozenset({"lift", "shake", "drop_off"})
+from trees.state import HELD_PHASES
 
 
 @dataclass(frozen=True)
@@ -218,7 +217,7 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
             if previous is None or not after_grasp:
                 previous = initial_command(start_targets(ns))
             steps = [kp1]
-        elif phase in _HELD:
+        elif phase in HELD_PHASES:
             if previous is None:
                 previous = initial_command(start_targets(ns))
             # The tick the grasp completed also runs the guard's first step.
@@ -237,7 +236,7 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
                 report.replayed_object_lost_s = rec.t(ns)
             if kp is kp1 and not lost and previous.complete and report.replayed_grasp_complete_s is None:
                 report.replayed_grasp_complete_s = rec.t(ns)
-        if phase in _HELD and after_grasp and report.recorded_grasp_complete_s is None:
+        if phase in HELD_PHASES and after_grasp and report.recorded_grasp_complete_s is None:
             report.recorded_grasp_complete_s = rec.t(ns)
         last_phase = phase
         recorded_t[tick] = np.asarray(msg.targets, dtype=float)

@@ -53,6 +53,8 @@ def _positive_int(section: Mapping[str, Any], key: str, default: int) -> int:
 class OpenCvCamera(Camera):
     """A USB camera through OpenCV; colour only (depth all zeros = no return)."""
 
+    capture_blocks = True  # it waits for the device: the tree captures on a thread
+
     def __init__(
         self,
         capture: Any,
@@ -95,6 +97,8 @@ class OpenCvCamera(Camera):
 
 class RealSenseCamera(Camera):
     """An Intel RealSense through pyrealsense2: bgr8 colour with z16 depth aligned to it, in metres."""
+
+    capture_blocks = True  # it waits for the device: the tree captures on a thread
 
     def __init__(
         self,

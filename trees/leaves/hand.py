@@ -42,6 +42,13 @@ class MoveHand(DeviceAction):
     def on_poll(self) -> Status:
         return Status.RUNNING if self.hand.is_moving() else Status.SUCCESS
 
+    def on_cancel(self) -> None:
+        """Halted mid-move: hold the hand where it is now (the safe stop then holds it there too)."""
+        positions = self.hand.positions()
+        self.state.record.hand_positions.append(positions)
+        self.hand.set_targets(positions)
+        self.state.targets = positions
+
 
 class _Closing(DeviceAction):
     """Shared by closing and the guard: one controller step per tick."""
@@ -66,8 +73,10 @@ class _Closing(DeviceAction):
 
     def step(self) -> GraspCommand:
         assert self.command is not None
+        positions = self.hand.positions()
+        self.state.record.hand_positions.append(positions)
         self.command = control_step(
-            self.command, self.hand.positions(), self.state.contact, self.kp,
+            self.command, positions, self.state.contact, self.kp,
             self._limits.s_min, self._limits.s_max,
         )
         self.hand.set_targets(self.command.targets)

@@ -3,7 +3,8 @@
 ``StopRequested`` fails when someone outside the tree asked for a stop (a
 signal, a failed observer); ``SenseFingertips`` polls all fingertips, runs
 contact detection and checks that each stream is fresh; ``DeviceHealth`` asks
-the hand, the arm and the IMU for faults. Each fails the supervised task (and
+the hand, the arm and the IMU for faults, and samples the arm's joints and the
+IMU into the tick's record (the only place they are read during a run). Each fails the supervised task (and
 so starts the safe-stop) with a reason naming the device. One leaf talks to
 several devices here, so a device call that raises is caught per device (the
 reason names which one), not only by ``Leaf``'s net.
@@ -98,18 +99,24 @@ class SenseFingertips(Leaf):
         return Status.FAILURE
 
 
+SAMPLE_EVERY_TICKS = 2
+"""The arm's joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
+
+
 class DeviceHealth(Leaf):
     """Fails as soon as the hand, the arm or the IMU (when there is one) reports a fault,
-    or asking it raises."""
+    or asking it or reading it raises. Every ``SAMPLE_EVERY_TICKS`` ticks, from its first,
+    it reads the arm's joints and the IMU into ``state.record``."""
 
     state: GraspState
 
     def __init__(self, name: str, *, hand: Hand, arm: Arm, state: GraspState, imu: Imu | None = None) -> None:
         super().__init__(name=name)
-        self.state = state
+        self.state, self.arm, self.imu = state, arm, imu
         self.devices: list[tuple[str, Hand | Arm | Imu]] = [("hand", hand), ("arm", arm)]
         if imu is not None:
             self.devices.append(("imu", imu))
+        self._ticks = 0
 
     def update(self) -> Status:
         for label, device in self.devices:
@@ -118,7 +125,22 @@ class DeviceHealth(Leaf):
             except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
                 fault = f"asking for its faults raised {describe(exc)}"
             if fault:
-                self.state.fail(f"{label}: {fault}")
-                self.feedback_message = fault
-                return Status.FAILURE
+                return self._fail(label, fault)
+        sample, self._ticks = self._ticks % SAMPLE_EVERY_TICKS == 0, self._ticks + 1
+        if sample:
+            record = self.state.record
+            try:
+                record.arm_joints = self.arm.joint_positions()
+            except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
+                return self._fail("arm", describe(exc))
+            if self.imu is not None:
+                try:
+                    record.imu = self.imu.read()
+                except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
+                    return self._fail("imu", describe(exc))
         return Status.RUNNING
+
+    def _fail(self, label: str, fault: str) -> Status:
+        self.state.fail(f"{label}: {fault}")
+        self.feedback_message = fault
+        return Status.FAILURE

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import Any
 
 from py_trees.common import Status
 
@@ -11,6 +12,7 @@ from drivers.base import Arm, Camera, Hand
 from drivers.clock import Clock
 from drivers.errors import DriverError, describe
 from trees.leaves.base import Leaf
+from trees.leaves.device_action import DeviceAction
 from trees.state import GraspState
 
 log = logging.getLogger(__name__)
@@ -41,31 +43,40 @@ class WaitForRequest(Leaf):
         return Status.SUCCESS if self.requested() else Status.RUNNING
 
 
-class DetectObject(Leaf):
-    """Classify the object's shape from the top camera and choose the pre-grasp."""
+DETECT_TIMEOUT_S = 10.0
+"""A camera that has not delivered a frame by then is a fault."""
 
-    state: GraspState
+
+class DetectObject(DeviceAction):
+    """Classify the object's shape from the top camera and choose the pre-grasp.
+
+    The capture is a device action (``Camera.start_capture``): a camera that waits for
+    its device does so on its own thread while the tree goes on ticking.
+    """
+
     device = "camera"
 
-    def __init__(
-        self,
-        name: str,
-        *,
-        camera: Camera | None,
-        choose: Callable[[str], str],
-        state: GraspState,
-    ) -> None:
-        super().__init__(name=name)
-        self.camera, self.choose, self.state = camera, choose, state
+    def __init__(self, name: str, *, camera: Camera | None, choose: Callable[[str], str],
+                 timeout_s: float | None = DETECT_TIMEOUT_S, **kw: Any) -> None:
+        super().__init__(name, timeout_s=timeout_s, **kw)
+        self.camera, self.choose = camera, choose
 
-    def update(self) -> Status:
+    def on_start(self) -> None:
+        if self.camera is not None:
+            self.camera.start_capture()
+
+    def on_poll(self) -> Status:
         from trees.numerics.shape_classifier import classify_shape  # OpenCV loads only when needed
 
         if self.camera is None:
             self.state.fail(f"{self.name}: pre_grasp is 'auto' but this rig has no camera")
             return Status.FAILURE
         try:
-            result = classify_shape(self.camera.capture())
+            image = self.camera.take_capture()
+            if image is None:
+                return Status.RUNNING
+            self.state.record.images.append(image)
+            result = classify_shape(image)
             self.state.shape_class = result.shape_class
             self.state.pre_grasp = self.choose(result.shape_class)
         except (DriverError, ValueError) as exc:
