@@ -195,19 +195,19 @@ def test_an_observer_that_crashes_leaves_a_finished_file_with_the_safe_stop(tmp_
 def test_a_recording_error_does_not_stop_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The disk filling up loses the rest of the recording, not the robot's motion (an IMU that fails
     is a device fault instead: tests/test_run_faults.py)."""
-    from mcap.writer import Writer
+    from app.recording import recorder as recorder_module
 
     recorder = Recorder(tmp_path / "run", chunk_size=1024)  # not strict: the product's behaviour
     calls = {"n": 0}
-    add = Writer.add_message
+    add = recorder_module.add_messages
 
-    def add_until_the_disk_is_full(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
-        calls["n"] += 1
+    def add_until_the_disk_is_full(writer, chunk_size, messages):  # noqa: ANN001, ANN202
+        calls["n"] += len(messages)
         if calls["n"] > 2000:
             raise OSError(28, "No space left on device")
-        return add(self, *args, **kwargs)
+        return add(writer, chunk_size, messages)
 
-    monkeypatch.setattr(Writer, "add_message", add_until_the_disk_is_full)
+    monkeypatch.setattr(recorder_module, "add_messages", add_until_the_disk_is_full)
     result = run_task(_short_task(), rig=open_stub_rig(StubWorld()), observers=[recorder])
     assert result.outcome is Outcome.HELD and result.ticks > 200
     assert recorder.error is not None and "No space left on device" in recorder.error

@@ -14,6 +14,7 @@ from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from app.recording import messages as m
+from app.recording.batch_writer import add_messages
 from app.recording.cdr import MessageValidationError, Template, compile_encoder
 from app.recording.reader import yaw_pitch
 from app.recording.recorder import quaternion_from_yaw_pitch
@@ -202,3 +203,31 @@ def test_a_template_without_variable_fields_repeats_its_prototype() -> None:
     sample = SAMPLES[m.PHASE_CHANGE]
     template = Template(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE], sample, [])
     assert template.encode(()) == compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)
+
+
+def test_batched_messages_make_the_same_file_as_mcaps_own_writer() -> None:
+    """``add_messages`` writes what ``Writer.add_message`` writes, byte for byte, across chunk
+    boundaries, out-of-order times and several channels."""
+    rng = np.random.default_rng(3)
+    messages = [(int(c), int(t), rng.bytes(int(n))) for c, t, n in
+                zip(rng.integers(0, 3, 400), rng.integers(1, 10**9, 400), rng.integers(0, 300, 400), strict=True)]
+
+    def write(batched: bool) -> bytes:
+        out = io.BytesIO()
+        writer = Writer(out, chunk_size=4096)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("s", "ros2msg", b"int32 a")
+        channels = [writer.register_channel(f"/t{k}", "cdr", schema) for k in range(3)]
+        for lo in range(0, len(messages), 37):  # batches of several sizes meet the chunk limit anywhere
+            part = [(channels[c], t, d) for c, t, d in messages[lo:lo + 37]]
+            if batched:
+                add_messages(writer, 4096, part)
+            else:
+                for channel, t, data in part:
+                    writer.add_message(channel, t, data, t)
+        writer.finish()
+        return out.getvalue()
+
+    batched = write(True)
+    assert batched == write(False)
+    assert len(list(make_reader(io.BytesIO(batched)).iter_messages())) == len(messages)

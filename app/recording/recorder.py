@@ -48,6 +48,7 @@ from mcap.writer import CompressionType, Writer
 
 from app import __version__
 from app.recording import messages as m
+from app.recording.batch_writer import add_messages
 from app.recording.cdr import Encoder, Template, compile_encoder
 from app.recording.filelock import hold_lock
 from app.signals import uninterrupted
@@ -245,7 +246,6 @@ class Recorder:
         self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind])
                           for topic, kind in m.TOPICS.items()}
         self._writer = writer
-        self._add = writer.add_message
         profile = doc.fingertip
         det = compiled.detector
         meta = {
@@ -386,13 +386,15 @@ class Recorder:
         emit = pending.append
         for captured in ticks:
             self._expand(captured, emit)
-        add = self._add
+        messages = []
         for entry, values, ns in pending:
             data = entry.template.encode(values)
             if data is None:  # a value outside the fast path: the checking encoder decides
                 data = entry.encoder(entry.build(values))
                 self.slow_messages += 1
-            add(entry.channel, ns, data, ns)
+            messages.append((entry.channel, ns, data))
+        assert self._writer is not None
+        add_messages(self._writer, self.chunk_size, messages)
 
     def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
         tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truth = captured

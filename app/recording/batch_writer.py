@@ -1,0 +1,56 @@
+"""``add_messages``: mcap's ``Writer.add_message`` for a batch, the same file for far less Python.
+
+mcap's writer packs each message field by field through several calls and a seek back to
+patch the record length (about 50 us a message in a profile; the recorder writes 6 a tick),
+which made most of the recording overhead. Here a message record is packed with one
+``struct`` call straight into the writer's open chunk, with the same chunk index,
+message-index and statistics bookkeeping. It reaches into the writer's private state, so it
+falls back to the public method when that state is not what it expects (another mcap
+version, an unchunked writer); tests/test_recording_messages.py checks the bytes are the same.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable
+
+from mcap.records import MessageIndex
+from mcap.writer import Writer
+
+_MESSAGE = struct.Struct("<BQHIQQ")
+"""Opcode 0x05, record length, channel id, sequence (0), log time, publish time."""
+_MESSAGE_OPCODE, _FIELDS = 0x05, 2 + 4 + 8 + 8
+
+
+def add_messages(writer: Writer, chunk_size: int, messages: Iterable[tuple[int, int, bytes]]) -> None:
+    """Add ``(channel, time_ns, data)`` messages (log and publish time both ``time_ns``)."""
+    builder = getattr(writer, "_Writer__chunk_builder", None)
+    stats = getattr(writer, "_Writer__statistics", None)
+    finalize = getattr(writer, "_Writer__maybe_finalize_chunk", None)
+    if builder is None or stats is None or finalize is None:
+        for channel, t, data in messages:
+            writer.add_message(channel, t, data, t)
+        return
+    counts, indices, pack = stats.channel_message_counts, builder.message_indices, _MESSAGE.pack
+    buf = builder.record_writer._buffer
+    for channel, t, data in messages:
+        if stats.message_count == 0 or t < stats.message_start_time:
+            stats.message_start_time = t
+        if t > stats.message_end_time:
+            stats.message_end_time = t
+        counts[channel] += 1
+        stats.message_count += 1
+        if builder.num_messages == 0 or t < builder.message_start_time:
+            builder.message_start_time = t
+        if t > builder.message_end_time:
+            builder.message_end_time = t
+        index = indices.get(channel)
+        if index is None:
+            index = indices[channel] = MessageIndex(channel_id=channel, records=[])
+        index.records.append((t, buf.tell()))
+        builder.num_messages += 1
+        buf.write(pack(_MESSAGE_OPCODE, _FIELDS + len(data), channel, 0, t, t))
+        buf.write(data)
+        if buf.tell() > chunk_size:
+            finalize()
+            buf = builder.record_writer._buffer  # a finished chunk starts a new buffer
