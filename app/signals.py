@@ -32,18 +32,27 @@ _pending = False
 """A forced stop arrived inside a section; raised when the outermost one ends."""
 
 
-@contextlib.contextmanager
-def uninterrupted() -> Iterator[None]:
-    """Hold a forced stop (second signal) back until this section is done."""
-    global _depth, _pending
-    _depth += 1
-    try:
-        yield
-    finally:
+class _Uninterrupted:
+    """``uninterrupted``'s section; a class: cheaper than a generator, and entered every tick."""
+
+    def __enter__(self) -> None:
+        global _depth
+        _depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        global _depth, _pending
         _depth -= 1
         if _depth == 0 and _pending:
             _pending = False
             raise KeyboardInterrupt
+
+
+_SECTION = _Uninterrupted()
+
+
+def uninterrupted() -> _Uninterrupted:
+    """Hold a forced stop (second signal) back until this section is done."""
+    return _SECTION
 
 
 @contextlib.contextmanager

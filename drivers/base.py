@@ -240,39 +240,28 @@ class Camera(ABC):
     """A camera looking down at the table."""
 
     capture_blocks = False
-    """True when ``capture`` waits for the device: ``start_capture`` then captures on a thread."""
-    _capture: Future[CameraImage] | None = None
+    """True when ``capture`` waits for the device: ``start_capture`` then runs it on a thread."""
 
     @abstractmethod
     def capture(self) -> CameraImage:
         """One aligned colour + depth frame. May block until the device delivers one."""
 
-    def start_capture(self) -> None:
-        """Begin taking one frame, for ``take_capture``. Never blocks: a camera whose
-        ``capture`` waits (``capture_blocks``) captures on a worker thread; others (the
-        simulation: the frame of this instant of simulated time) capture here."""
+    def start_capture(self) -> Future[CameraImage]:
+        """``capture`` as a device action, never blocking: on a thread when ``capture_blocks``,
+        else at once (the simulation: the frame of this instant of simulated time)."""
         future: Future[CameraImage] = Future()
 
         def take() -> None:
             try:
                 future.set_result(self.capture())
-            except Exception as exc:  # noqa: BLE001 - handed to take_capture's caller
+            except Exception as exc:  # noqa: BLE001 - raised again by future.result()
                 future.set_exception(exc)
 
-        self._capture = future
         if self.capture_blocks:
             threading.Thread(target=take, name=f"{type(self).__name__} capture", daemon=True).start()
         else:
             take()
-
-    def take_capture(self) -> CameraImage | None:
-        """The frame ``start_capture`` began once it is there, else None; raises what the
-        capture raised. Never blocks."""
-        future = self._capture
-        if future is None or not future.done():
-            return None
-        self._capture = None
-        return future.result()
+        return future
 
     def close(self) -> None:
         pass

@@ -43,21 +43,16 @@ class PhaseSpan:
 
 @dataclass(slots=True)
 class TickRecord:
-    """What one tick read from the devices, beyond what ``GraspState`` keeps.
-
-    ``begin`` starts a tick; it rebinds a list that was filled instead of clearing it,
-    so an observer may keep the lists of a tick it has seen.
-    """
+    """What one tick read from the devices, beyond what ``GraspState`` keeps. ``begin`` rebinds
+    a filled list rather than clearing it: an observer may keep the lists of a tick it saw."""
 
     tick: int = -1
     hand_positions: list[np.ndarray] = field(default_factory=list)
     """Each hand read of the tick, in order (two when Kp1 hands over to Kp2 on one tick)."""
     arm_joints: np.ndarray | None = None
-    """The arm's joints (rad), on the ticks the device-health leaf samples them."""
+    """Arm joints (rad) and IMU, on the ticks the device-health leaf samples them."""
     imu: ImuSample | None = None
-    """The IMU, sampled with the arm."""
     images: list[CameraImage] = field(default_factory=list)
-    """Camera captures completed on this tick."""
     truth: GroundTruth | None = None
     """The simulation's ground truth, on the ticks the runner reads it."""
 

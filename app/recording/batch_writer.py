@@ -1,12 +1,9 @@
-"""``add_messages``: mcap's ``Writer.add_message`` for a batch, the same file for far less Python.
+"""``add_messages``: mcap's ``Writer.add_message`` for a batch: the same bytes, far less Python.
 
-mcap's writer packs each message field by field through several calls and a seek back to
-patch the record length (about 50 us a message in a profile; the recorder writes 6 a tick),
-which made most of the recording overhead. Here a message record is packed with one
-``struct`` call straight into the writer's open chunk, with the same chunk index,
-message-index and statistics bookkeeping. It reaches into the writer's private state, so it
-falls back to the public method when that state is not what it expects (another mcap
-version, an unchunked writer); tests/test_recording_messages.py checks the bytes are the same.
+mcap packs a message field by field with a seek back for its length: that was most of the
+recording's cost (six messages a tick). Here one ``struct`` call packs the record into the
+open chunk, with mcap's own bookkeeping. It uses the writer's private state, so it falls back
+to the public method when that is not there (tests/test_recording_messages.py compares bytes).
 """
 
 from __future__ import annotations
@@ -24,9 +21,8 @@ _MESSAGE_OPCODE, _FIELDS = 0x05, 2 + 4 + 8 + 8
 
 def add_messages(writer: Writer, chunk_size: int, messages: Iterable[tuple[int, int, bytes]]) -> None:
     """Add ``(channel, time_ns, data)`` messages (log and publish time both ``time_ns``)."""
-    builder = getattr(writer, "_Writer__chunk_builder", None)
-    stats = getattr(writer, "_Writer__statistics", None)
-    finalize = getattr(writer, "_Writer__maybe_finalize_chunk", None)
+    builder, stats, finalize = (getattr(writer, f"_Writer__{name}", None)
+                                for name in ("chunk_builder", "statistics", "maybe_finalize_chunk"))
     if builder is None or stats is None or finalize is None:
         for channel, t, data in messages:
             writer.add_message(channel, t, data, t)

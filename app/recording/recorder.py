@@ -336,8 +336,11 @@ class Recorder:
         detection = None
         if state.contact is not self._last_contact:
             self._last_contact = state.contact
-            a = state.activation  # copied: a detector may update its arrays in place
-            detection = (state.contact, a["thumb"].copy(), a["index"].copy(), a["ring"].copy())
+            # Converted now, which copies them: a detector may update its arrays in place.
+            a, zeta, f32 = state.activation, self._zeta, np.float32
+            a0, a1, a2 = a["thumb"], a["index"], a["ring"]
+            detection = (state.contact, a0.astype(f32), int((a0 >= zeta).sum()), a1.astype(f32),
+                         int((a1 >= zeta).sum()), a2.astype(f32), int((a2 >= zeta).sum()))
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
         reads = record.hand_positions or None
@@ -425,13 +428,10 @@ class Recorder:
                         self._frame_entries[k] = (fr.kind, len(fr.values), entry)
                     emit((entry, values, t))
         if detection is not None:
-            c, a0, a1, a2 = detection
-            zeta, count = self._zeta, np.count_nonzero
+            c, a0, n0, a1, n1, a2, n2 = detection
+            c0, c1, c2 = c.tolist()
             updated = [False, False, False] if new is None else [bool(b) for b in new]
-            values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
-                      updated[0], a0.astype(np.float32), int(count(a0 >= zeta)),
-                      updated[1], a1.astype(np.float32), int(count(a1 >= zeta)),
-                      updated[2], a2.astype(np.float32), int(count(a2 >= zeta)))
+            values = (sec, nsec, tick, c0, c1, c2, updated[0], a0, n0, updated[1], a1, n1, updated[2], a2, n2)
             key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
@@ -440,12 +440,12 @@ class Recorder:
             for positions in reads:
                 values = (sec, nsec, np.asarray(positions, dtype=np.float64))
                 entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
-                                                          self._hand_state, _JOINT_VARS, values)
+                                                          self._joint_state, _JOINT_VARS, values)
                 emit((entry, values, ns))
         if targets is not None:
             values = (sec, nsec, targets)
             entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
-                                                         self._hand_state, _JOINT_VARS, values)
+                                                         self._joint_state, _JOINT_VARS, values)
             emit((entry, values, ns))
         if command is not None:
             hold, min_detector = command.hold, command.min_detector
@@ -464,8 +464,8 @@ class Recorder:
             emit((entry, values, ns))
         if arm is not None:
             values = (sec, nsec, arm)
-            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
-                                                     _JOINT_VARS, values)
+            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE,
+                                                     lambda v: self._joint_state(v, "arm"), _JOINT_VARS, values)
             emit((entry, values, ns))
         if imu is not None:
             q = quaternion_from_yaw_pitch(float(imu.yaw_rad), float(imu.pitch_rad))
@@ -486,13 +486,9 @@ class Recorder:
                 "fingers": [{"finger": f, "sensor_type": self._kind, "updated": v[6 + 3 * k],
                              "activation": v[7 + 3 * k], "active": v[8 + 3 * k]} for k, f in enumerate(FINGERS)]}
 
-    def _hand_state(self, v: tuple) -> dict[str, Any]:
-        return {"header": _hdr(v[0], v[1], "hand"), "name": self._hand_names, "position": v[2],
-                "velocity": self._empty, "effort": self._empty}
-
-    def _arm_state(self, v: tuple) -> dict[str, Any]:
-        return {"header": _hdr(v[0], v[1], "arm"), "name": self._arm_names, "position": v[2],
-                "velocity": self._empty, "effort": self._empty}
+    def _joint_state(self, v: tuple, frame_id: str = "hand") -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], frame_id), "name": self._arm_names if frame_id == "arm" else
+                self._hand_names, "position": v[2], "velocity": self._empty, "effort": self._empty}
 
     def _imu_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "imu"), "orientation": {"x": v[2], "y": v[3], "z": v[4], "w": v[5]},
@@ -511,16 +507,12 @@ class Recorder:
 
     def _image(self, now_s: float, image: CameraImage) -> None:
         ns = self._ns(now_s)
-        color = np.ascontiguousarray(image.color_bgr, dtype=np.uint8)
-        h, w = color.shape[:2]
-        self._write("/camera/color/image_raw", m.IMAGE, {
-            "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": "bgr8",
-            "is_bigendian": 0, "step": w * 3, "data": color.tobytes()}, ns)
-        depth = np.ascontiguousarray(image.depth_m, dtype="<f4")
-        dh, dw = depth.shape[:2]
-        self._write("/camera/depth/image_raw", m.IMAGE, {
-            "header": self._header(ns, "camera"), "height": dh, "width": dw, "encoding": "32FC1",
-            "is_bigendian": 0, "step": dw * 4, "data": depth.tobytes()}, ns)
+        for topic, pixels, encoding in (("color", np.ascontiguousarray(image.color_bgr, dtype=np.uint8), "bgr8"),
+                                        ("depth", np.ascontiguousarray(image.depth_m, dtype="<f4"), "32FC1")):
+            h, w = pixels.shape[:2]
+            self._write(f"/camera/{topic}/image_raw", m.IMAGE, {
+                "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": encoding,
+                "is_bigendian": 0, "step": pixels.strides[0], "data": pixels.tobytes()}, ns)
 
     def _fail(self, exc: Exception) -> None:
         if self.strict:

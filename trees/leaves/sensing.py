@@ -126,18 +126,17 @@ class DeviceHealth(Leaf):
                 fault = f"asking for its faults raised {describe(exc)}"
             if fault:
                 return self._fail(label, fault)
-        sample, self._ticks = self._ticks % SAMPLE_EVERY_TICKS == 0, self._ticks + 1
-        if sample:
-            record = self.state.record
-            try:
-                record.arm_joints = self.arm.joint_positions()
-            except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
-                return self._fail("arm", describe(exc))
+        self._ticks += 1
+        if (self._ticks - 1) % SAMPLE_EVERY_TICKS:
+            return Status.RUNNING
+        record, label = self.state.record, "arm"
+        try:
+            record.arm_joints = self.arm.joint_positions()
+            label = "imu"
             if self.imu is not None:
-                try:
-                    record.imu = self.imu.read()
-                except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
-                    return self._fail("imu", describe(exc))
+                record.imu = self.imu.read()
+        except Exception as exc:  # noqa: BLE001 - name the device whose driver raised
+            return self._fail(label, describe(exc))
         return Status.RUNNING
 
     def _fail(self, label: str, fault: str) -> Status:

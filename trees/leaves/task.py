@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from concurrent.futures import Future
 from typing import Any
 
 from py_trees.common import Status
 
-from drivers.base import Arm, Camera, Hand
+from drivers.base import Arm, Camera, CameraImage, Hand
 from drivers.clock import Clock
 from drivers.errors import DriverError, describe
 from trees.leaves.base import Leaf
@@ -51,8 +52,10 @@ class DetectObject(DeviceAction):
     """Classify the object's shape from the top camera and choose the pre-grasp.
 
     The capture is a device action (``Camera.start_capture``): a camera that waits for
-    its device does so on its own thread while the tree goes on ticking.
+    its device does so on a thread while the tree goes on ticking.
     """
+
+    _capture: Future[CameraImage] | None = None
 
     device = "camera"
 
@@ -62,19 +65,18 @@ class DetectObject(DeviceAction):
         self.camera, self.choose = camera, choose
 
     def on_start(self) -> None:
-        if self.camera is not None:
-            self.camera.start_capture()
+        self._capture = None if self.camera is None else self.camera.start_capture()
 
     def on_poll(self) -> Status:
         from trees.numerics.shape_classifier import classify_shape  # OpenCV loads only when needed
 
-        if self.camera is None:
+        if self._capture is None:
             self.state.fail(f"{self.name}: pre_grasp is 'auto' but this rig has no camera")
             return Status.FAILURE
         try:
-            image = self.camera.take_capture()
-            if image is None:
+            if not self._capture.done():
                 return Status.RUNNING
+            image = self._capture.result()
             self.state.record.images.append(image)
             result = classify_shape(image)
             self.state.shape_class = result.shape_class
