@@ -4,6 +4,7 @@ view too, although the simulated hand draws feedback noise on every read) and re
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -26,18 +27,21 @@ SHORT = {"task.shake.amplitude_deg": 2.0,
 
 
 class _Stream:
-    """An observer keeping every tick's record and node statuses as plain values, and checking
-    on its first tick (after the other observers started) that no device method was replaced."""
+    """An observer keeping every tick's record and node statuses as plain values, and noting on
+    its first tick (after the other observers started) any device method replaced and the signal
+    handlers."""
 
     def __init__(self) -> None:
         self.ticks: list[tuple[Any, ...]] = []
         self.replaced: list[str] = []
+        self.handlers: list[Any] = []
 
     def on_start(self, loaded: Any, rig: Rig, compiled: Any) -> None:
         self.rig, self.nodes = rig, list(compiled.root.iterate())
 
     def on_tick(self, now_s: float, state: GraspState) -> None:
         if not self.ticks:
+            self.handlers = [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)]
             devices = [*self.rig.fingertips.values(), self.rig.hand, self.rig.arm, self.rig.camera,
                        self.rig.imu, self.rig.tracker]
             self.replaced = [f"{type(d).__name__}.{name}" for d in devices if d is not None
@@ -60,6 +64,7 @@ class _Stream:
 
 def test_a_simulated_run_is_the_same_recorded_or_not_and_live_and_replays_exactly(tmp_path: Path) -> None:
     loaded = load_task(REPO / "tasks/can_850g.yaml", overrides={**SHORT, "task.pre_grasp": "auto"})
+    handlers = [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)]
     plain_stream, recorded_stream, live_stream = _Stream(), _Stream(), _Stream()
     plain = run_task(loaded, observers=[plain_stream])
     recorder = Recorder(tmp_path / "run", strict=True)
@@ -78,6 +83,7 @@ def test_a_simulated_run_is_the_same_recorded_or_not_and_live_and_replays_exactl
     assert recorded_stream.ticks == plain_stream.ticks and live_stream.ticks == plain_stream.ticks
     assert any(t[10] for t in plain_stream.ticks) and any(t[11] for t in plain_stream.ticks)  # image, truth
     assert recorded_stream.replaced == live_stream.replaced == []
+    assert recorded_stream.handlers == live_stream.handlers == handlers  # no observer installs its own
     assert recorder.slow_messages == 0
     rec = read_recording(recorder.mcap_path)
     assert rec.complete and rec.topic("/graspapp/ground_truth") and rec.topic("/imu/data")

@@ -11,12 +11,22 @@ from __future__ import annotations
 import struct
 from collections.abc import Iterable
 
+from mcap.data_stream import RecordBuilder
 from mcap.records import MessageIndex
 from mcap.writer import Writer
 
 _MESSAGE = struct.Struct("<BQHIQQ")
 """Opcode 0x05, record length, channel id, sequence (0), log time, publish time."""
-_MESSAGE_OPCODE, _FIELDS = 0x05, 2 + 4 + 8 + 8
+_MESSAGE_OPCODE, _FIELDS, _INDEX_OPCODE = 0x05, 2 + 4 + 8 + 8, 0x07
+
+
+class _PackedIndex(MessageIndex):
+    """A chunk's message index for one channel, packed in one call (mcap's writes 8 bytes a call)."""
+
+    def write(self, stream: RecordBuilder) -> None:
+        n = 16 * len(self.records)
+        stream.write(struct.pack(f"<BQHI{n // 8}Q", _INDEX_OPCODE, 6 + n, self.channel_id, n,
+                                 *[v for pair in self.records for v in pair]))
 
 
 def add_messages(writer: Writer, chunk_size: int, messages: Iterable[tuple[int, int, bytes]]) -> None:
@@ -42,7 +52,7 @@ def add_messages(writer: Writer, chunk_size: int, messages: Iterable[tuple[int, 
             builder.message_end_time = t
         index = indices.get(channel)
         if index is None:
-            index = indices[channel] = MessageIndex(channel_id=channel, records=[])
+            index = indices[channel] = _PackedIndex(channel_id=channel, records=[])
         index.records.append((t, buf.tell()))
         builder.num_messages += 1
         buf.write(pack(_MESSAGE_OPCODE, _FIELDS + len(data), channel, 0, t, t))

@@ -337,10 +337,10 @@ class Recorder:
         if state.contact is not self._last_contact:
             self._last_contact = state.contact
             # Converted now, which copies them: a detector may update its arrays in place.
-            a, zeta, f32 = state.activation, self._zeta, np.float32
+            a, zeta, f32, count = state.activation, self._zeta, np.float32, np.count_nonzero
             a0, a1, a2 = a["thumb"], a["index"], a["ring"]
-            detection = (state.contact, a0.astype(f32), int((a0 >= zeta).sum()), a1.astype(f32),
-                         int((a1 >= zeta).sum()), a2.astype(f32), int((a2 >= zeta).sum()))
+            detection = (state.contact, a0.astype(f32), int(count(a0 >= zeta)), a1.astype(f32),
+                         int(count(a1 >= zeta)), a2.astype(f32), int(count(a2 >= zeta)))
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
         reads = record.hand_positions or None
