@@ -71,8 +71,6 @@ class LiveView:
         if self._live is not None:
             self._now = self._clock0 + result.sim_time_s
             self._outcome = result.outcome.value
-            if result.max_slip_mm is not None:  # the runner's own maximum, sampled more often than we redraw
-                self._max_slip = result.max_slip_mm
             self._safe_draw()
         self.close()
 
