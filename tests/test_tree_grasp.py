@@ -133,3 +133,60 @@ def test_auto_without_a_camera_is_a_clear_fault() -> None:
     result = run_task(loaded, rig=open_stub_rig(StubWorld()))
     assert result.outcome is Outcome.ABORTED
     assert "no camera" in result.reason
+
+
+def test_a_pre_shape_halted_mid_move_holds_the_hand_where_it_is() -> None:
+    from py_trees.common import Status
+
+    from trees.leaves.hand import MoveHand
+    from trees.state import GraspState
+
+    world = StubWorld()
+    rig, state = open_stub_rig(world), GraspState()
+    leaf = MoveHand("pre-shape", hand=rig.hand, targets=lambda: np.full(6, 5000.0), clock=rig.clock, state=state,
+                    timeout_s=None)
+    for _ in range(5):
+        rig.advance(world.tick_s)
+        leaf.tick_once()
+    assert leaf.status is Status.RUNNING
+    where = rig.hand.positions()
+    assert np.all(where > 5000.0)  # on its way, not there yet
+    leaf.stop(Status.INVALID)  # halted (a fault elsewhere, the time limit)
+    assert np.array_equal(world.hand.commands[-1], where)
+    assert np.array_equal(state.targets, where) and np.array_equal(state.record.hand_positions[-1], where)
+    rig.advance(world.tick_s)
+    assert np.array_equal(rig.hand.positions(), where)  # it stays
+
+
+def test_a_camera_that_blocks_captures_on_a_thread_while_the_tree_ticks() -> None:
+    import threading
+    import time
+
+    from py_trees.common import Status
+
+    from drivers.stub.world import StubCamera
+    from trees.leaves.task import DetectObject
+    from trees.state import GraspState
+
+    release = threading.Event()
+
+    class SlowCamera(StubCamera):
+        capture_blocks = True
+
+        def capture(self):  # noqa: ANN202
+            release.wait(30.0)
+            return super().capture()
+
+    world = StubWorld()
+    rig, state = open_stub_rig(world), GraspState()
+    leaf = DetectObject("detect", camera=SlowCamera(top_view_of_a_box()), choose=lambda cls: f"for {cls}",
+                        clock=rig.clock, state=state)
+    for _ in range(3):  # each tick returns at once while the capture waits
+        leaf.tick_once()
+        assert leaf.status is Status.RUNNING and not state.record.images
+    release.set()
+    deadline = time.monotonic() + 30.0
+    while leaf.status is Status.RUNNING and time.monotonic() < deadline:
+        leaf.tick_once()
+    assert leaf.status is Status.SUCCESS
+    assert state.shape_class == "cuboid" and state.pre_grasp == "for cuboid" and len(state.record.images) == 1

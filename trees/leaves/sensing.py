@@ -3,9 +3,9 @@
 ``StopRequested`` fails when someone outside the tree asked for a stop (a
 signal, a failed observer); ``SenseFingertips`` polls all fingertips, runs
 contact detection and checks that each stream is fresh; ``DeviceHealth`` asks
-the hand, the arm and the IMU for faults, and samples the arm's joints and the
-IMU into the tick's record (the only place they are read during a run). Each fails the supervised task (and
-so starts the safe-stop) with a reason naming the device. One leaf talks to
+the hand, the arm and the IMU for faults and samples the arm's joints and the
+IMU into the tick's record (the one place a run reads them). Each fails the
+supervised task (and so starts the safe-stop) with a reason naming the device. One leaf talks to
 several devices here, so a device call that raises is caught per device (the
 reason names which one), not only by ``Leaf``'s net.
 """
