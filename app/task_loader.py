@@ -69,7 +69,7 @@ def load_task(path: str | Path, overrides: dict[str, Any] | None = None) -> Load
     try:
         document = Document.model_validate(merged.data)
     except pydantic.ValidationError as exc:
-        found = _pydantic_problems(exc, merged)
+        found = pydantic_problems(exc, merged)
         if include_failed:
             # A section missing because its include failed is already reported.
             found = [p for p in found if not (p.message.startswith("required") and "." not in p.key_path)]
@@ -241,7 +241,7 @@ def _drop_marks_under(marks: dict[KeyPath, Mark], roots: set[KeyPath]) -> None:
         del marks[stale]
 
 
-def _mark_for(loc: KeyPath, marked: MarkedData) -> Mark:
+def mark_for(loc: KeyPath, marked: MarkedData) -> Mark:
     for end in range(len(loc), -1, -1):
         mark = marked.marks.get(loc[:end])
         if mark is not None:
@@ -249,9 +249,9 @@ def _mark_for(loc: KeyPath, marked: MarkedData) -> Mark:
     return next(iter(marked.marks.values()))
 
 
-def _model_at(loc: KeyPath) -> type[BaseModel] | None:
+def _model_at(loc: KeyPath, root: type[BaseModel] = Document) -> type[BaseModel] | None:
     """The pydantic model whose fields the mapping at ``loc`` holds, if any."""
-    model: Any = Document
+    model: Any = root
     for part in loc:
         if not (isinstance(model, type) and issubclass(model, BaseModel)):
             return None
@@ -271,13 +271,16 @@ def _unwrap(annotation: Any) -> Any:
     return annotation
 
 
-def _pydantic_problems(exc: pydantic.ValidationError, marked: MarkedData) -> list[Problem]:
+def pydantic_problems(exc: pydantic.ValidationError, marked: MarkedData,
+                      root: type[BaseModel] = Document) -> list[Problem]:
+    """``exc``'s errors as Problems at the marks of ``marked`` (whose data ``root`` validated): one per key,
+    with the field's reason for its bounds. Other YAML files validated by a model use it too."""
     by_loc: dict[KeyPath, list[str]] = {}
     reasons: dict[KeyPath, str | None] = {}  # why a value's bounds are there, once per key
     for err in exc.errors():
         key_loc = _data_loc(tuple(err["loc"]), marked.data)
         if err["type"] == "extra_forbidden":
-            model = _model_at(key_loc[:-1])
+            model = _model_at(key_loc[:-1], root)
             allowed = f"; allowed: {', '.join(model.model_fields)}" if model else ""
             message = f"unknown key {key_loc[-1]!r}{allowed}"
         elif err["type"] == "missing":
@@ -286,13 +289,13 @@ def _pydantic_problems(exc: pydantic.ValidationError, marked: MarkedData) -> lis
             found = err.get("input")
             shown = repr(found) if not isinstance(found, dict | list) else type(found).__name__
             message = f"{err['msg']} (found {shown})"
-            reasons.setdefault(key_loc, reason_at(Document, key_loc))
+            reasons.setdefault(key_loc, reason_at(root, key_loc))
         messages = by_loc.setdefault(key_loc, [])
         if message not in messages:
             messages.append(message)
     # A value that fits no member of a union gets one line naming every option.
     return [
-        Problem(_mark_for(loc, marked), dotted(loc),
+        Problem(mark_for(loc, marked), dotted(loc),
                 "; or ".join(messages) + (f" -- {reasons[loc]}" if reasons.get(loc) else ""))
         for loc, messages in by_loc.items()
     ]
@@ -326,7 +329,7 @@ def _name_checks(marked: MarkedData) -> list[Problem]:
     data = marked.data
 
     def problem(loc: KeyPath, message: str) -> None:
-        out.append(Problem(_mark_for(loc, marked), dotted(loc), message))
+        out.append(Problem(mark_for(loc, marked), dotted(loc), message))
 
     def given(*path: str) -> bool:
         """Whether the section is in the data: a missing one is reported as missing, not as
@@ -378,7 +381,7 @@ def _value_checks(doc: Document, marked: MarkedData) -> list[Problem]:
     out: list[Problem] = []
 
     def problem(loc: KeyPath, message: str) -> None:
-        out.append(Problem(_mark_for(loc, marked), dotted(loc), message))
+        out.append(Problem(mark_for(loc, marked), dotted(loc), message))
 
     task = doc.task
     if task.mass_g < doc.object.empty_mass_g:
@@ -420,5 +423,5 @@ def _value_checks(doc: Document, marked: MarkedData) -> list[Problem]:
     shake = task.shake
     if shake.speed_peak_rad_s < shake.speed_start_rad_s:
         problem(("task", "shake", "speed_peak_rad_s"), "must be at least speed_start_rad_s")
-    bounds.document_checks(doc, problem, lambda loc: _mark_for(loc, marked))
+    bounds.document_checks(doc, problem, lambda loc: mark_for(loc, marked))
     return out
