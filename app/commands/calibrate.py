@@ -1,11 +1,16 @@
-"""``graspapp calibrate ar10``: fit the AR10's potentiometer feedback to Maestro units."""
+"""``graspapp calibrate ar10``: fit the AR10's potentiometer feedback to Maestro units;
+``graspapp calibrate sim``: fit the simulated world's physical parameters to target results
+(the study: ``app.experiments.calibration``)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
+from app.cli_io import InputError, check_output_dir
+from app.experiments.calibration import SAMPLERS
 from drivers.base import AR10_JOINT_IDS, HAND_JOINTS
 from drivers.hardware import defaults
 from drivers.hardware.ar10_calibration import (
@@ -18,17 +23,19 @@ from drivers.hardware.ar10_calibration import (
 from drivers.hardware.maestro_link import MaestroLink
 
 EXIT_FAULT = 3
+EXIT_INTERRUPTED = 130
 JOINT_NAMES = dict(zip(AR10_JOINT_IDS, HAND_JOINTS, strict=True))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="calibrate the AR10 hand's joint feedback",
-                       description="Run the published AR10 calibration: move the joints through targets "
+    p = sub.add_parser("calibrate", help="calibrate the AR10 hand's joint feedback, or the simulated world",
+                       description="ar10: run the published AR10 calibration: move the joints through targets "
                        "4500, 5000 ... 7500, read the raw feedback when they stop, fit "
                        "target = intercept + slope * raw per joint and write 'joint intercept slope' lines. "
                        "THE HAND MOVES THROUGH ITS WHOLE RANGE: remove any object first. A joint whose fit "
                        "makes no sense (dead potentiometer, reversed wiring) is reported and nothing is "
-                       "written (exit 3).")
+                       "written (exit 3). sim: fit the simulated world's declared physical parameters to a "
+                       "table of target results (Optuna).")
     which = p.add_subparsers(dest="device", metavar="DEVICE", required=True)
     ar10 = which.add_parser("ar10", help="the AR10 hand on its Maestro",
                             description="Calibrate the six used AR10 joints (or --joints; other joints already "
@@ -46,6 +53,87 @@ def register(sub: argparse._SubParsersAction) -> None:
     ar10.add_argument("--settle-s", type=float, default=0.5,
                       help="seconds to wait after the pulses stop, for the actuators to catch up")
     ar10.set_defaults(func=run)
+    _register_sim(which)
+
+
+def _register_sim(which: argparse._SubParsersAction) -> None:
+    sim = which.add_parser(
+        "sim", help="fit the simulated world's physical parameters to target results (Optuna)",
+        description="Fit the parameters declared in --params (key paths into the task document, each with its "
+        "physical range) to the target results in --targets (touch sensitivity, mass limits), with Optuna. "
+        "Each parameter set is measured on every target with the protocols' own trials and fixed seeds, "
+        "in --workers processes. The study is kept in --study-dir: --resume continues it; Ctrl-C stops "
+        "cleanly and the study can be resumed. Writes a report (fitted values, residuals, held-fraction "
+        "curves, time) to --out. Never fits per-object factors.")
+    sim.add_argument("--params", type=Path, default=Path("tasks/calibration/parameters.yaml"),
+                     help="parameters file (default tasks/calibration/parameters.yaml)")
+    sim.add_argument("--targets", type=Path, default=Path("tasks/calibration/study_targets.yaml"),
+                     help="targets file (default tasks/calibration/study_targets.yaml: the study's rows)")
+    sim.add_argument("--trials", type=int, default=20,
+                     help="parameter sets the study should hold completed at the end (default 20; "
+                          "a resumed study counts the ones it has)")
+    sim.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    sim.add_argument("--sampler", choices=SAMPLERS, default="tpe", help="Optuna sampler (default tpe)")
+    sim.add_argument("--seed", type=int, default=0,
+                     help="seed of the sampler and of every trial's fixed seed (default 0)")
+    sim.add_argument("--study-dir", type=Path,
+                     help="where the study is kept (default <out>/study); an existing study needs --resume")
+    sim.add_argument("--resume", action="store_true", help="continue the study in --study-dir")
+    sim.add_argument("--out", type=Path, help="report folder (default results/calibrate-<UTC time>/)")
+    sim.set_defaults(func=run_sim)
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    from app.experiments import report
+    from app.experiments.calibration import StudyConfig, open_study, run_study
+    from app.experiments.calibration_files import load_calibration
+    from app.experiments.calibration_report import write_report
+
+    if args.trials < 1 or args.workers < 1:
+        raise InputError("--trials and --workers must be at least 1")
+    if args.resume and args.study_dir is None:
+        raise InputError("--resume needs --study-dir (the folder of the study to continue)")
+    out = check_output_dir(args.out or report.default_out_dir("calibrate"), "--out")
+    study_dir = check_output_dir(args.study_dir or out / "study", "--study-dir")
+    spec = load_calibration(args.params, args.targets, args.seed)
+    config = StudyConfig(study_dir, args.trials, args.workers, args.sampler, args.seed, args.resume)
+    study = open_study(spec, config)
+    progress = StudyProgress(sys.stderr, args.trials)
+    print(f"calibrate sim: {len(spec.parameters)} parameters, {len(spec.targets)} targets, study {study_dir} "
+          f"({progress.first(study)} completed), up to {args.trials} on {args.workers} worker(s)", file=sys.stderr)
+    run = run_study(spec, config, study, on_done=progress.done)
+    settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+                if k not in {"func", "command", "device", "verbose"}} | {"study_dir": str(study_dir)}
+    write_report(out, spec, study, partial=run.interrupted, session_wall_s=run.wall_time_s, settings=settings)
+    if run.interrupted:
+        print(f"interrupted: {run.completed_now} parameter sets completed this run; report in {out}; continue "
+              f"with --resume --study-dir {study_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"report written to {out}", file=sys.stderr)
+    return 0
+
+
+class StudyProgress:
+    """One line per completed parameter set on stderr: i/N, its objective, the best so far, ETA."""
+
+    def __init__(self, stream: Any, total: int) -> None:
+        self.stream = stream
+        self.total = total
+        self.before = 0
+
+    def first(self, study: Any) -> int:
+        from app.experiments.calibration import completed
+
+        self.before = len(completed(study))
+        return self.before
+
+    def done(self, trial: Any, best: Any, done_now: int, to_do: int, elapsed_s: float) -> None:
+        from app.experiments.calibration_report import duration
+
+        eta = elapsed_s / done_now * (to_do - done_now)
+        print(f"  trial {self.before + done_now}/{self.total} (#{trial.number}): objective {trial.value:.3g}, "
+              f"best {best.value:.3g} (#{best.number}), {duration(elapsed_s)}, ETA {duration(eta)}",
+              file=self.stream, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:

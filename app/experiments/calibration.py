@@ -1,0 +1,198 @@
+"""``graspapp calibrate sim``: fit declared physical parameters to a table of target results (Optuna).
+
+Each Optuna trial is one parameter set; it is measured on every target by the
+protocols' own trials with fixed seeds (``calibration_measure``), so its
+objective is a deterministic function of the parameters. The simulation trials
+of several parameter sets share one pool of worker processes
+(``TrialExecutor``): a new parameter set is asked for whenever a worker would
+otherwise be idle, and told its objective when its last trial is in.
+
+The study lives in ``--study-dir`` (an Optuna journal file, ``study.journal``),
+with the parameter space and the targets it was started with. ``--resume``
+continues it (the trial numbers go on); without it an existing study is an
+error. Ctrl-C stops at once: the parameter sets being measured are marked
+failed (their trials are lost, nothing else) and the study can be resumed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from app.cli_io import InputError
+from app.experiments.calibration_files import CalibrationSpec
+from app.experiments.calibration_measure import TRIAL_FN, TargetResult, jobs_for, measure, objective
+from app.experiments.trials import TrialExecutor, TrialInterrupted, TrialRecord
+
+STUDY_FILE = "study.journal"
+STUDY_NAME = "graspapp-calibrate-sim"
+SAMPLERS = ("tpe", "cmaes")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    study_dir: Path
+    trials: int = 20
+    """Completed parameter sets the study should hold when this run ends (resumed runs count the old)."""
+    workers: int = 1
+    sampler: str = "tpe"
+    seed: int = 0
+    resume: bool = False
+
+
+@dataclass
+class StudyRun:
+    """What a run did: the study (all its sessions) and this session's part."""
+
+    study: Any
+    completed_before: int
+    completed_now: int
+    wall_time_s: float
+    interrupted: bool
+
+
+@dataclass
+class _Pending:
+    trial: Any
+    started: float
+    jobs: set[int]
+    records: dict[int, list[TrialRecord]] = field(default_factory=dict)
+
+
+def open_study(spec: CalibrationSpec, config: StudyConfig) -> Any:
+    """The study in ``config.study_dir``: a new one, or (``resume``) the one there, checked to be the
+    same calibration. InputError names the folder when that is not possible."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # progress is ours, one line per parameter set
+    journal = config.study_dir / STUDY_FILE
+    exists = journal.is_file() and journal.stat().st_size > 0
+    if exists and not config.resume:
+        raise InputError(f"--study-dir {config.study_dir}: holds a study already; give --resume to continue it, "
+                         "or another --study-dir")
+    if config.resume and not exists:
+        raise InputError(f"--study-dir {config.study_dir}: no study to resume (no {STUDY_FILE})")
+    try:
+        config.study_dir.mkdir(parents=True, exist_ok=True)
+        storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    except OSError as exc:
+        raise InputError(f"--study-dir {config.study_dir}: {exc.strerror or exc}") from None
+    if exists:
+        study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
+        previous = study.user_attrs.get("calibration")
+        if previous != spec.identity():
+            raise InputError(f"--study-dir {config.study_dir}: its study fitted other parameters or targets "
+                             f"than {spec.parameters_file} and {spec.targets_file}; resume it with the files it "
+                             "was started with, or start a new --study-dir")
+        _fail_stale(study, storage)
+    else:
+        study = optuna.create_study(study_name=STUDY_NAME, storage=storage, direction="minimize")
+        study.set_user_attr("calibration", spec.identity())
+    # The sampler is not stored: a resumed run seeds it past the trials already run, so its random
+    # start-up points are new ones, not a replay of the first session's.
+    study.sampler = make_sampler(config.sampler, config.seed + len(study.trials))
+    return study
+
+
+def make_sampler(name: str, seed: int) -> Any:
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed)
+    if name == "cmaes":
+        try:
+            import cmaes  # noqa: F401 - Optuna's CMA-ES sampler needs it, and says so only at the first trial
+        except ImportError:
+            raise InputError("--sampler cmaes needs the 'cmaes' package: pip install cmaes") from None
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    raise InputError(f"--sampler {name!r}: choose one of {', '.join(SAMPLERS)}")
+
+
+def _fail_stale(study: Any, storage: Any) -> None:
+    """A run killed outright (no Ctrl-C) leaves its parameter sets RUNNING: mark them failed."""
+    from optuna.trial import TrialState
+
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
+
+
+def completed(study: Any) -> list[Any]:
+    from optuna.trial import TrialState
+
+    return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
+              on_done: Callable[[Any, Any, int, int, float], None] | None = None) -> StudyRun:
+    """Run parameter sets until the study holds ``config.trials`` completed ones (or Ctrl-C).
+    ``on_done(frozen_trial, best_trial, done_now, to_do, elapsed_s)`` is called after each."""
+    from optuna.trial import TrialState
+
+    before = len(completed(study))
+    to_do = max(config.trials - before, 0)
+    asked = done = 0
+    next_job = 0
+    pending: dict[int, _Pending] = {}
+    owner: dict[int, tuple[int, int]] = {}  # job id → (Optuna trial number, target index)
+    t0 = time.perf_counter()
+    interrupted = False
+    with TrialExecutor(TRIAL_FN, config.workers) as pool:
+
+        def fill() -> None:
+            nonlocal asked, next_job
+            # One parameter set at a time keeps the sampler's information fresh; another starts only
+            # when the workers would otherwise wait.
+            while asked < to_do and pool.outstanding < config.workers:
+                trial = study.ask()
+                overrides = {p.key: trial.suggest_float(p.key, p.low, p.high, log=p.log) for p in spec.parameters}
+                item = _Pending(trial, time.perf_counter(), set())
+                for target in spec.targets:
+                    jobs = jobs_for(target, overrides, next_job)
+                    next_job += len(jobs)
+                    for job in jobs:
+                        owner[job.rep] = (trial.number, target.index)
+                        item.jobs.add(job.rep)
+                    pool.submit(jobs)
+                pending[trial.number] = item
+                asked += 1
+
+        try:
+            fill()
+            while pool.outstanding:
+                record = pool.next_done()
+                number, target_index = owner.pop(record.rep)
+                item = pending[number]
+                item.jobs.discard(record.rep)
+                item.records.setdefault(target_index, []).append(record)
+                if not item.jobs:
+                    del pending[number]
+                    results = [measure(t, item.records[t.index]) for t in spec.targets]
+                    item.trial.set_user_attr("targets", [r.as_dict() for r in results])
+                    item.trial.set_user_attr("wall_time_s", time.perf_counter() - item.started)
+                    frozen = study.tell(item.trial, objective(results))
+                    done += 1
+                    if on_done is not None:
+                        on_done(frozen, study.best_trial, done, to_do, time.perf_counter() - t0)
+                fill()
+        except (TrialInterrupted, KeyboardInterrupt):  # Ctrl-C in a trial, or between them (workers=1)
+            interrupted = True
+        finally:
+            for item in pending.values():  # half-measured parameter sets: failed, so a resume asks anew
+                study.tell(item.trial, state=TrialState.FAIL)
+    wall = time.perf_counter() - t0
+    study.set_user_attr("wall_time_s", float(study.user_attrs.get("wall_time_s", 0.0)) + wall)
+    logging.getLogger(__name__).debug("study: %d parameter sets in %.1f s", done, wall)
+    return StudyRun(study, before, done, wall, interrupted)
+
+
+def best_results(study: Any) -> tuple[Any, list[TargetResult]] | None:
+    """The best completed parameter set and what it measured, or None before the first one."""
+    trials = completed(study)
+    if not trials:
+        return None
+    best = min(trials, key=lambda t: (t.value, t.number))
+    return best, [TargetResult.from_dict(d) for d in best.user_attrs["targets"]]

@@ -1,0 +1,155 @@
+"""``graspapp calibrate sim``: its input files, the mass-limit estimate, a tiny real study and its resume."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from app.cli import main
+from app.cli_io import InputError
+from app.experiments.calibration import make_sampler
+from app.experiments.calibration_files import load_calibration
+from app.experiments.calibration_measure import fifty_percent_mass
+from app.yaml_marks import TaskFileError
+from tests.conftest import TASKS
+
+SHIPPED = TASKS / "calibration"
+# The cheapest real target: one push of the sponge onto the WTS-FT (≈ 1.5 s of wall time).
+ONE_PUSH = ("targets:\n"
+            f"  - {{kind: touch, fingertip: wts_ft, value: 30, tolerance: 4.5, reps: 1, task: {TASKS}/tea_cup.yaml}}\n")
+ONE_GAIN = ("parameters:\n"
+            "  sim.fingertips.wts_ft.cell_counts_per_kpa: {low: 150, high: 300, log: true, why: cell gain}\n")
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _problems(params: Path, targets: Path) -> list[str]:
+    with pytest.raises(TaskFileError) as info:
+        load_calibration(params, targets)
+    return [str(p) for p in info.value.problems]
+
+
+def test_the_shipped_files_load() -> None:
+    spec = load_calibration(SHIPPED / "parameters.yaml", SHIPPED / "study_targets.yaml")
+    assert {t.name for t in spec.targets} == {"touch_biotac_sp", "touch_wts_ft", "can_biotac_sp", "can_wts_ft",
+                                              "tea_cup_biotac_sp", "tea_cup_wts_ft"}
+    assert all(p.why for p in spec.parameters)
+    assert not [p.key for p in spec.parameters if p.key.startswith(("objects.", "task."))]
+
+
+def test_parameter_file_errors_are_at_their_line(tmp_path: Path) -> None:
+    params = _write(tmp_path, "p.yaml", "parameters:\n"
+                    "  sim.hand.servo_stiffness_nm_per_rad: {low: 250, high: 12, why: backwards}\n"
+                    "  sim.fingertips.wts_ft.cell_counts_per_kpa: {low: 100, high: 600}\n"
+                    "  sim.hand.link_mass_g: {low: 0, high: 30, log: true, why: log of zero}\n"
+                    "  sim.hand.armature_kgm2: {low: 0.001, high: 0.1, why: x, step: 2}\n")
+    problems = _problems(params, _write(tmp_path, "t.yaml", ONE_PUSH))
+    assert any(p.startswith(f"{params}:2:") and "low (250) must be below high (12)" in p for p in problems)
+    assert any(p.startswith(f"{params}:3:") and "why" in p and "required" in p for p in problems)
+    assert any(p.startswith(f"{params}:4:") and "positive low" in p for p in problems)
+    assert any(p.startswith(f"{params}:5:") and "unknown key 'step'" in p for p in problems)
+
+
+def test_a_per_object_parameter_is_refused(tmp_path: Path) -> None:
+    params = _write(tmp_path, "p.yaml", ONE_GAIN + "  objects.can.empty_mass_g: {low: 50, high: 80, why: fudge}\n")
+    problems = _problems(params, _write(tmp_path, "t.yaml", ONE_PUSH))
+    assert len(problems) == 1
+    assert problems[0].startswith(f"{params}:3:") and "never fits per-object factors" in problems[0]
+
+
+def test_a_parameter_must_name_a_number_in_the_task_and_its_range_must_load(tmp_path: Path) -> None:
+    params = _write(tmp_path, "p.yaml", "parameters:\n"
+                    "  sim.hand.no_such_thing: {low: 1, high: 2, why: typo}\n"
+                    "  sim.fingertips.wts_ft.skin: {low: 1, high: 2, why: a material name}\n")
+    problems = _problems(params, _write(tmp_path, "t.yaml", ONE_PUSH))
+    assert [p.split(" ")[0] for p in problems] == [f"{params}:2:3:", f"{params}:3:3:"]
+    assert all("not a number in the task document" in p for p in problems)
+    params = _write(tmp_path, "p2.yaml", "parameters:\n"
+                    "  materials.friction.rubber.foil_plastic.mu:\n    {low: 0.4, high: 5, why: too high}\n")
+    problems = _problems(params, _write(tmp_path, "t.yaml", ONE_PUSH))
+    assert len(problems) == 1 and problems[0].startswith(f"{params}:3:") and "high 5 is refused" in problems[0]
+
+
+def test_target_file_errors_are_at_their_line(tmp_path: Path) -> None:
+    targets = _write(tmp_path, "t.yaml", "targets:\n"
+                     "  - {kind: touch, fingertip: wts_ft, value: 30, tolerance: -1}\n"
+                     "  - {kind: grip, fingertip: wts_ft, value: 30, tolerance: 1}\n"
+                     "  - {kind: mass_limit, object: can, fingertip: gecko, value: 300, tolerance: 45}\n"
+                     "  - {kind: mass_limit, object: can, fingertip: wts_ft, value: 300, tolerance: 45,\n"
+                     "     masses: [400, 300]}\n")
+    problems = _problems(_write(tmp_path, "p.yaml", ONE_GAIN), targets)
+    assert any(p.startswith(f"{targets}:2:") and "tolerance" in p and "greater than 0" in p for p in problems)
+    assert any(p.startswith(f"{targets}:3:") and "grip" in p for p in problems)
+    assert any(p.startswith(f"{targets}:4:") and "fingertip" in p for p in problems)
+    assert any(p.startswith(f"{targets}:5:") and "ascending" in p for p in problems)
+
+
+def test_a_mass_target_below_the_empty_object_or_on_another_object_is_refused(tmp_path: Path) -> None:
+    targets = _write(tmp_path, "t.yaml", "targets:\n"
+                     f"  - {{kind: mass_limit, object: can, fingertip: wts_ft, value: 60, tolerance: 20}}\n"
+                     f"  - {{kind: mass_limit, object: can, fingertip: wts_ft, value: 300, tolerance: 45,\n"
+                     f"     task: {TASKS}/tea_cup.yaml}}\n")
+    problems = _problems(_write(tmp_path, "p.yaml", ONE_GAIN), targets)
+    assert any(p.startswith(f"{targets}:2:") and "below the empty can (45 g)" in p for p in problems)
+    assert any(p.startswith(f"{targets}:3:") and "grasps 'tea_cup'" in p for p in problems)
+    assert any(p.startswith(f"{targets}:3:") and "'can_wts_ft' is used twice" in p for p in problems)
+
+
+@pytest.mark.parametrize(("fractions", "expected"), [
+    ([1, 1, 0, 0], 300.0),      # a sharp limit between 250 and 350 g: the midpoint
+    ([1, 1, 1, 1], 500.0),      # held everywhere: beyond the heaviest mass
+    ([0, 0, 0, 0], 100.0),      # held nowhere: below the lightest
+    ([1, 0.5, 0.5, 0], 300.0),  # a spread limit centred on 300 g
+])
+def test_the_fifty_percent_mass_of_a_held_fraction_curve(fractions: list[float], expected: float) -> None:
+    assert fifty_percent_mass([150, 250, 350, 450], fractions) == pytest.approx(expected, abs=1e-9)
+
+
+def test_cmaes_missing_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "cmaes", None)  # import cmaes now raises ImportError
+    with pytest.raises(InputError, match="pip install cmaes"):
+        make_sampler("cmaes", 0)
+
+
+def _calibrate(tmp_path: Path, out: str, *extra: str) -> int:
+    return main(["calibrate", "sim", "--params", str(_write(tmp_path, "p.yaml", ONE_GAIN)),
+                 "--targets", str(_write(tmp_path, "t.yaml", ONE_PUSH)), "--out", str(tmp_path / out),
+                 "--study-dir", str(tmp_path / "study"), *extra])
+
+
+def test_a_tiny_calibration_writes_its_report_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert _calibrate(tmp_path, "first", "--trials", "2") == 0
+    err = capsys.readouterr().err
+    assert "trial 1/2" in err and "trial 2/2" in err and "ETA" in err
+    summary = json.loads((tmp_path / "first" / "summary.json").read_text())
+    best = summary["best"]
+    (fitted,) = best["parameters"]
+    assert 150 <= fitted["value"] <= 300 and fitted["current"] == 215
+    (target,) = best["targets"]
+    assert target["name"] == "touch_wts_ft"
+    assert target["residual"] == pytest.approx((target["measured"] - 30) / 4.5, rel=1e-9)
+    assert 10 < target["measured"] < 60  # a push's deformation at detection, mm
+    assert "## Fitted parameters" in (tmp_path / "first" / "summary.md").read_text()
+
+    assert _calibrate(tmp_path, "again", "--trials", "3") == 2  # the study exists: --resume, or another folder
+    assert f"--study-dir {tmp_path / 'study'}: holds a study already" in capsys.readouterr().err
+
+    assert _calibrate(tmp_path, "resumed", "--trials", "3", "--resume") == 0
+    assert "trial 3/3" in capsys.readouterr().err
+    with (tmp_path / "resumed" / "trials.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["trial"], r["state"]) for r in rows] == [("0", "COMPLETE"), ("1", "COMPLETE"), ("2", "COMPLETE")]
+    assert json.loads((tmp_path / "resumed" / "summary.json").read_text())["completed_trials"] == 3
+
+
+def test_resume_needs_a_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert _calibrate(tmp_path, "out", "--resume") == 2
+    assert "no study to resume" in capsys.readouterr().err
