@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -15,7 +18,8 @@ from app.experiments.calibration import make_sampler
 from app.experiments.calibration_files import load_calibration
 from app.experiments.calibration_measure import fifty_percent_mass
 from app.yaml_marks import TaskFileError
-from tests.conftest import TASKS
+from tests.conftest import REPO, TASKS
+from tests.waiting import wait_for
 
 SHIPPED = TASKS / "calibration"
 # The cheapest real target: one push of the sponge onto the WTS-FT (≈ 1.5 s of wall time).
@@ -153,3 +157,33 @@ def test_a_tiny_calibration_writes_its_report_and_resumes(tmp_path: Path, capsys
 def test_resume_needs_a_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _calibrate(tmp_path, "out", "--resume") == 2
     assert "no study to resume" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_cleanly_and_the_study_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    params, targets = _write(tmp_path, "p.yaml", ONE_GAIN), _write(tmp_path, "t.yaml", ONE_PUSH)
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as err:
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())", "calibrate", "sim",
+             "--params", str(params), "--targets", str(targets), "--trials", "50", "--out", str(tmp_path / "out"),
+             "--study-dir", str(tmp_path / "study")],
+            stdout=subprocess.DEVNULL, stderr=err, env={**os.environ, "PYTHONPATH": str(REPO)})
+        try:
+            wait_for(lambda: "trial 1/50" in log.read_text(), 120, "the first parameter set")
+            child.send_signal(signal.SIGINT)
+            assert child.wait(timeout=60) == 130
+        finally:
+            child.kill()
+            child.wait()
+    text = log.read_text()
+    assert "Traceback" not in text and f"--resume --study-dir {tmp_path / 'study'}" in text
+    assert "PARTIAL" in (tmp_path / "out" / "summary.md").read_text()
+    done = json.loads((tmp_path / "out" / "summary.json").read_text())["completed_trials"]
+    assert 1 <= done < 50
+
+    assert main(["calibrate", "sim", "--params", str(params), "--targets", str(targets), "--trials", str(done + 1),
+                 "--out", str(tmp_path / "resumed"), "--study-dir", str(tmp_path / "study"), "--resume"]) == 0
+    assert f"trial {done + 1}/{done + 1}" in capsys.readouterr().err
+    with (tmp_path / "resumed" / "trials.csv").open() as fh:
+        states = [r["state"] for r in csv.DictReader(fh)]
+    assert states.count("COMPLETE") == done + 1  # the set cut short is kept as FAIL, and a new one asked

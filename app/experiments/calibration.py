@@ -17,6 +17,7 @@ failed (their trials are lost, nothing else) and the study can be resumed.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from typing import Any
 from app.cli_io import InputError
 from app.experiments.calibration_files import CalibrationSpec
 from app.experiments.calibration_measure import TRIAL_FN, TargetResult, jobs_for, measure, objective
-from app.experiments.trials import TrialExecutor, TrialInterrupted, TrialRecord
+from app.experiments.trials import TrialExecutor, TrialInterrupted, TrialRecord, _sigint_sets
 
 STUDY_FILE = "study.journal"
 STUDY_NAME = "graspapp-calibrate-sim"
@@ -140,7 +141,10 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
     owner: dict[int, tuple[int, int]] = {}  # job id → (Optuna trial number, target index)
     t0 = time.perf_counter()
     interrupted = False
-    with TrialExecutor(TRIAL_FN, config.workers) as pool:
+    # Ctrl-C between trials (asking, telling: writing the journal) only sets a flag, looked at below, so the
+    # study file is never cut mid-record; inside a trial the executor's own handling applies.
+    stop = threading.Event()
+    with _sigint_sets(stop), TrialExecutor(TRIAL_FN, config.workers) as pool:
 
         def fill() -> None:
             nonlocal asked, next_job
@@ -163,6 +167,8 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
         try:
             fill()
             while pool.outstanding:
+                if stop.is_set():
+                    raise TrialInterrupted()
                 record = pool.next_done()
                 number, target_index = owner.pop(record.rep)
                 item = pending[number]
@@ -177,14 +183,17 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
                     done += 1
                     if on_done is not None:
                         on_done(frozen, study.best_trial, done, to_do, time.perf_counter() - t0)
+                if stop.is_set():
+                    raise TrialInterrupted()
                 fill()
-        except (TrialInterrupted, KeyboardInterrupt):  # Ctrl-C in a trial, or between them (workers=1)
+            interrupted = stop.is_set() and done < to_do  # Ctrl-C as the last parameter set was told
+        except TrialInterrupted:
             interrupted = True
         finally:
             for item in pending.values():  # half-measured parameter sets: failed, so a resume asks anew
                 study.tell(item.trial, state=TrialState.FAIL)
-    wall = time.perf_counter() - t0
-    study.set_user_attr("wall_time_s", float(study.user_attrs.get("wall_time_s", 0.0)) + wall)
+            wall = time.perf_counter() - t0
+            study.set_user_attr("wall_time_s", float(study.user_attrs.get("wall_time_s", 0.0)) + wall)
     logging.getLogger(__name__).debug("study: %d parameter sets in %.1f s", done, wall)
     return StudyRun(study, before, done, wall, interrupted)
 

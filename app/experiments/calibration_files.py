@@ -146,9 +146,11 @@ class CalibrationSpec:
     targets: tuple[TargetSpec, ...]
 
     def identity(self) -> dict[str, Any]:
-        """What makes two runs the same study (stored with it; ``--resume`` checks it)."""
+        """What makes two runs the same study (stored with it; ``--resume`` checks it): the space, the
+        targets and their trial seeds (``--seed``), so every parameter set of a study is measured alike."""
         return {"parameters": {p.key: [p.low, p.high, p.log] for p in self.parameters},
-                "targets": [t.spec.model_dump(mode="json") | {"task": str(t.task_path)} for t in self.targets]}
+                "targets": [t.spec.model_dump(mode="json") | {"task": str(t.task_path), "seeds": list(t.seeds)}
+                            for t in self.targets]}
 
 
 def load_calibration(parameters_file: Path, targets_file: Path, base_seed: int = 0) -> CalibrationSpec:
