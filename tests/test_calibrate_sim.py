@@ -187,3 +187,18 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(tmp_path: Path, capsys: pyte
     with (tmp_path / "resumed" / "trials.csv").open() as fh:
         states = [r["state"] for r in csv.DictReader(fh)]
     assert states.count("COMPLETE") == done + 1  # the set cut short is kept as FAIL, and a new one asked
+
+
+def test_a_parameter_set_that_makes_a_scene_unstable_counts_as_failed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A WTS-FT cover this stiff makes the sponge scene blow up at the 2 ms step (docs/calibration.md).
+    params = _write(tmp_path, "p.yaml", "parameters:\n"
+                    "  sim.fingertips.wts_ft.skin_stiffness_n_per_mm: {low: 50, high: 60, why: too stiff}\n")
+    assert main(["calibrate", "sim", "--params", str(params), "--targets", str(_write(tmp_path, "t.yaml", ONE_PUSH)),
+                 "--trials", "1", "--out", str(tmp_path / "out")]) == 0
+    assert "failed (MuJoCo went unstable: touch sponge wts_ft" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["completed_trials"] == 0 and summary["unstable_trials"] == 1 and summary["best"] is None
+    with (tmp_path / "out" / "trials.csv").open() as fh:
+        (row,) = csv.DictReader(fh)
+    assert row["state"] == "FAIL" and "QACC" in row["failed"]

@@ -100,7 +100,8 @@ def run_sim(args: argparse.Namespace) -> int:
     study = open_study(spec, config)
     progress = StudyProgress(sys.stderr, args.trials)
     print(f"calibrate sim: {len(spec.parameters)} parameters, {len(spec.targets)} targets, study {study_dir} "
-          f"({progress.first(study)} completed), up to {args.trials} on {args.workers} worker(s)", file=sys.stderr)
+          f"({progress.first(study)} parameter sets done), up to {args.trials} on {args.workers} worker(s)",
+          file=sys.stderr)
     run = run_study(spec, config, study, on_done=progress.done)
     settings = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
                 if k not in {"func", "command", "device", "verbose"}} | {"study_dir": str(study_dir)}
@@ -122,18 +123,20 @@ class StudyProgress:
         self.before = 0
 
     def first(self, study: Any) -> int:
-        from app.experiments.calibration import completed
+        from app.experiments.calibration import counted
 
-        self.before = len(completed(study))
+        self.before = len(counted(study))
         return self.before
 
     def done(self, trial: Any, best: Any, done_now: int, to_do: int, elapsed_s: float) -> None:
         from app.experiments.calibration_report import duration
 
         eta = elapsed_s / done_now * (to_do - done_now)
-        print(f"  trial {self.before + done_now}/{self.total} (#{trial.number}): objective {trial.value:.3g}, "
-              f"best {best.value:.3g} (#{best.number}), {duration(elapsed_s)}, ETA {duration(eta)}",
-              file=self.stream, flush=True)
+        result = (f"objective {trial.value:.3g}" if trial.value is not None
+                  else f"failed ({trial.user_attrs.get('failed', 'no result')})")
+        best_text = f"best {best.value:.3g} (#{best.number})" if best is not None else "no result yet"
+        print(f"  trial {self.before + done_now}/{self.total} (#{trial.number}): {result}, {best_text}, "
+              f"{duration(elapsed_s)}, ETA {duration(eta)}", file=self.stream, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:

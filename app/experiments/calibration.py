@@ -26,7 +26,7 @@ from typing import Any
 
 from app.cli_io import InputError
 from app.experiments.calibration_files import CalibrationSpec
-from app.experiments.calibration_measure import TRIAL_FN, TargetResult, jobs_for, measure, objective
+from app.experiments.calibration_measure import TRIAL_FN, TargetResult, jobs_for, measure, objective, unstable
 from app.experiments.trials import TrialExecutor, TrialInterrupted, TrialRecord, _sigint_sets
 
 STUDY_FILE = "study.journal"
@@ -38,7 +38,8 @@ SAMPLERS = ("tpe", "cmaes")
 class StudyConfig:
     study_dir: Path
     trials: int = 20
-    """Completed parameter sets the study should hold when this run ends (resumed runs count the old)."""
+    """Parameter sets the study should hold when this run ends, completed or failed as unstable
+    (``counted``; a resumed run counts the earlier runs' sets)."""
     workers: int = 1
     sampler: str = "tpe"
     seed: int = 0
@@ -133,7 +134,7 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
     ``on_done(frozen_trial, best_trial, done_now, to_do, elapsed_s)`` is called after each."""
     from optuna.trial import TrialState
 
-    before = len(completed(study))
+    before = len(counted(study))
     to_do = max(config.trials - before, 0)
     asked = done = 0
     next_job = 0
@@ -176,13 +177,11 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
                 item.records.setdefault(target_index, []).append(record)
                 if not item.jobs:
                     del pending[number]
-                    results = [measure(t, item.records[t.index]) for t in spec.targets]
-                    item.trial.set_user_attr("targets", [r.as_dict() for r in results])
-                    item.trial.set_user_attr("wall_time_s", time.perf_counter() - item.started)
-                    frozen = study.tell(item.trial, objective(results))
+                    frozen = _tell(study, spec, item)
                     done += 1
                     if on_done is not None:
-                        on_done(frozen, study.best_trial, done, to_do, time.perf_counter() - t0)
+                        best = min(completed(study), key=lambda t: (t.value, t.number), default=None)
+                        on_done(frozen, best, done, to_do, time.perf_counter() - t0)
                 if stop.is_set():
                     raise TrialInterrupted()
                 fill()
@@ -196,6 +195,30 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
             study.set_user_attr("wall_time_s", float(study.user_attrs.get("wall_time_s", 0.0)) + wall)
     logging.getLogger(__name__).debug("study: %d parameter sets in %.1f s", done, wall)
     return StudyRun(study, before, done, wall, interrupted)
+
+
+def _tell(study: Any, spec: CalibrationSpec, item: _Pending) -> Any:
+    """Tell the study what ``item``'s parameter set measured: its objective, or FAIL (kept, with the
+    reason in ``failed``) when a scene went unstable under it and so measured nothing."""
+    from optuna.trial import TrialState
+
+    item.trial.set_user_attr("wall_time_s", time.perf_counter() - item.started)
+    reason = unstable([r for records in item.records.values() for r in records])
+    if reason is not None:
+        item.trial.set_user_attr("failed", f"MuJoCo went unstable: {reason}")
+        return study.tell(item.trial, state=TrialState.FAIL)
+    results = [measure(t, item.records[t.index]) for t in spec.targets]
+    item.trial.set_user_attr("targets", [r.as_dict() for r in results])
+    return study.tell(item.trial, objective(results))
+
+
+def counted(study: Any) -> list[Any]:
+    """The parameter sets ``--trials`` counts: completed, or failed because a scene went unstable
+    (a set cut short by Ctrl-C is not counted: a resume asks for another)."""
+    from optuna.trial import TrialState
+
+    return [t for t in study.get_trials(deepcopy=False)
+            if t.state == TrialState.COMPLETE or (t.state == TrialState.FAIL and "failed" in t.user_attrs)]
 
 
 def best_results(study: Any) -> tuple[Any, list[TargetResult]] | None:

@@ -38,8 +38,30 @@ _RUNNERS = {"touch": "app.experiments.sponge:run_trial", "perturbation": "app.ex
 
 
 def run_job(trial: Trial) -> TrialRecord:
-    """A worker's job: the protocol's own trial function for ``trial.experiment``."""
-    return resolve(_RUNNERS[trial.experiment])(trial)
+    """A worker's job: the protocol's own trial function for ``trial.experiment``. MuJoCo's warnings
+    (an integration gone unstable: NaN in QACC) are collected into ``extra["mujoco_warnings"]``: a
+    parameter set that makes a scene blow up has measured nothing, and must not count as a result."""
+    import mujoco
+
+    warnings: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: warnings.append(str(text).strip()))
+    try:
+        record = resolve(_RUNNERS[trial.experiment])(trial)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    if warnings:
+        record.extra["mujoco_warnings"] = f"{len(warnings)}: {warnings[0]}"
+    return record
+
+
+def unstable(records: Sequence[TrialRecord]) -> str | None:
+    """The first MuJoCo warning among ``records`` (with the trial it came from), or None."""
+    for r in records:
+        if r.extra.get("mujoco_warnings"):
+            where = f"{r.experiment} {r.object} {r.fingertip} at {r.level:g} (seed {r.seed})"
+            return f"{where}: {r.extra['mujoco_warnings']}"
+    return None
 
 
 def jobs_for(target: TargetSpec, overrides: dict[str, Any], first_id: int) -> list[Trial]:

@@ -23,13 +23,16 @@ def write_report(out_dir: Path, spec: CalibrationSpec, study: Any, *, partial: b
                  settings: dict[str, Any]) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     done = completed(study)
+    unstable = [t for t in study.get_trials(deepcopy=False) if "failed" in t.user_attrs]
     _write_trials_csv(out_dir / "trials.csv", spec, study)
     total_wall = float(study.user_attrs.get("wall_time_s", session_wall_s))
-    timing = (f"{len(done)} parameter sets completed in the study; this run took {duration(session_wall_s)}, "
-              f"all runs of the study {duration(total_wall)}.")
+    timing = (f"{len(done)} parameter sets completed in the study"
+              + (f", {len(unstable)} failed because a scene went unstable (trials.csv says where)" if unstable
+                 else "")
+              + f"; this run took {duration(session_wall_s)}, all runs of the study {duration(total_wall)}.")
     best = best_results(study)
-    data: dict[str, Any] = {"completed_trials": len(done), "session_wall_time_s": session_wall_s,
-                            "study_wall_time_s": total_wall, "best": None}
+    data: dict[str, Any] = {"completed_trials": len(done), "unstable_trials": len(unstable),
+                            "session_wall_time_s": session_wall_s, "study_wall_time_s": total_wall, "best": None}
     if best is None:
         body = f"No parameter set was completed yet. {timing}\n"
         report.write_summary(out_dir, experiment="calibrate sim", partial=partial, markdown_body=body,
@@ -88,13 +91,14 @@ def _where(position: float) -> str:
 def _write_trials_csv(path: Path, spec: CalibrationSpec, study: Any) -> None:
     names = [t.name for t in spec.targets]
     fields = ["trial", "state", "objective", "wall_time_s", *[p.key for p in spec.parameters],
-              *[f"{n}_measured" for n in names], *[f"{n}_residual" for n in names]]
+              *[f"{n}_measured" for n in names], *[f"{n}_residual" for n in names], "failed"]
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()
         for t in study.get_trials(deepcopy=False):
             row: dict[str, Any] = {"trial": t.number, "state": t.state.name, "objective": t.value,
-                                   "wall_time_s": t.user_attrs.get("wall_time_s"), **t.params}
+                                   "wall_time_s": t.user_attrs.get("wall_time_s"), **t.params,
+                                   "failed": t.user_attrs.get("failed")}
             for r in t.user_attrs.get("targets", []):
                 row[f"{r['name']}_measured"] = r["measured"]
                 row[f"{r['name']}_residual"] = r["residual"]

@@ -8,8 +8,10 @@ parameters:
     {low: 12, high: 250, log: true,
      why: "the finger's structural stiffness behind the lead screw: a fingertip 70 mm out gives 2-0.1 mm under 5 N"}
   sim.fingertips.wts_ft.skin_stiffness_n_per_mm:
-    {low: 5, high: 130, log: true,
-     why: "a ~1.5 mm elastomer cover (E ~ 2 MPa) on the rigid board: E*A/t over a 0.1-1 cm2 contact"}
+    {low: 5, high: 40, log: true,
+     why: "a ~1.5 mm elastomer cover (E ~ 2 MPa) on the rigid board: E*A/t is 50-130 N/mm over a 0.4-1 cm2
+       contact, but the touch test's sponge scene goes unstable (MuJoCo: NaN in QACC) from ~45 N/mm at
+       the 2 ms step, so the range stops at 40 until it is fixed"}
   sim.fingertips.wts_ft.cell_counts_per_kpa:
     {low: 100, high: 600, log: true,
      why: "WTS-FT cell gain: 12-bit cells reaching full scale between ~7 and ~40 kPa (WTS data sheet range)"}
