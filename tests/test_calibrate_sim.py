@@ -157,6 +157,10 @@ def test_a_tiny_calibration_writes_its_report_and_resumes(tmp_path: Path, capsys
 def test_resume_needs_a_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _calibrate(tmp_path, "out", "--resume") == 2
     assert "no study to resume" in capsys.readouterr().err
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "study.journal").write_text("not a journal\n")
+    assert _calibrate(tmp_path, "out", "--resume") == 2
+    assert "study.journal holds no graspapp calibration study" in capsys.readouterr().err
 
 
 def test_ctrl_c_stops_cleanly_and_the_study_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -84,7 +84,11 @@ def open_study(spec: CalibrationSpec, config: StudyConfig) -> Any:
     except OSError as exc:
         raise InputError(f"--study-dir {config.study_dir}: {exc.strerror or exc}") from None
     if exists:
-        study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
+        try:
+            study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
+        except (KeyError, ValueError) as exc:  # another program's journal, or not a journal at all
+            raise InputError(f"--study-dir {config.study_dir}: {STUDY_FILE} holds no graspapp calibration study "
+                             f"({exc}); give another --study-dir") from None
         previous = study.user_attrs.get("calibration")
         if previous != spec.identity():
             raise InputError(f"--study-dir {config.study_dir}: its study fitted other parameters or targets "
