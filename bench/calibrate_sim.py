@@ -13,7 +13,9 @@
   per mass how many seeds held and each run's max slip (study: heaviest
   held — can 850 g BioTac / 300 g WTS, tea cup 500 g / 400 g).
 
-Nothing here changes a parameter file: it measures. ``--set`` tries a value
+Nothing here changes a parameter file: it measures. To fit parameters to the
+table instead of trying values by hand, use ``graspapp calibrate sim``
+(docs/calibration.md, "graspapp calibrate sim"). ``--set`` tries a value
 for one run (a task override such as ``sim.hand.servo_stiffness_nm_per_rad=65``
 or ``materials.friction.rubber.foil_plastic.mu=0.45``); the physical
 parameters live in tasks/library/sim.yaml and materials.yaml.

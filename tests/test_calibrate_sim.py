@@ -206,3 +206,17 @@ def test_a_parameter_set_that_makes_a_scene_unstable_counts_as_failed(
     with (tmp_path / "out" / "trials.csv").open() as fh:
         (row,) = csv.DictReader(fh)
     assert row["state"] == "FAIL" and "QACC" in row["failed"]
+
+
+def test_the_objective_is_the_same_on_worker_processes(tmp_path: Path) -> None:
+    """Fixed seeds: the same parameter sets measure the same on 1 worker (in process) and on 2 spawned ones."""
+    gain = "sim.fingertips.wts_ft.cell_counts_per_kpa"
+    rows = {}
+    for workers in ("1", "2"):
+        assert _calibrate(tmp_path, f"w{workers}", "--trials", "2", "--workers", workers,
+                          "--study-dir", str(tmp_path / f"study{workers}")) == 0
+        with (tmp_path / f"w{workers}" / "trials.csv").open() as fh:
+            rows[workers] = sorted(csv.DictReader(fh), key=lambda r: float(r[gain]))
+    for one, two in zip(rows["1"], rows["2"], strict=True):
+        for column in (gain, "touch_wts_ft_measured", "objective"):
+            assert float(two[column]) == pytest.approx(float(one[column]), rel=1e-9, abs=1e-12), column

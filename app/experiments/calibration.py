@@ -71,6 +71,7 @@ def open_study(spec: CalibrationSpec, config: StudyConfig) -> Any:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # progress is ours, one line per parameter set
+    make_sampler(config.sampler, config.seed)  # a sampler that cannot run fails before a study is created
     journal = config.study_dir / STUDY_FILE
     exists = journal.is_file() and journal.stat().st_size > 0
     if exists and not config.resume:
