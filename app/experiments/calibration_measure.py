@@ -25,6 +25,7 @@ the tolerance. The study's objective is the mean of r² over the targets.
 
 from __future__ import annotations
 
+import sys
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -45,7 +46,15 @@ def run_job(trial: Trial) -> TrialRecord:
 
     warnings: list[str] = []
     previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda text: warnings.append(str(text).strip()))
+
+    def on_warning(text: str) -> None:
+        text = str(text).strip()
+        if "unstable" in text.lower():  # a blown-up integration; other warnings are printed, as by MuJoCo
+            warnings.append(text)
+        else:
+            print(f"WARNING: {text}", file=sys.stderr)
+
+    mujoco.set_mju_user_warning(on_warning)
     try:
         record = resolve(_RUNNERS[trial.experiment])(trial)
     finally:
