@@ -198,7 +198,8 @@ def test_a_parameter_set_that_makes_a_scene_unstable_counts_as_failed(
     # A WTS-FT cover this stiff makes the sponge scene blow up at the 2 ms step (docs/calibration.md).
     params = _write(tmp_path, "p.yaml", "parameters:\n"
                     "  sim.fingertips.wts_ft.skin_stiffness_n_per_mm: {low: 50, high: 60, why: too stiff}\n")
-    assert main(["calibrate", "sim", "--params", str(params), "--targets", str(_write(tmp_path, "t.yaml", ONE_PUSH)),
+    three_pushes = _write(tmp_path, "t.yaml", ONE_PUSH.replace("reps: 1", "reps: 3"))
+    assert main(["calibrate", "sim", "--params", str(params), "--targets", str(three_pushes),
                  "--trials", "1", "--out", str(tmp_path / "out")]) == 0
     assert "failed (MuJoCo went unstable: touch sponge wts_ft" in capsys.readouterr().err
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -206,6 +207,7 @@ def test_a_parameter_set_that_makes_a_scene_unstable_counts_as_failed(
     with (tmp_path / "out" / "trials.csv").open() as fh:
         (row,) = csv.DictReader(fh)
     assert row["state"] == "FAIL" and "QACC" in row["failed"]
+    assert row["trials_run"] == "1"  # the set's other pushes were dropped once it had blown up
 
 
 def test_the_objective_is_the_same_on_worker_processes(tmp_path: Path) -> None:

@@ -180,6 +180,11 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
                 item = pending[number]
                 item.jobs.discard(record.rep)
                 item.records.setdefault(target_index, []).append(record)
+                if record.extra.get("mujoco_warnings"):
+                    # The set has measured nothing: its queued trials are dropped (an unstable scene
+                    # runs to its timeouts, slowly), only those already running are waited for.
+                    dropped = _drop_queued(pool, owner, number)
+                    item.jobs -= dropped
                 if not item.jobs:
                     del pending[number]
                     frozen = _tell(study, spec, item)
@@ -202,12 +207,29 @@ def run_study(spec: CalibrationSpec, config: StudyConfig, study: Any,
     return StudyRun(study, before, done, wall, interrupted)
 
 
+def _drop_queued(pool: TrialExecutor, owner: dict[int, tuple[int, int]], number: int) -> set[int]:
+    """Cancel the queued (not started) trials of parameter set ``number``; their job ids."""
+    dropped: set[int] = set()
+
+    def ours(trial: Any) -> bool:
+        if owner.get(trial.rep, (None, None))[0] == number:
+            dropped.add(trial.rep)
+            return True
+        return False
+
+    pool.cancel(ours)
+    for job in dropped:
+        del owner[job]
+    return dropped
+
+
 def _tell(study: Any, spec: CalibrationSpec, item: _Pending) -> Any:
     """Tell the study what ``item``'s parameter set measured: its objective, or FAIL (kept, with the
     reason in ``failed``) when a scene went unstable under it and so measured nothing."""
     from optuna.trial import TrialState
 
     item.trial.set_user_attr("wall_time_s", time.perf_counter() - item.started)
+    item.trial.set_user_attr("trials_run", sum(len(records) for records in item.records.values()))
     reason = unstable([r for records in item.records.values() for r in records])
     if reason is not None:
         item.trial.set_user_attr("failed", f"MuJoCo went unstable: {reason}")

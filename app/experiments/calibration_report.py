@@ -90,14 +90,15 @@ def _where(position: float) -> str:
 
 def _write_trials_csv(path: Path, spec: CalibrationSpec, study: Any) -> None:
     names = [t.name for t in spec.targets]
-    fields = ["trial", "state", "objective", "wall_time_s", *[p.key for p in spec.parameters],
+    fields = ["trial", "state", "objective", "wall_time_s", "trials_run", *[p.key for p in spec.parameters],
               *[f"{n}_measured" for n in names], *[f"{n}_residual" for n in names], "failed"]
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=fields)
         writer.writeheader()
         for t in study.get_trials(deepcopy=False):
             row: dict[str, Any] = {"trial": t.number, "state": t.state.name, "objective": t.value,
-                                   "wall_time_s": t.user_attrs.get("wall_time_s"), **t.params,
+                                   "wall_time_s": t.user_attrs.get("wall_time_s"),
+                                   "trials_run": t.user_attrs.get("trials_run"), **t.params,
                                    "failed": t.user_attrs.get("failed")}
             for r in t.user_attrs.get("targets", []):
                 row[f"{r['name']}_measured"] = r["measured"]
