@@ -107,6 +107,19 @@ def test_a_mass_target_below_the_empty_object_or_on_another_object_is_refused(tm
     assert any(p.startswith(f"{targets}:3:") and "'can_wts_ft' is used twice" in p for p in problems)
 
 
+def test_the_held_fraction_csv_has_one_column_per_outcome(tmp_path: Path) -> None:
+    from app.experiments.calibration_measure import CurvePoint, TargetResult
+    from app.experiments.calibration_report import write_curves_csv
+
+    curve = [CurvePoint(250.0, 2, 2, {"held": 2}), CurvePoint(350.0, 0, 2, {"dropped": 1, "slipped": 1})]
+    write_curves_csv(tmp_path / "c.csv", [TargetResult("can_wts_ft", "mass_limit", "wts_ft", 300, 45, 300, 0, "",
+                                                        curve)])
+    with (tmp_path / "c.csv").open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["target", "mass_g", "held", "runs", "held_fraction", "dropped", "slipped"]
+    assert rows[2] == ["can_wts_ft", "350.0", "0", "2", "0.0", "1", "1"]
+
+
 @pytest.mark.parametrize(("fractions", "expected"), [
     ([1, 1, 0, 0], 300.0),      # a sharp limit between 250 and 350 g: the midpoint
     ([1, 1, 1, 1], 500.0),      # held everywhere: beyond the heaviest mass

@@ -55,7 +55,7 @@ def write_report(out_dir: Path, spec: CalibrationSpec, study: Any, *, partial: b
     curves = [r for r in results if r.curve]
     figure = ""
     if curves:
-        _write_curves_csv(out_dir / "held_fraction.csv", curves)
+        write_curves_csv(out_dir / "held_fraction.csv", curves)
         plot_curves(out_dir / "held_fraction.png", curves)
         figure = "\n\n![held fraction against mass](held_fraction.png)\n"
     body = (f"Best parameter set: trial {trial.number}, objective {trial.value:.3g} (mean squared residual; "
@@ -106,8 +106,8 @@ def _write_trials_csv(path: Path, spec: CalibrationSpec, study: Any) -> None:
             writer.writerow({k: v for k, v in row.items() if k in fields})
 
 
-def _write_curves_csv(path: Path, curves: list[TargetResult]) -> None:
-    outcomes = sorted({o for r in curves for p in r.curve for o in p.outcomes})
+def write_curves_csv(path: Path, curves: list[TargetResult]) -> None:
+    outcomes = sorted({o for r in curves for p in r.curve for o in p.outcomes} - {"held"})  # held has its column
     with path.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["target", "mass_g", "held", "runs", "held_fraction", *outcomes])
