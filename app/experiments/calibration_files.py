@@ -25,9 +25,9 @@ from pydantic import Field, model_validator
 from app.experiments.perturbation import task_file_for
 from app.experiments.trials import trial_seed
 from app.task_loader import LoadedTask, load_task, mark_for, pydantic_problems
-from app.task_model import Strict
 from app.yaml_marks import KeyPath, MarkedData, Problem, TaskFileError, dotted, load_marked
 from drivers.base import FingertipKind
+from drivers.model import Strict
 
 REFUSED_ROOTS = {
     "objects": "never fits per-object factors: a parameter must be physics shared by every object "
