@@ -2,13 +2,12 @@
 
 Per tick it writes what changed (fingertip frames, the contact vector with
 its activations, the controller's command and the hand positions it read,
-hand targets, phases), the arm joints and the IMU every ``sample_every_ticks``
-ticks, and the tree's status at phase changes and ``tree_status_hz``, through
-the checking encoder of ``cdr.py`` (a generated fast path per topic). It is
-passive towards what the tree uses: the fingertip frames come from
-``GraspState.frames`` (what the tree polled), the hand positions and camera
-images are the very values the tree read (the recorder watches those calls
-instead of reading the devices again; see ``_wrap``).
+hand targets, phases), the arm joints and the IMU when the tree sampled them,
+camera images, the ground truth the runner read, and the tree's status at
+phase changes and ``tree_status_hz``, through the checking encoder of
+``cdr.py`` (a generated fast path per topic). It touches no device: all of it
+comes from the run's ``GraspState`` and its tick record (``trees.state``),
+the very values the tree read, so recording cannot change a run.
 The MCAP is chunked: a chunk is closed and flushed to the OS every
 ``flush_every_s`` of wall time or when it reaches ``chunk_size`` bytes, so a
 killed run leaves a file readable up to its last complete chunk
@@ -49,11 +48,13 @@ from mcap.writer import CompressionType, Writer
 
 from app import __version__
 from app.recording import messages as m
+from app.recording.batch_writer import add_messages
 from app.recording.cdr import Encoder, Template, compile_encoder
 from app.recording.filelock import hold_lock
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, CameraImage, FingertipKind
 from drivers.replay.format import fingertip_topic
+from trees.leaves.sensing import SAMPLE_EVERY_TICKS
 
 log = logging.getLogger(__name__)
 
@@ -143,7 +144,6 @@ class Recorder:
         *,
         strict: bool = False,
         tree_status_hz: float = 1.0,
-        sample_every_ticks: int = 2,
         flush_every_s: float = 1.0,
         batch_ticks: int = 16,
         chunk_size: int = 256 * 1024,
@@ -152,8 +152,6 @@ class Recorder:
         self.out_dir = Path(out_dir)
         self.strict = strict
         self.tree_status_hz = tree_status_hz
-        self.sample_every_ticks = max(1, int(sample_every_ticks))
-        """Arm joints and the IMU are sampled every this many ticks (their own rate is not the tick's)."""
         self.flush_every_s = flush_every_s
         self.batch_ticks = max(1, int(batch_ticks))
         self.chunk_size = chunk_size
@@ -164,7 +162,6 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._restores: list[Callable[[], None]] = []
         self._ticks: list[tuple] = []
 
     @property
@@ -196,7 +193,7 @@ class Recorder:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
                 self._drain()
-                self._tree_status(self._rig.clock.now(), self._state_ref, final=True)
+                self._tree_status(self._last_now, self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
                 self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
             (self.out_dir / RESULT_NAME).write_text(summary + "\n")
@@ -226,8 +223,6 @@ class Recorder:
             if self._file is not None:
                 self._file.close()
                 self._file = None
-            while self._restores:  # the watched device methods
-                self._restores.pop()()
             self.finished = True
 
     # -- setup -------------------------------------------------------------------------------
@@ -236,8 +231,8 @@ class Recorder:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: 20x faster than Python's
         (self.out_dir / TASK_NAME).write_text(yaml.dump(loaded.resolved, Dumper=dumper, sort_keys=False))
-        self._rig, self._state_ref = rig, compiled.state
-        self._clock0 = rig.clock.now()
+        self._state_ref = compiled.state
+        self._clock0 = self._last_now = rig.clock.now()
         self._origin_ns = time.time_ns()
         self._tick = 0
         tick_hz = doc.robot.control.tick_hz
@@ -251,7 +246,6 @@ class Recorder:
         self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind])
                           for topic, kind in m.TOPICS.items()}
         self._writer = writer
-        self._add = writer.add_message
         profile = doc.fingertip
         det = compiled.detector
         meta = {
@@ -268,7 +262,7 @@ class Recorder:
             "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
                                    "not rad: /hand/joint_states and /hand/targets position",
             "arm_position_units": "rad",
-            "arm_imu_every_ticks": str(self.sample_every_ticks),
+            "arm_imu_every_ticks": str(SAMPLE_EVERY_TICKS),
             "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
                                       if doc.task.fingertip is FingertipKind.BIOTAC_SP
                                       else "wts_ft: 8 rows x 4 columns, row-major",
@@ -297,49 +291,7 @@ class Recorder:
         self._cov_zero = np.zeros(9)
         self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
         self._next_flush = time.perf_counter() + self.flush_every_s
-        self._hand_reads: list[np.ndarray] = []
         self._frame_entries: list[tuple[Any, int, _Fast] | None] = [None, None, None]
-        self._wrap(rig.hand, "positions", self._hand_read)
-        self._truths: list[Any] = []
-        if rig.tracker is not None:  # reading the simulation's ground truth costs; the runner reads it anyway
-            self._wrap(rig.tracker, "read", self._truths.append)
-        if rig.camera is not None:
-            self._wrap(rig.camera, "capture", self._image)
-
-    def _wrap(self, device: Any, method: str, seen: Callable[[Any], None]) -> None:
-        """Watch what the tree gets from ``device.method()`` without calling it ourselves.
-
-        Reading a device only to record it would not be passive: the simulated
-        hand draws feedback noise from its own generator on every read (an extra
-        read would change what the controller sees next), a camera renders, real
-        devices cost a serial round trip. So the recorder wraps the method on
-        this instance for the run (``close`` restores it) and notes each result.
-        """
-        original = getattr(device, method)
-
-        def watched(*args: Any, **kwargs: Any) -> Any:
-            value = original(*args, **kwargs)
-            if self._writer is not None:
-                try:
-                    seen(value)
-                except Exception as exc:  # noqa: BLE001 - see the module docstring
-                    self._fail(exc)
-            return value
-
-        try:
-            setattr(device, method, watched)
-        except AttributeError:
-            log.warning("recording: cannot watch %s.%s; it is not recorded", type(device).__name__, method)
-            return
-
-        def restore() -> None:
-            with contextlib.suppress(AttributeError):
-                delattr(device, method)
-
-        self._restores.append(restore)
-
-    def _hand_read(self, positions: np.ndarray) -> None:
-        self._hand_reads.append(np.array(positions, dtype=np.float64))
 
     # -- per tick ----------------------------------------------------------------------------
     def _ns(self, t_s: float) -> int:
@@ -384,11 +336,14 @@ class Recorder:
         detection = None
         if state.contact is not self._last_contact:
             self._last_contact = state.contact
-            a = state.activation  # copied: a detector may update its arrays in place
-            detection = (state.contact, a["thumb"].copy(), a["index"].copy(), a["ring"].copy())
-        reads = None
-        if self._hand_reads:  # what the controller read this tick, in order (two reads when kp1 hands over to kp2)
-            reads, self._hand_reads = self._hand_reads, []
+            # Converted now, which copies them: a detector may update its arrays in place.
+            a, zeta, f32, count = state.activation, self._zeta, np.float32, np.count_nonzero
+            a0, a1, a2 = a["thumb"], a["index"], a["ring"]
+            detection = (state.contact, a0.astype(f32), int(count(a0 >= zeta)), a1.astype(f32),
+                         int(count(a1 >= zeta)), a2.astype(f32), int(count(a2 >= zeta)))
+        record = state.record
+        # What the controller read this tick, in order; the runner starts a new list each tick.
+        reads = record.hand_positions or None
         command = state.command
         # Targets the controller chose are in its command message; only other moves go here.
         targets = state.targets
@@ -402,18 +357,12 @@ class Recorder:
             self._last_command = command
         else:
             command = None
-        rig = self._rig
-        arm = imu = None
-        if tick % self.sample_every_ticks == 0:
-            arm = np.array(rig.arm.joint_positions(), dtype=np.float64)
-            if rig.imu is not None:
-                imu = rig.imu.read()
-        truths = None
-        if self._truths:  # the ground truth the runner read (it samples slip every few ticks)
-            truths = self._truths[:]
-            self._truths.clear()
-        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "", arm, imu,
-                            truths))
+        arm = record.arm_joints
+        self._ticks.append((tick, now_s, new, detection, reads, targets, command, state.phase or "",
+                            None if arm is None else np.asarray(arm, dtype=np.float64), record.imu, record.truth))
+        self._last_now = now_s
+        for image in record.images:
+            self._image(now_s, image)
         if len(state.phases) != self._n_phases:
             # Several phases can begin in one tick (idle ends at once when a grasp is requested).
             for span in state.phases[self._n_phases:]:
@@ -440,16 +389,18 @@ class Recorder:
         emit = pending.append
         for captured in ticks:
             self._expand(captured, emit)
-        add = self._add
+        messages = []
         for entry, values, ns in pending:
             data = entry.template.encode(values)
             if data is None:  # a value outside the fast path: the checking encoder decides
                 data = entry.encoder(entry.build(values))
                 self.slow_messages += 1
-            add(entry.channel, ns, data, ns)
+            messages.append((entry.channel, ns, data))
+        assert self._writer is not None
+        add_messages(self._writer, self.chunk_size, messages)
 
     def _expand(self, captured: tuple, emit: Callable[[tuple[_Fast, tuple, int]], None]) -> None:
-        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truths = captured
+        tick, now_s, new, detection, reads, targets, command, phase, arm, imu, truth = captured
         origin, clock0 = self._origin_ns, self._clock0
         ns = origin + round((now_s - clock0) * 1e9)
         sec, nsec = divmod(ns, 1_000_000_000)
@@ -477,27 +428,24 @@ class Recorder:
                         self._frame_entries[k] = (fr.kind, len(fr.values), entry)
                     emit((entry, values, t))
         if detection is not None:
-            c, a0, a1, a2 = detection
-            zeta, count = self._zeta, np.count_nonzero
+            c, a0, n0, a1, n1, a2, n2 = detection
+            c0, c1, c2 = c.tolist()
             updated = [False, False, False] if new is None else [bool(b) for b in new]
-            values = (sec, nsec, tick, bool(c[0]), bool(c[1]), bool(c[2]),
-                      updated[0], a0.astype(np.float32), int(count(a0 >= zeta)),
-                      updated[1], a1.astype(np.float32), int(count(a1 >= zeta)),
-                      updated[2], a2.astype(np.float32), int(count(a2 >= zeta)))
+            values = (sec, nsec, tick, c0, c1, c2, updated[0], a0, n0, updated[1], a1, n1, updated[2], a2, n2)
             key = ("contact", len(a0))
             entry = templates.get(key) or register(key, "/graspapp/contact", m.CONTACT, self._contact_msg,
                                                    _CONTACT_VARS, values)
             emit((entry, values, ns))
         if reads is not None:
             for positions in reads:
-                values = (sec, nsec, positions)
+                values = (sec, nsec, np.asarray(positions, dtype=np.float64))
                 entry = templates.get("hand") or register("hand", "/hand/joint_states", m.JOINT_STATE,
-                                                          self._hand_state, _JOINT_VARS, values)
+                                                          self._joint_state, _JOINT_VARS, values)
                 emit((entry, values, ns))
         if targets is not None:
             values = (sec, nsec, targets)
             entry = templates.get("targets") or register("targets", "/hand/targets", m.JOINT_STATE,
-                                                         self._hand_state, _JOINT_VARS, values)
+                                                         self._joint_state, _JOINT_VARS, values)
             emit((entry, values, ns))
         if command is not None:
             hold, min_detector = command.hold, command.min_detector
@@ -516,22 +464,21 @@ class Recorder:
             emit((entry, values, ns))
         if arm is not None:
             values = (sec, nsec, arm)
-            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE, self._arm_state,
-                                                     _JOINT_VARS, values)
+            entry = templates.get("arm") or register("arm", "/arm/joint_states", m.JOINT_STATE,
+                                                     lambda v: self._joint_state(v, "arm"), _JOINT_VARS, values)
             emit((entry, values, ns))
         if imu is not None:
             q = quaternion_from_yaw_pitch(float(imu.yaw_rad), float(imu.pitch_rad))
             values = (sec, nsec, q["x"], q["y"], q["z"], q["w"])
             entry = templates.get("imu") or register("imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, values)
             emit((entry, values, ns))
-        if truths is not None:
-            for truth in truths:
-                values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
-                entry = templates.get("truth") or register(
-                    "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
-                        "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
-                    _TRUTH_VARS, values)
-                emit((entry, values, ns))
+        if truth is not None:
+            values = (sec, nsec, tick, float(truth.slip_mm), bool(truth.dropped))
+            entry = templates.get("truth") or register(
+                "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
+                    "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
+                _TRUTH_VARS, values)
+            emit((entry, values, ns))
 
     def _contact_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "hand"), "tick": v[2], "thumb": v[3], "index": v[4], "ring": v[5],
@@ -539,13 +486,9 @@ class Recorder:
                 "fingers": [{"finger": f, "sensor_type": self._kind, "updated": v[6 + 3 * k],
                              "activation": v[7 + 3 * k], "active": v[8 + 3 * k]} for k, f in enumerate(FINGERS)]}
 
-    def _hand_state(self, v: tuple) -> dict[str, Any]:
-        return {"header": _hdr(v[0], v[1], "hand"), "name": self._hand_names, "position": v[2],
-                "velocity": self._empty, "effort": self._empty}
-
-    def _arm_state(self, v: tuple) -> dict[str, Any]:
-        return {"header": _hdr(v[0], v[1], "arm"), "name": self._arm_names, "position": v[2],
-                "velocity": self._empty, "effort": self._empty}
+    def _joint_state(self, v: tuple, frame_id: str = "hand") -> dict[str, Any]:
+        return {"header": _hdr(v[0], v[1], frame_id), "name": self._arm_names if frame_id == "arm" else
+                self._hand_names, "position": v[2], "velocity": self._empty, "effort": self._empty}
 
     def _imu_msg(self, v: tuple) -> dict[str, Any]:
         return {"header": _hdr(v[0], v[1], "imu"), "orientation": {"x": v[2], "y": v[3], "z": v[4], "w": v[5]},
@@ -562,18 +505,14 @@ class Recorder:
             "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
             "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
 
-    def _image(self, image: CameraImage) -> None:
-        ns = self._ns(self._rig.clock.now())
-        color = np.ascontiguousarray(image.color_bgr, dtype=np.uint8)
-        h, w = color.shape[:2]
-        self._write("/camera/color/image_raw", m.IMAGE, {
-            "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": "bgr8",
-            "is_bigendian": 0, "step": w * 3, "data": color.tobytes()}, ns)
-        depth = np.ascontiguousarray(image.depth_m, dtype="<f4")
-        dh, dw = depth.shape[:2]
-        self._write("/camera/depth/image_raw", m.IMAGE, {
-            "header": self._header(ns, "camera"), "height": dh, "width": dw, "encoding": "32FC1",
-            "is_bigendian": 0, "step": dw * 4, "data": depth.tobytes()}, ns)
+    def _image(self, now_s: float, image: CameraImage) -> None:
+        ns = self._ns(now_s)
+        for topic, pixels, encoding in (("color", np.ascontiguousarray(image.color_bgr, dtype=np.uint8), "bgr8"),
+                                        ("depth", np.ascontiguousarray(image.depth_m, dtype="<f4"), "32FC1")):
+            h, w = pixels.shape[:2]
+            self._write(f"/camera/{topic}/image_raw", m.IMAGE, {
+                "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": encoding,
+                "is_bigendian": 0, "step": pixels.strides[0], "data": pixels.tobytes()}, ns)
 
     def _fail(self, exc: Exception) -> None:
         if self.strict:
