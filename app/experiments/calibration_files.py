@@ -247,7 +247,7 @@ def _parameter_specs(marked: MarkedData, params: ParameterFile,
         if missing:
             problems.append(_at(marked, loc, f"not a number in the task document of {', '.join(missing)} "
                                 "(a key path such as sim.hand.servo_stiffness_nm_per_rad; a list item by "
-                                "its index, sim.hand.torque_limit_nm.0)"))
+                                "its index, sim.hand.servo_lever_mm.0)"))
             continue
         current = float(next(iter(values.values())))
         out.append(ParameterSpec(key, p.low, p.high, p.log, p.why, current))

@@ -90,8 +90,11 @@ class SimHand(Strict):
         "N·m/rad; positive (a zero or negative spring has no rest position), at most 10000"))]
     servo_damping_nms_per_rad: Annotated[float, Field(gt=0, le=1000, description=(
         "N·m·s/rad; positive (without damping the finger rings forever), at most 1000"))]
-    torque_limit_nm: Annotated[list[Annotated[float, Field(gt=0, le=10)]], Field(
-        min_length=2, max_length=2, description="[proximal, distal] stall torque (N·m), (0, 10]")]
+    servo_stall_force_n: Annotated[float, Field(gt=0, le=500, description=(
+        "the linear servo's stall force (N); positive, at most 500 (micro linear servos give 18-80 N)"))]
+    servo_lever_mm: Annotated[list[Annotated[float, Field(gt=0, le=50)]], Field(
+        min_length=2, max_length=2, description=(
+            "[proximal, distal] lever (mm) through which the servo's rod turns the joint, (0, 50]"))]
     holding_torque_nm: Annotated[list[Annotated[float, Field(gt=0, le=10)]], Field(
         min_length=2, max_length=2, description="[proximal, distal] torque the lead screws hold (N·m), (0, 10]")]
     armature_kgm2: Annotated[float, Field(gt=0, le=1, description=(
@@ -103,6 +106,11 @@ class SimHand(Strict):
         "target at raw 0; the Maestro range must read inside the 10-bit potentiometer's 0..1023"))]
     feedback_noise_raw: Annotated[float, Field(ge=0, le=50, description="potentiometer noise std, 0..50 counts")]
     link_mass_g: Grams
+
+    @property
+    def torque_limit_nm(self) -> list[float]:
+        """[proximal, distal] stall torque (N·m): the servo's stall force on each joint's lever."""
+        return [self.servo_stall_force_n * lever / 1000.0 for lever in self.servo_lever_mm]
 
 
 class SimBiotac(Strict):

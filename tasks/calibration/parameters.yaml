@@ -4,6 +4,9 @@
 # here is shared by every object. The fitted values are reported, never written back: a person
 # reviews them and edits tasks/library/sim.yaml or materials.yaml.
 parameters:
+  sim.hand.servo_stall_force_n:
+    {low: 18, high: 80,
+     why: "the AR10's micro linear servos: 18-80 N stall force across the gear ratios of the class (data sheets)"}
   sim.hand.servo_stiffness_nm_per_rad:
     {low: 12, high: 250, log: true,
      why: "the finger's structural stiffness behind the lead screw: a fingertip 70 mm out gives 2-0.1 mm under 5 N"}
