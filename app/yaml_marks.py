@@ -81,6 +81,10 @@ class TaskFileError(Exception):
         self.problems = sorted(problems, key=lambda p: (str(p.mark.file), p.mark.line, p.mark.col))
         super().__init__("\n".join(str(p) for p in self.problems))
 
+    def __reduce__(self) -> tuple[type[TaskFileError], tuple[list[Problem]]]:
+        # A worker process's error reaches the parent pickled: rebuild it from its problems, not its message.
+        return (TaskFileError, (self.problems,))
+
 
 def dotted(path: KeyPath) -> str:
     out = ""

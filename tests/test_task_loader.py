@@ -201,3 +201,15 @@ def test_a_name_given_as_a_list_is_a_type_error(tmp_path) -> None:
     path = write_task(tmp_path, VALID_TASK.replace("fingertip: biotac_sp", "fingertip: [biotac_sp]"))
     problems = problems_of(path)
     assert any("task.fingertip: Input should be 'biotac_sp' or 'wts_ft'" in p for p in problems), problems
+
+
+def test_a_task_file_error_survives_the_trip_from_a_worker_process(tmp_path) -> None:
+    """Trials run in worker processes: their TaskFileError comes back pickled, with its problems."""
+    import pickle
+
+    bad = write_task(tmp_path, VALID_TASK.replace("mass_g: 300", "mass_g: -3"))
+    with pytest.raises(TaskFileError) as exc:
+        load_task(bad)
+    back = pickle.loads(pickle.dumps(exc.value))
+    assert isinstance(back, TaskFileError)
+    assert str(back) == str(exc.value) and len(back.problems) == len(exc.value.problems)
