@@ -25,8 +25,8 @@ sim:
     distal_range_rad: 1.6
     servo_stiffness_nm_per_rad: 65      # the finger's structural stiffness behind the lead screw
     servo_damping_nms_per_rad: 9
-    servo_stall_force_n: 40             # the linear servos' stall force (micro linear servos: 18-80 N)
-    servo_lever_mm: [8.75, 5.5]         # [proximal, distal] lever of the rod on the joint: stall 0.35 / 0.22 N·m
+    servo_stall_force_n: 28             # the linear servos' stall force (micro linear servos: 18-80 N); calibrated
+    servo_lever_mm: [8.75, 5.5]         # [proximal, distal] lever of the rod on the joint: stall 0.245 / 0.154 N·m
     holding_torque_nm: [1.0, 0.66]      # what the self-locking lead screws hold before giving way
     armature_kgm2: 0.01                 # reflected lead-screw inertia
     feedback_slope: -6.3                # target = intercept + slope · raw (protocols.md)
