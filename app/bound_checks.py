@@ -18,20 +18,15 @@ from typing import Any
 from app.yaml_marks import KeyPath, Mark
 from drivers.base import (
     ARM_JOINTS,
-    BIOTAC_FRAME_RATE_HZ,
     MAESTRO_MAX,
     MAESTRO_MIN,
     SAWYER_REACH_M,
-    WTS_CELLS,
-    WTS_COLS,
-    WTS_ROWS,
-    FingertipKind,
 )
+from drivers.fingertips import fingertip_type
 from drivers.sim.config import SimSpec
 from drivers.sim.shape_math import shape_volume_m3
 from drivers.sim.surfaces import FIXED_SURFACES
-from trees.numerics.filters import biotac_slots
-from trees.task_model import MAX_SHAKE_S, Document, FingertipChannel, FingertipProfile
+from trees.task_model import MAX_SHAKE_S, Document, FingertipProfile
 
 Report = Callable[[KeyPath, str], None]
 
@@ -102,18 +97,16 @@ def _fillings(doc: Document, report: Report) -> None:
                    f"({outer_ml:.0f} ml)")
 
 
-def _fingertip(kind: FingertipKind, profile: FingertipProfile, report: Report) -> None:
-    if kind is FingertipKind.WTS_FT:
-        sensors = WTS_CELLS
-    else:
-        sensors = len(biotac_slots([c.value for c in profile.channels if c is not FingertipChannel.CELLS]))
+def _fingertip(kind: str, profile: FingertipProfile, report: Report) -> None:
+    tip = fingertip_type(kind)
+    sensors = len(tip.slots([c for c in profile.channels if c in tip.channels]))
     if profile.psi > sensors:
-        report(("fingertips", kind.value, "psi"),
+        report(("fingertips", kind, "psi"),
                f"{profile.psi} activated sensors can never be reached: the channels count {sensors}")
-    if kind is FingertipKind.BIOTAC_SP and profile.stale_after_s <= 1.0 / BIOTAC_FRAME_RATE_HZ:
-        report(("fingertips", kind.value, "stale_after_s"),
-               f"{profile.stale_after_s} s is not longer than one BioTac frame "
-               f"({1000.0 / BIOTAC_FRAME_RATE_HZ:.1f} ms): every stream would be stale")
+    if profile.stale_after_s <= 1.0 / tip.frame_rate_hz:
+        report(("fingertips", kind, "stale_after_s"),
+               f"{profile.stale_after_s} s is not longer than one {tip.label} frame "
+               f"({1000.0 / tip.frame_rate_hz:.1f} ms): every stream would be stale")
 
 
 def _release(doc: Document, usable: list[str], report: Report, where: Callable[[KeyPath], Mark]) -> None:
@@ -212,18 +205,6 @@ def _sim(sim: SimSpec, report: Report) -> None:
         report(("sim", "hand", "feedback_intercept"),
                f"with slope {hand.feedback_slope} the Maestro range {MAESTRO_MIN}..{MAESTRO_MAX} reads "
                f"raw {min(raw):.0f}..{max(raw):.0f}, outside the potentiometer's 0..{RAW_MAX}")
-    biotac = sim.fingertips.biotac_sp
-    low, high = biotac.electrode_rest_counts
-    if low > high:
-        report(("sim", "fingertips", "biotac_sp", "electrode_rest_counts"), f"low {low} is above high {high}")
-    if biotac.electrode_floor_counts >= low:
-        report(("sim", "fingertips", "biotac_sp", "electrode_floor_counts"),
-               f"{biotac.electrode_floor_counts} is not below the rest reading {low}: "
-               "pressing would not lower the electrodes")
-    wts = sim.fingertips.wts_ft
-    length, width, _ = wts.size_mm
-    if WTS_ROWS * wts.cell_pitch_mm > length or WTS_COLS * wts.cell_pitch_mm > width:
-        report(("sim", "fingertips", "wts_ft", "cell_pitch_mm"),
-               f"{WTS_ROWS} x {WTS_COLS} cells at {wts.cell_pitch_mm} mm need "
-               f"{WTS_ROWS * wts.cell_pitch_mm:g} x {WTS_COLS * wts.cell_pitch_mm:g} mm, more than the "
-               f"{length:g} x {width:g} mm pad")
+    for name, tip in sim.fingertips:
+        for field, message in tip.range_problems():
+            report(("sim", "fingertips", name, field), message)

@@ -24,7 +24,7 @@ class PhaseProgress:
 
     def on_start(self, loaded, rig, compiled) -> None:  # noqa: ANN001 - RunObserver protocol
         t = loaded.document.task
-        print(f"running {t.name} on {rig.backend}: {t.object} {t.mass_g:g} g, {t.fingertip.value}",
+        print(f"running {t.name} on {rig.backend}: {t.object} {t.mass_g:g} g, {t.fingertip}",
               file=self.stream, flush=True)
 
     def on_tick(self, now_s: float, state: GraspState) -> None:

@@ -283,7 +283,7 @@ def _run(
     result = RunResult(
         task=doc.task.name,
         backend=rig.backend,
-        fingertip=doc.task.fingertip.value,
+        fingertip=doc.task.fingertip,
         object=doc.task.object,
         mass_g=doc.task.mass_g,
         seed=doc.task.seed,

@@ -20,15 +20,10 @@ from app.bound_checks import section
 from app.field_reasons import reason_at
 from app.yaml_marks import Budget, KeyPath, Mark, MarkedData, Problem, TaskFileError, dotted, parse_marked
 from app.yaml_source import SourceError, read_source
-from drivers.base import ARM_JOINTS, FingertipKind
+from drivers.base import ARM_JOINTS
+from drivers.fingertips import find_fingertip, fingertip_type
 from drivers.model import ShapeClass
-from trees.task_model import Document, FingertipChannel
-
-_CHANNELS_OF_KIND = {
-    FingertipKind.BIOTAC_SP: {FingertipChannel.ELECTRODES, FingertipChannel.PDC,
-                              FingertipChannel.PAC, FingertipChannel.TAC, FingertipChannel.TDC},
-    FingertipKind.WTS_FT: {FingertipChannel.CELLS},
-}
+from trees.task_model import Document
 
 
 @dataclass(frozen=True)
@@ -352,7 +347,7 @@ def _name_checks(marked: MarkedData) -> list[Problem]:
         problem(("task", "pre_grasp"), f"unknown pre-grasp {name!r}; known: {', '.join(['auto', *grasps])}")
     name = task.get("fingertip")
     tips = section(data, "fingertips")
-    if isinstance(name, str) and name in {k.value for k in FingertipKind} and given("fingertips") \
+    if isinstance(name, str) and find_fingertip(name) is not None and given("fingertips") \
             and name not in tips:
         problem(("task", "fingertip"), f"no profile for fingertip {name!r} under fingertips")
     for grasp_name, grasp in grasps.items():
@@ -393,14 +388,13 @@ def _value_checks(doc: Document, marked: MarkedData) -> list[Problem]:
                     f"'auto' needs a pre-grasp for every shape class; none serves {missing}")
 
     for kind, profile in doc.fingertips.items():
-        allowed = _CHANNELS_OF_KIND[kind]
+        tip = fingertip_type(kind)
         for i, channel in enumerate(profile.channels):
-            if channel not in allowed:
-                problem(("fingertips", kind.value, "channels", i),
-                        f"{channel.value!r} is not a {kind.value} channel; allowed: "
-                        f"{', '.join(sorted(c.value for c in allowed))}")
-        if kind is FingertipKind.BIOTAC_SP and profile.filter is None:
-            problem(("fingertips", kind.value, "filter"), "the BioTac SP needs its low-pass filter (p)")
+            if channel not in tip.channels:
+                problem(("fingertips", kind, "channels", i),
+                        f"{channel!r} is not a {kind} channel; allowed: {', '.join(sorted(tip.channels))}")
+        if tip.filtered and profile.filter is None:
+            problem(("fingertips", kind, "filter"), f"the {tip.label} needs its low-pass filter (p)")
 
     for name, grasp in doc.pre_grasps.items():
         for j, (lo, hi, pre) in enumerate(zip(grasp.s_min, grasp.s_max, grasp.pre_shape, strict=True)):

@@ -87,11 +87,6 @@ WTS_ROWS, WTS_COLS = 8, 4
 WTS_CELLS = WTS_ROWS * WTS_COLS
 
 
-class FingertipKind(enum.StrEnum):
-    BIOTAC_SP = "biotac_sp"
-    WTS_FT = "wts_ft"
-
-
 @dataclass(frozen=True, slots=True)
 class FingertipFrame:
     """One complete frame from one fingertip, exactly as the device sent it.
@@ -104,7 +99,8 @@ class FingertipFrame:
     """
 
     finger: str
-    kind: FingertipKind
+    kind: str
+    """The fingertip type's registered name (``drivers.fingertips``)."""
     values: np.ndarray
     device_time_s: float
     receive_time_s: float
@@ -114,7 +110,7 @@ class Fingertip(ABC):
     """One tactile fingertip on one finger."""
 
     finger: str
-    kind: FingertipKind
+    kind: str
 
     @abstractmethod
     def poll(self) -> list[FingertipFrame]:

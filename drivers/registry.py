@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from drivers.base import FingertipKind, Rig
+from drivers.base import Rig
 from drivers.errors import DriverError
 from drivers.model import MaterialsSpec, ObjectSpec, RobotSpec
 
@@ -30,7 +30,8 @@ class RigSpec:
     """
 
     backend: str
-    fingertip: FingertipKind
+    fingertip: str
+    """A registered fingertip type (``drivers.fingertips``)."""
     seed: int
     tick_s: float
     robot: RobotSpec

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.base import BIOTAC_FRAME_CHANNELS, FingertipKind
+from drivers.base import BIOTAC_FRAME_CHANNELS
 from drivers.clock import ManualClock, WallClock
 from drivers.errors import DeviceNotFound, DriverError
 from drivers.hardware import biotac_protocol as bp
@@ -49,7 +49,7 @@ def test_frames_per_finger_match_the_scripted_signal() -> None:
         # One frame per shift, none lost, in order.
         assert len(frames) == len(mock.returned_frames[sel])
         for j, frame in enumerate(frames):
-            assert frame.kind == FingertipKind.BIOTAC_SP and frame.finger == finger
+            assert frame.kind == "biotac_sp" and frame.finger == finger
             assert frame.values.dtype == np.uint16 and frame.values.shape == (len(BIOTAC_FRAME_CHANNELS),)
             expected = [resting_signal(sel, ch, j * 54 + i) for i, ch in enumerate(SCHEDULE)]
             assert frame.values.tolist() == expected

@@ -12,27 +12,26 @@ pytest.importorskip("drivers.sim.skin")
 from app.experiments.sponge import PIN_PITCH_MM, SPONGE_THICKNESS_MM, Sensor, SpongeScene, run_trial  # noqa: E402
 from app.experiments.trials import Trial  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
-from drivers.base import FingertipKind  # noqa: E402
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "tea_cup.yaml"
 force_sensor = Sensor(0.002, lambda contacts: np.array([contacts.total_n]))
 """A stand-in sensor: the total normal force on the skin (N), every step."""
 
 
-def scene(kind: FingertipKind, modulus: float, tilt=(0.0, 0.0)) -> SpongeScene:
-    sim = load_task(TASK, overrides={"task.fingertip": kind.value}).document.sim
+def scene(kind: str, modulus: float, tilt=(0.0, 0.0)) -> SpongeScene:
+    sim = load_task(TASK, overrides={"task.fingertip": kind}).document.sim
     assert sim is not None
     return SpongeScene(sim, kind, modulus_kpa=modulus, tilt_rad=tilt)
 
 
-def depth_at(kind: FingertipKind, modulus: float, force: float) -> tuple[float, float]:
+def depth_at(kind: str, modulus: float, force: float) -> tuple[float, float]:
     result = scene(kind, modulus).push(5.0, force_sensor, lambda frame: frame.values[0] >= force, kind)
     assert result.detected
     return result.deformation_mm, result.force_n
 
 
 def test_a_flat_pad_dents_a_four_times_stiffer_sponge_a_quarter_as_deep() -> None:
-    (soft, f_soft), (stiff, f_stiff) = (depth_at(FingertipKind.WTS_FT, e, 1.0) for e in (10.0, 40.0))
+    (soft, f_soft), (stiff, f_stiff) = (depth_at("wts_ft", e, 1.0) for e in (10.0, 40.0))
     assert soft / stiff == pytest.approx(4.0, rel=0.15)
     # flat on flat: the sponge's springs push exactly what the skin feels
     assert f_soft == pytest.approx(1.0, rel=0.15) and f_stiff == pytest.approx(1.0, rel=0.15)
@@ -40,14 +39,14 @@ def test_a_flat_pad_dents_a_four_times_stiffer_sponge_a_quarter_as_deep() -> Non
 
 def test_a_curved_skin_dents_it_as_the_square_root() -> None:
     # a bed of springs pressed by a curved body: F grows as E·d², so d goes as E^-1/2
-    soft, _ = depth_at(FingertipKind.BIOTAC_SP, 10.0, 1.0)
-    stiff, _ = depth_at(FingertipKind.BIOTAC_SP, 40.0, 1.0)
+    soft, _ = depth_at("biotac_sp", 10.0, 1.0)
+    stiff, _ = depth_at("biotac_sp", 40.0, 1.0)
     assert soft / stiff == pytest.approx(2.0, rel=0.2)
 
 
 def test_a_flat_pad_pressed_square_compresses_the_sponge_by_e_a_over_t() -> None:
-    kind = FingertipKind.WTS_FT
-    sim = load_task(TASK, overrides={"task.fingertip": kind.value}).document.sim
+    kind = "wts_ft"
+    sim = load_task(TASK, overrides={"task.fingertip": kind}).document.sim
     assert sim is not None
     length, width = sim.fingertips.wts_ft.size_mm[:2]
     result = scene(kind, 10.0).push(5.0, force_sensor, lambda frame: frame.values[0] >= 2.0, kind)
@@ -58,7 +57,7 @@ def test_a_flat_pad_pressed_square_compresses_the_sponge_by_e_a_over_t() -> None
 
 
 def test_a_fingertip_that_never_detects_reaches_the_full_depth() -> None:
-    kind = FingertipKind.BIOTAC_SP
+    kind = "biotac_sp"
     result = scene(kind, 10.0).push(10.0, force_sensor, lambda frame: False, kind)
     assert not result.detected and result.deformation_mm is None
     assert result.max_deformation_mm == pytest.approx(SPONGE_THICKNESS_MM, abs=1.0)
@@ -73,7 +72,7 @@ def test_a_push_through_the_tree_detector_is_reproducible_from_its_seed() -> Non
 
 
 def test_host_latency_lets_the_sponge_be_pressed_further_before_detection() -> None:
-    kind = FingertipKind.WTS_FT
+    kind = "wts_ft"
     depths = []
     for latency in (0.0, 0.1):
         sensor = Sensor(0.0025, lambda contacts: np.array([contacts.total_n]), latency)

@@ -5,9 +5,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.base import BIOTAC_ELECTRODE_SLOTS, BIOTAC_FRAME_RATE_HZ, BIOTAC_PDC_SLOT, FINGERS, FingertipFrame
+from drivers.fingertips.biotac_sp import BIOTAC_SP
 from tests.tolerance import assert_close
 from trees.numerics.detector import ContactDetector
-from trees.numerics.filters import biotac_slots, lowpass
+from trees.numerics.filters import lowpass
 
 CHANNELS = ["electrodes", "pdc", "pac", "tac", "tdc"]
 
@@ -25,7 +26,7 @@ def test_vectorised_lowpass_equals_the_recursion(m, p, seed) -> None:
 
 
 def test_counted_sensors_are_electrodes_pressure_and_temperature() -> None:
-    slots = biotac_slots(CHANNELS)
+    slots = BIOTAC_SP.slots(CHANNELS)
     assert len(slots) == 28 and len(set(slots.tolist())) == 28
     assert BIOTAC_PDC_SLOT in slots
 
@@ -100,16 +101,16 @@ def test_contact_released_is_no_longer_detected() -> None:
 def test_wts_detector_takes_the_newest_frame_however_frames_are_grouped(groups, seed) -> None:
     """WTS-FT: per finger, the newest frame decides (no filter state), whether each finger is
     fed alone or all three together with several frames each."""
-    from drivers.base import FingertipFrame, FingertipKind
+    from drivers.base import FingertipFrame
     from trees.numerics.detector import ContactDetector
 
     def wts() -> ContactDetector:
-        return ContactDetector(FingertipKind.WTS_FT, zeta=0.3, psi=3, channels=["cells"], full_scale_counts=4095)
+        return ContactDetector("wts_ft", zeta=0.3, psi=3, channels=["cells"], full_scale_counts=4095)
 
     rng = np.random.default_rng(seed)
     together, alone = wts(), wts()
     for counts in groups:
-        frames = {f: [FingertipFrame(f, FingertipKind.WTS_FT, rng.integers(0, 4096, 32).astype(np.uint16), 0.0, 0.0)
+        frames = {f: [FingertipFrame(f, "wts_ft", rng.integers(0, 4096, 32).astype(np.uint16), 0.0, 0.0)
                       for _ in range(n)] for f, n in zip(FINGERS, counts, strict=True)}
         got = together.update(frames)
         for f in FINGERS:

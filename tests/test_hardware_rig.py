@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.task_loader import load_task
-from drivers.base import ARM_JOINTS, FINGERS, Arm, FingertipKind, MotionState
+from drivers.base import ARM_JOINTS, FINGERS, Arm, MotionState
 from drivers.clock import ManualClock
 from drivers.emulators.maestro_emulator import MaestroEmulator
 from drivers.emulators.wts_emulator import WtsEmulator
@@ -81,7 +81,7 @@ def _hardware(devices: dict[str, Any], **changes: Any) -> dict[str, Any]:
     return hardware
 
 
-def _spec(hardware: dict[str, Any] | None, fingertip: FingertipKind = FingertipKind.WTS_FT) -> RigSpec:
+def _spec(hardware: dict[str, Any] | None, fingertip: str = "wts_ft") -> RigSpec:
     """The spec the runner hands the backend: every section validated, as at load."""
     return RigSpec("hardware", fingertip, 0, 0.01, CAN.robot, CAN.object, CAN.task.mass_g,
                    hardware=None if hardware is None else HardwareSpec.model_validate(hardware))
@@ -137,7 +137,7 @@ def test_missing_sections_say_what_is_needed(devices: dict[str, Any]) -> None:
     with pytest.raises(DriverError, match="hardware.sawyer is missing"):
         open_rig(_spec(hardware))
     with pytest.raises(DriverError, match="hardware.biotac is missing"):
-        open_rig(_spec(_hardware(devices), FingertipKind.BIOTAC_SP))
+        open_rig(_spec(_hardware(devices), "biotac_sp"))
 
 
 def test_tick_pacer_sleeps_until_the_next_tick_and_does_not_burst() -> None:
@@ -175,7 +175,7 @@ def test_biotac_and_an_absent_imu_driver(devices: dict[str, Any], fake_sawyer: t
     monkeypatch.setitem(sys.modules, "drivers.hardware.ros_imu", None)  # import fails: driver absent
     hardware = _hardware(devices, biotac={"cheetah_library": "/opt/cheetah.so", "selects": {"ring": 2, "index": 4}},
                          imu={"topic": "/imu"})
-    rig = open_rig(_spec(hardware, FingertipKind.BIOTAC_SP))
+    rig = open_rig(_spec(hardware, "biotac_sp"))
     try:
         assert calls == [("/opt/cheetah.so", {"thumb": 1, "index": 4, "ring": 2}, 4400)]
         assert rig.imu is None

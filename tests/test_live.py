@@ -13,7 +13,6 @@ from app.recording.live import LiveView
 from app.runner import run_task
 from app.task_loader import load_task
 from drivers import registry
-from drivers.base import FingertipKind
 from drivers.stub import StubEvent, StubWorld, open_stub_rig
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,7 +53,7 @@ def test_view_redraws_mid_run_and_shows_a_fault() -> None:
 @pytest.fixture
 def stub_sim(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(registry._FACTORIES, "sim",
-                        lambda spec: open_stub_rig(StubWorld(kind=FingertipKind(spec.fingertip))))
+                        lambda spec: open_stub_rig(StubWorld(kind=spec.fingertip)))
 
 
 def test_run_live_flag(stub_sim, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:  # noqa: ANN001

@@ -10,12 +10,12 @@ import pytest
 
 from app.cli import main
 from app.recording import Recorder, read_recording
-from app.recording.layouts import BIOTAC_ELECTRODE_XY_MM
 from app.recording.plots import DPI, FIGURE_PX, HOT, heatmap_figure
 from app.recording.tables import tables
 from app.runner import run_task
 from app.task_loader import load_task
 from drivers.base import WTS_COLS
+from drivers.fingertips.biotac_sp import ELECTRODE_XY_MM as BIOTAC_ELECTRODE_XY_MM
 from drivers.stub import StubWorld, open_stub_rig
 
 REPO = Path(__file__).resolve().parents[1]

@@ -18,7 +18,7 @@ from app.recording.messages import TOPICS
 from app.runner import Outcome, run_task
 from app.task_loader import load_task
 from drivers import registry
-from drivers.base import FINGERS, FingertipKind
+from drivers.base import FINGERS
 from drivers.stub import StubWorld, open_stub_rig
 
 REPO = Path(__file__).resolve().parents[1]
@@ -32,7 +32,7 @@ def _short_task(kind: str = "biotac_sp"):
 
 def _record(tmp_path: Path, kind: str = "biotac_sp", observers=()):  # noqa: ANN001
     recorder = Recorder(tmp_path / "run", strict=True)
-    result = run_task(_short_task(kind), rig=open_stub_rig(StubWorld(kind=FingertipKind(kind))),
+    result = run_task(_short_task(kind), rig=open_stub_rig(StubWorld(kind=kind)),
                       observers=[recorder, *observers])
     return recorder, result
 
@@ -219,7 +219,7 @@ def test_a_recording_error_does_not_stop_the_run(tmp_path: Path, monkeypatch: py
 def stub_sim(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the ``sim`` backend a stub world, so that the CLI runs in milliseconds."""
     monkeypatch.setitem(registry._FACTORIES, "sim",
-                        lambda spec: open_stub_rig(StubWorld(kind=FingertipKind(spec.fingertip))))
+                        lambda spec: open_stub_rig(StubWorld(kind=spec.fingertip)))
 
 
 def _short_task_file(tmp_path: Path) -> Path:

@@ -13,7 +13,7 @@ from app.recording import Recorder, read_recording
 from app.recording.replay import replay_run
 from app.runner import run_task
 from app.task_loader import load_task
-from drivers.base import FINGERS, Fingertip, FingertipKind
+from drivers.base import FINGERS, Fingertip
 from drivers.errors import DriverError
 from drivers.replay import open_replay
 from drivers.stub import StubEvent, StubWorld, open_stub_rig
@@ -26,7 +26,7 @@ SHORT = {"task.shake.amplitude_deg": 1.0,
 def _record(tmp_path: Path, kind: str, events=()) -> Path:  # noqa: ANN001
     out = tmp_path / f"run-{kind}"
     loaded = load_task(REPO / "tasks/can_850g.yaml", overrides={**SHORT, "task.fingertip": kind})
-    world = StubWorld(kind=FingertipKind(kind), events=list(events))
+    world = StubWorld(kind=kind, events=list(events))
     run_task(loaded, rig=open_stub_rig(world), observers=[Recorder(out, strict=True)])
     return out
 
@@ -49,7 +49,7 @@ def test_replay_fingertips_give_back_the_recorded_batches(wts_run: Path) -> None
     rec = read_recording(wts_run, topics=["/graspapp/fingertip/index/raw"])
     recorded = [msg for _, msg in rec.topic("/graspapp/fingertip/index/raw")]
     tip = session.fingertips["index"]
-    assert isinstance(tip, Fingertip) and tip.kind is FingertipKind.WTS_FT
+    assert isinstance(tip, Fingertip) and tip.kind == "wts_ft"
     assert tip.poll() == [] and tip.last_receive_time() is None  # before the first tick
     session.seek(0)
     first = tip.poll()

@@ -21,7 +21,7 @@ from app.recording import Recorder, open_run, read_recording
 from app.runner import Outcome, RunResult, run_task
 from app.task_loader import load_task
 from drivers import registry
-from drivers.base import FINGERS, FingertipKind
+from drivers.base import FINGERS
 from drivers.stub import StubEvent, StubWorld, open_stub_rig
 from drivers.stub.world import StubCamera
 from tests.conftest import TASKS, top_view_of_a_box
@@ -56,7 +56,7 @@ class Spy:
 def run(world: StubWorld, task: str = "can_850g.yaml", observers: tuple = (), camera=None,  # noqa: ANN001
         **overrides) -> tuple[RunResult, GraspState]:
     loaded = load_task(TASKS / task, overrides={**SHORT_SHAKE, **overrides})
-    world.kind = FingertipKind(loaded.document.task.fingertip)
+    world.kind = loaded.document.task.fingertip
     spy = Spy()
     result = run_task(loaded, rig=open_stub_rig(world, camera=camera), observers=[*observers, spy])
     assert spy.state is not None
@@ -248,7 +248,7 @@ def test_cli_exits_3_with_the_reason_on_a_device_exception(
 ) -> None:
     at = IN_SHAKE if device == "arm" else IN_GRASP
     monkeypatch.setitem(registry._FACTORIES, "sim", lambda spec: open_stub_rig(
-        StubWorld(kind=FingertipKind(spec.fingertip), events=[raising(at, device, method, error)])))
+        StubWorld(kind=spec.fingertip, events=[raising(at, device, method, error)])))
     code = main(["run", str(TASKS / "can_850g.yaml"), "--quiet", "--out", str(tmp_path / "run")])
     out = capsys.readouterr().out
     assert code == 3
@@ -266,7 +266,7 @@ def test_cli_json_stays_one_json_object_when_the_safe_stop_itself_fails(
     events = [raising(IN_SHAKE, "arm", "stop", OSError("connection reset")),
               raising(IN_SHAKE, "arm", "motion_state", RuntimeError("boom"))]
     monkeypatch.setitem(registry._FACTORIES, "sim", lambda spec: open_stub_rig(
-        StubWorld(kind=FingertipKind(spec.fingertip), events=list(events))))
+        StubWorld(kind=spec.fingertip, events=list(events))))
     code = main(["run", str(TASKS / "can_850g.yaml"), "--json", "--no-record"])
     captured = capsys.readouterr()
     result = json.loads(captured.out)

@@ -13,7 +13,6 @@ from drivers.base import (
     BIOTAC_PDC_SLOT,
     WTS_COLS,
     WTS_ROWS,
-    FingertipKind,
 )
 from drivers.sim import biotac
 from drivers.sim.bench import FingertipBench
@@ -30,7 +29,7 @@ def doc() -> SimSpec:
     return sim
 
 
-def _pressed(doc: SimSpec, kind: FingertipKind, depth_m: float, **bench_kw) -> tuple[FingertipBench, np.ndarray,
+def _pressed(doc: SimSpec, kind: str, depth_m: float, **bench_kw) -> tuple[FingertipBench, np.ndarray,
                                                                                 np.ndarray]:
     bench = FingertipBench(doc, kind, **bench_kw)
     bench.run(0.1)
@@ -42,7 +41,7 @@ def _pressed(doc: SimSpec, kind: FingertipKind, depth_m: float, **bench_kw) -> t
 
 
 def test_biotac_rests_in_its_published_ranges(doc: SimSpec) -> None:
-    bench = FingertipBench(doc, FingertipKind.BIOTAC_SP, seed=5)
+    bench = FingertipBench(doc, "biotac_sp", seed=5)
     bench.run(0.2)
     frame = bench.frames[-1][1]
     assert frame.shape == (54,) and frame.dtype == np.uint16
@@ -52,7 +51,7 @@ def test_biotac_rests_in_its_published_ranges(doc: SimSpec) -> None:
 
 
 def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(doc: SimSpec) -> None:
-    bench, rest, pressed = _pressed(doc, FingertipKind.BIOTAC_SP, 1.5e-3)
+    bench, rest, pressed = _pressed(doc, "biotac_sp", 1.5e-3)
     drop = rest[ELECTRODES] - pressed[ELECTRODES]
     contact = bench.contacts(with_slip=False)
     assert contact.total_n > 0.5
@@ -66,9 +65,9 @@ def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(
 
 
 def test_biotac_electrodes_fall_toward_a_few_hundred_under_firm_contact(doc: SimSpec) -> None:
-    _, rest, pressed = _pressed(doc, FingertipKind.BIOTAC_SP, 6e-3)
+    _, rest, pressed = _pressed(doc, "biotac_sp", 6e-3)
     assert pressed[ELECTRODES].min() < 800
-    light = _pressed(doc, FingertipKind.BIOTAC_SP, 0.5e-3)[2]
+    light = _pressed(doc, "biotac_sp", 0.5e-3)[2]
     assert pressed[BIOTAC_PDC_SLOT] > light[BIOTAC_PDC_SLOT]
 
 
@@ -79,7 +78,7 @@ def test_wts_pressed_by_a_bar_lights_the_cells_under_it_and_not_the_others(doc: 
     centre_x = cfg.size_mm[0] / 2000.0 - 0.004
     row_x = (np.arange(WTS_ROWS) - (WTS_ROWS - 1) / 2) * pitch + centre_x
     bar_x = (row_x[2] + row_x[3]) / 2 - centre_x
-    bench, _, pressed = _pressed(doc, FingertipKind.WTS_FT, 0.6e-3, plate_half_m=(pitch * 0.95, 0.03),
+    bench, _, pressed = _pressed(doc, "wts_ft", 0.6e-3, plate_half_m=(pitch * 0.95, 0.03),
                                  plate_offset_m=(bar_x, 0.0))
     cells = pressed.reshape(WTS_ROWS, WTS_COLS)
     assert bench.normal_force_n > 0.5
@@ -88,14 +87,14 @@ def test_wts_pressed_by_a_bar_lights_the_cells_under_it_and_not_the_others(doc: 
 
 
 def test_wts_gives_nothing_for_a_contact_on_its_edge(doc: SimSpec) -> None:
-    bench, rest, pressed = _pressed(doc, FingertipKind.WTS_FT, 1.0e-3, side=True)
+    bench, rest, pressed = _pressed(doc, "wts_ft", 1.0e-3, side=True)
     assert bench.normal_force_n > 2.0  # pressed hard, on the side of the pad
     assert np.all(pressed == 0) and np.all(rest == 0)
 
 
 def test_wts_counts_grow_linearly_with_pressure_above_the_threshold(doc: SimSpec) -> None:
-    light = _pressed(doc, FingertipKind.WTS_FT, 0.5e-3)
-    firm = _pressed(doc, FingertipKind.WTS_FT, 1.0e-3)
+    light = _pressed(doc, "wts_ft", 0.5e-3)
+    firm = _pressed(doc, "wts_ft", 1.0e-3)
     cfg = doc.fingertips.wts_ft
     area = np.prod(np.array(cfg.size_mm[:2]) / 1000.0)
     for bench, _, cells in (light, firm):
@@ -105,7 +104,7 @@ def test_wts_counts_grow_linearly_with_pressure_above_the_threshold(doc: SimSpec
 
 
 def test_pac_bursts_while_the_surface_slides_under_the_skin(doc: SimSpec) -> None:
-    bench = FingertipBench(doc, FingertipKind.BIOTAC_SP, friction=1.5)
+    bench = FingertipBench(doc, "biotac_sp", friction=1.5)
     bench.set_height(-1.0e-3)
     bench.run(0.3)
     still = np.concatenate([f[PAC] for _, f in bench.frames[-10:]]).astype(float)

@@ -91,7 +91,7 @@ CASES = [
     ("robot.hand.move_timeout_s", "0", "robot.hand.move_timeout_s", "greater than 0", None),
     ("robot.hand.move_timeout_s", "100000.0", "robot.hand.move_timeout_s", "at most 600 s", None),
     ("fingertips.wts_ft.stale_after_s", ".inf", "fingertips.wts_ft.stale_after_s", "finite number", None),
-    ("fingertips.biotac_sp.stale_after_s", "0.01", "fingertips.biotac_sp.stale_after_s", "one BioTac frame",
+    ("fingertips.biotac_sp.stale_after_s", "0.01", "fingertips.biotac_sp.stale_after_s", "one BioTac SP frame",
      None),
     ("hardware.ar10", "{port: /dev/null, calibration_file: c.txt, error_poll_s: .inf}",
      "hardware.ar10.error_poll_s", "finite number", None),

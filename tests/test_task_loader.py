@@ -200,4 +200,5 @@ def test_an_empty_section_leaves_the_task_s_name_unknown(tmp_path, library: str,
 def test_a_name_given_as_a_list_is_a_type_error(tmp_path) -> None:
     path = write_task(tmp_path, VALID_TASK.replace("fingertip: biotac_sp", "fingertip: [biotac_sp]"))
     problems = problems_of(path)
-    assert any("task.fingertip: Input should be 'biotac_sp' or 'wts_ft'" in p for p in problems), problems
+    # The name is a registered fingertip type's, checked once it is a string.
+    assert any("task.fingertip: Input should be a valid string (found list)" in p for p in problems), problems

@@ -7,7 +7,7 @@ import pytest
 
 from app.runner import Outcome, RunResult, run_task
 from app.task_loader import load_task
-from drivers.base import FINGERS, FingertipKind
+from drivers.base import FINGERS
 from drivers.stub import StubEvent, StubWorld, open_stub_rig
 from tests.conftest import TASKS, top_view_of_a_box
 
@@ -16,7 +16,7 @@ SHORT_SHAKE = {"task.shake.oscillations": [{"axis": "horizontal", "joint": "righ
 
 def run(world: StubWorld, fingertip: str = "biotac_sp", **overrides) -> tuple[RunResult, StubWorld]:
     loaded = load_task(TASKS / "can_850g.yaml", overrides={**SHORT_SHAKE, "task.fingertip": fingertip, **overrides})
-    world.kind = FingertipKind(fingertip)
+    world.kind = fingertip
     rig = open_stub_rig(world)
     return run_task(loaded, rig=rig), world
 

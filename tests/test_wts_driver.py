@@ -8,7 +8,6 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from drivers.base import FingertipKind
 from drivers.clock import ManualClock
 from drivers.emulators.wts_emulator import WtsEmulator
 from drivers.errors import DeviceFault, DeviceNotFound
@@ -60,7 +59,7 @@ def test_streamed_frames_carry_the_cells_and_the_rig_clock(emulator: WtsEmulator
         frames = _collect(tip, 5)
         assert len(frames) >= 5
         for frame in frames:
-            assert frame.kind is FingertipKind.WTS_FT and frame.finger == "index"
+            assert frame.kind == "wts_ft" and frame.finger == "index"
             assert frame.values.dtype == np.uint16 and frame.values.shape == (32,)
             np.testing.assert_array_equal(frame.values, PATTERN)
             assert frame.receive_time_s == 12.5

@@ -76,7 +76,7 @@ def detector_for(document: Document) -> ContactDetector:
         document.task.fingertip,
         zeta=profile.zeta,
         psi=profile.psi,
-        channels=[c.value for c in profile.channels],
+        channels=profile.channels,
         full_scale_counts=profile.full_scale_counts,
         filter_p=profile.filter.p if profile.filter else None,
         adapt_out_of_contact=profile.filter is None

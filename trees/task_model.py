@@ -15,7 +15,8 @@ from typing import Annotated
 
 from pydantic import Field
 
-from drivers.base import SAWYER_MAX_SPEED_RAD_S, FingertipKind
+from drivers.base import SAWYER_MAX_SPEED_RAD_S
+from drivers.fingertips import ChannelName, FingertipName
 from drivers.hardware.config import HardwareSpec
 from drivers.model import (
     FillingSubstance,
@@ -49,21 +50,12 @@ class BiotacFilter(Strict):
     reference: FilterReference = FilterReference.ADAPT_OUT_OF_CONTACT
 
 
-class FingertipChannel(enum.StrEnum):
-    ELECTRODES = "electrodes"
-    PDC = "pdc"
-    PAC = "pac"
-    TAC = "tac"
-    TDC = "tdc"
-    CELLS = "cells"
-
-
 class FingertipProfile(Strict):
     zeta: Annotated[float, Field(gt=0, le=1, description=(
         "activation threshold, fraction of full scale, in (0, 1]: 0 would call every reading a contact"))]
     psi: Annotated[int, Field(ge=1, le=32, description=(
         "activated sensors needed for contact: at least 1, at most the sensors the channels count"))]
-    channels: Annotated[list[FingertipChannel], Field(min_length=1)]
+    channels: Annotated[list[ChannelName], Field(min_length=1)]
     full_scale_counts: Annotated[float, Field(gt=0, le=4095, description=(
         "counts of a full activation; positive, at most the 12-bit range (4095)"))]
     filter: BiotacFilter | None
@@ -133,7 +125,7 @@ class TaskSpec(Strict):
     mass_g: Annotated[float, Field(gt=0, le=10000, description=(
         "total mass of object and filling (g); positive, at most 10 kg (the simulation may try masses "
         "beyond the Sawyer's 4 kg payload to find where a grip fails)"))]
-    fingertip: FingertipKind
+    fingertip: FingertipName
     pre_grasp: str = Field(description="a pre-grasp name, or 'auto' to let the camera choose")
     gains: Gains
     shake: ShakeProfile
@@ -150,7 +142,7 @@ class Document(Strict):
     objects: dict[str, ObjectSpec]
     fillings: dict[str, FillingSubstance] = {}
     pre_grasps: dict[str, PreGrasp]
-    fingertips: dict[FingertipKind, FingertipProfile]
+    fingertips: dict[FingertipName, FingertipProfile]
     robot: RobotSpec
     task: TaskSpec
     hardware: HardwareSpec | None = None

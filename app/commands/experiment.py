@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from app.experiments import report
+from drivers.fingertips import fingertip_names, study_fingertips
 
 EXIT_INTERRUPTED = 130
-FINGERTIPS = ("biotac_sp", "wts_ft")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -82,7 +82,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _common(p: argparse.ArgumentParser, *, reps: bool) -> None:
-    p.add_argument("--fingertips", nargs="+", choices=FINGERTIPS, default=list(FINGERTIPS),
+    p.add_argument("--fingertips", nargs="+", choices=fingertip_names(), default=list(study_fingertips()),
                    help="fingertip types (default both)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base seed of every trial's seed (default 0)")

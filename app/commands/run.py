@@ -14,6 +14,7 @@ from app.signals import stop_on_signals
 from app.task_loader import load_task, parse_value
 from drivers.base import FINGERS
 from drivers.errors import describe
+from drivers.fingertips import fingertip_names
 from trees.stop import StopRequest
 
 if TYPE_CHECKING:
@@ -28,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "stopped, hand held), closes the recording and prints the summary (exit 3); a "
                        "second Ctrl-C stops at once.")
     p.add_argument("task", metavar="TASK", help="task file, e.g. tasks/can_850g.yaml")
-    p.add_argument("--fingertip", choices=["biotac_sp", "wts_ft"], help="override the task's fingertip")
+    p.add_argument("--fingertip", choices=fingertip_names(), help="override the task's fingertip")
     # Taken as text and read like a task-file value (parse_value), so a bad one is reported
     # as <command line>:1:1: task.mass_g: ... with the task file's own checks.
     p.add_argument("--mass-g", metavar="G", help="override the object's total mass (g)")

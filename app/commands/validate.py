@@ -28,6 +28,6 @@ def run(args: argparse.Namespace) -> int:
                 print(problem, file=sys.stderr)
             continue
         t = loaded.document.task
-        print(f"{name}: ok ({t.object}, {t.mass_g:g} g, {t.fingertip.value}, pre-grasp {t.pre_grasp}, "
+        print(f"{name}: ok ({t.object}, {t.mass_g:g} g, {t.fingertip}, pre-grasp {t.pre_grasp}, "
               f"backend {t.backend.value})")
     return 2 if failed else 0

@@ -22,6 +22,7 @@ from app.experiments.progress import TrialProgress
 from app.experiments.search import MassSearch, SearchResult, decided, fails
 from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
 from app.task_loader import LoadedTask, load_task
+from drivers.fingertips import study_fingertips
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +42,7 @@ def task_file_for(object_name: str, tasks_dir: Path = Path("tasks")) -> Path:
 class PerturbationConfig:
     tasks: Sequence[Path]
     """One task file per object."""
-    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    fingertips: Sequence[str] = field(default_factory=study_fingertips)
     reps: int = 10
     step_g: float = 10.0
     max_g: float = 1500.0
@@ -278,7 +279,8 @@ def _run_on_hardware(config: PerturbationConfig, combos: list[Combo], overrides_
 def summarise(result: PerturbationResult) -> dict[str, Any]:
     rows = []
     for combo, found in result.results():
-        published = report.PUBLISHED_PERTURBATION_G.get((combo.object, combo.fingertip))
+        study = report.published(combo.fingertip)
+        published = None if study is None else study.max_mass_g.get(combo.object)
         rows.append({
             "object": combo.object, "fingertip": combo.fingertip, "empty_g": combo.empty_g,
             "held_g": found.held_g, "first_fail_g": found.first_fail_g, "best_held_g": found.best_held_g,
@@ -351,7 +353,7 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
     fig, ax = plt.subplots(figsize=(max(6.0, 1.6 * len(objects)), 4.0))
     published_labelled = False
     for j, tip in enumerate(tips):
-        colour = report.FINGERTIP_COLOURS.get(tip, None)
+        colour = report.fingertip_colour(tip)
         for i, obj in enumerate(objects):
             row = next((r for r in rows if r["object"] == obj and r["fingertip"] == tip), None)
             if row is None:

@@ -23,15 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from app.experiments.trials import TrialRecord
+from drivers.fingertips import StudyFigures, find_fingertip
 
-PUBLISHED_TOUCH_MM: dict[str, float] = {"biotac_sp": 5.0, "wts_ft": 30.0}
-"""Smallest sponge deformation detected (mm), as published (docs/study.md)."""
 
-PUBLISHED_PERTURBATION_G: dict[tuple[str, str], float] = {
-    ("can", "biotac_sp"): 850.0, ("can", "wts_ft"): 300.0,
-    ("tea_cup", "biotac_sp"): 500.0, ("tea_cup", "wts_ft"): 400.0,
-}
-"""Heaviest mass held while shaken (g), as published (docs/study.md)."""
+def published(tip: str) -> StudyFigures | None:
+    """What the study published for fingertip ``tip`` (docs/study.md), or None for one it did not test."""
+    found = find_fingertip(tip)
+    return None if found is None else found.study
 
 
 def default_out_dir(experiment: str, now: dt.datetime | None = None) -> Path:
@@ -112,7 +110,9 @@ def pyplot():
     return plt
 
 
-FINGERTIP_COLOURS = {"biotac_sp": "#c0392b", "wts_ft": "#2471a3"}
+def fingertip_colour(tip: str) -> str | None:
+    study = published(tip)
+    return None if study is None else study.colour
 
 
 def finish_figure(fig: Any, ax: Any, path: Path, *, title: str, ylabel: str, top: float | None = None,

@@ -28,18 +28,18 @@ import numpy as np
 from app.experiments import report
 from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
+from drivers.fingertips import study_fingertips
 
 DEFAULT_FORCES_N: tuple[float, ...] = tuple(round(0.5 * i, 2) for i in range(21))
 """0 to 10 N in 0.5 N steps."""
 ONSET_MM = 1.0
 """Slip beyond this (mm) counts as 'slipping' for the onset force."""
-PUBLISHED_SHAPE = {"biotac_sp": "slips later, grows slowly", "wts_ft": "slips at a lower force, grows faster"}
 
 
 @dataclass(frozen=True)
 class SlipConfig:
     task: Path = Path("tasks/water_bottle.yaml")
-    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    fingertips: Sequence[str] = field(default_factory=study_fingertips)
     forces_n: Sequence[float] = DEFAULT_FORCES_N
     reps: int = 5
     base_seed: int = 0
@@ -156,7 +156,7 @@ def summarise(result: SlipResult) -> dict[str, Any]:
             "max_slip_mm": max(slips) if slips else None,
             "graded_points": graded,
             "graded": graded >= 3,
-            "published": PUBLISHED_SHAPE.get(tip),
+            "published": None if (study := report.published(tip)) is None else study.slip_shape,
             "aborted": sum(r.outcome != "ok" for r in recs),
         })
     return {"results": rows, "forces_n": list(result.forces_n), "onset_mm": ONSET_MM}
@@ -214,7 +214,7 @@ def plot(path: Path, result: SlipResult, data: dict[str, Any]) -> None:
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
     for row in data["results"]:
         tip = row["fingertip"]
-        colour = report.FINGERTIP_COLOURS.get(tip)
+        colour = report.fingertip_colour(tip)
         forces, slips = result.points(tip)
         ax.scatter(forces, slips, s=14, color=colour, alpha=0.7, label=f"{tip} measured")
         if row["fit_coeffs"] is not None and forces:

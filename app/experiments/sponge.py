@@ -43,8 +43,9 @@ import mujoco
 import numpy as np
 
 from app.experiments.trials import Trial, TrialRecord
-from drivers.base import FINGERS, FingertipFrame, FingertipKind
+from drivers.base import FINGERS, FingertipFrame
 from drivers.errors import DriverError
+from drivers.fingertips import fingertip_type
 from drivers.sim.config import SimSpec
 
 SPONGE_MODULUS_KPA = 10.0
@@ -91,7 +92,7 @@ class PushResult:
 class SpongeScene:
     """The compiled scene and the handles a push needs."""
 
-    def __init__(self, sim: SimSpec, kind: FingertipKind, *, modulus_kpa: float,
+    def __init__(self, sim: SimSpec, kind: str, *, modulus_kpa: float,
                  tilt_rad: tuple[float, float]) -> None:
         from drivers.sim import world as sim_world
 
@@ -160,7 +161,7 @@ class SpongeScene:
         return float(self.data.qpos[self.pin_qpos].sum()) * self.pin_stiffness
 
     def push(self, speed_mm_s: float, sensor: Sensor, detect: Callable[[FingertipFrame], bool],
-             kind: FingertipKind) -> PushResult:
+             kind: str) -> PushResult:
         """Drive the plate down at ``speed_mm_s`` until ``detect`` accepts a frame or the sponge is
         fully compressed."""
         from drivers.sim.skin import read_skins
@@ -209,7 +210,7 @@ def run_trial(trial: Trial) -> TrialRecord:
 
     overrides = {**dict(trial.overrides), "task.fingertip": trial.fingertip, "task.seed": trial.seed}
     loaded = load_task(trial.task_path, overrides=overrides)
-    kind = FingertipKind(trial.fingertip)
+    kind = trial.fingertip
     rng = np.random.default_rng(trial.seed)
     tilt = tuple(np.deg2rad(rng.uniform(-TILT_DEG, TILT_DEG, 2)))
     modulus = float(trial.param("modulus_kpa", SPONGE_MODULUS_KPA))
@@ -234,17 +235,10 @@ def run_trial(trial: Trial) -> TrialRecord:
                "max_deformation_mm": result.max_deformation_mm})
 
 
-def sim_sensor(sim: SimSpec, kind: FingertipKind, rng: np.random.Generator) -> Sensor:
+def sim_sensor(sim: SimSpec, kind: str, rng: np.random.Generator) -> Sensor:
     """The simulated world's own sensor model for ``kind`` at the device's frame rate
     (BioTac SP ≈ 81.5 frames/s, WTS-FT 400 frames/s)."""
-    if kind is FingertipKind.BIOTAC_SP:
-        from drivers.sim import biotac
-
-        cfg = sim.fingertips.biotac_sp
-        latency = cfg.host_latency_s
-        model = biotac.BiotacModel(cfg, rng)
-        return Sensor(biotac.FRAME_S, lambda contacts: model.frame(contacts, biotac.FRAME_S), latency)
-    from drivers.sim import wts
-
-    wts_model = wts.WtsModel(sim.fingertips.wts_ft, rng)
-    return Sensor(wts.FRAME_S, wts_model.frame, sim.fingertips.wts_ft.host_latency_s)
+    tip = fingertip_type(kind).sim_model()
+    cfg = tip.config(sim.fingertips)
+    model = tip.model(cfg, rng)
+    return Sensor(tip.frame_s, lambda contacts: tip.frame(model, contacts), cfg.host_latency_s)

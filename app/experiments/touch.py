@@ -25,12 +25,13 @@ import numpy as np
 from app.experiments import report
 from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
+from drivers.fingertips import study_fingertips
 
 
 @dataclass(frozen=True)
 class TouchConfig:
     task: Path = Path("tasks/tea_cup.yaml")
-    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    fingertips: Sequence[str] = field(default_factory=study_fingertips)
     reps: int = 10
     base_seed: int = 0
     workers: int = 1
@@ -90,7 +91,8 @@ def summarise(result: TouchResult) -> dict[str, Any]:
         recs = [r for r in result.records if r.fingertip == tip and r.level == speed]
         detected = [r.extra["deformation_mm"] for r in recs if r.outcome == "detected"]
         stats = deformation_stats(detected)
-        published = report.PUBLISHED_TOUCH_MM.get(tip)
+        study = report.published(tip)
+        published = None if study is None else study.touch_mm
         rows.append({"fingertip": tip, "speed_mm_s": speed, "pushes": len(recs), "detected": len(detected), **stats,
                      "published_mm": published, "ratio": report.ratio(stats["mean_mm"], published),
                      "force_at_detection_n": deformation_stats(
@@ -99,7 +101,7 @@ def summarise(result: TouchResult) -> dict[str, Any]:
 
 
 def _tip_order(tip: str) -> int:
-    order = list(report.PUBLISHED_TOUCH_MM)
+    order = list(study_fingertips())
     return order.index(tip) if tip in order else len(order)
 
 
@@ -138,7 +140,7 @@ def plot(path: Path, result: TouchResult, data: dict[str, Any]) -> None:
     labelled: set[str] = set()
     for i, row in enumerate(rows):
         tip, speed = row["fingertip"], row["speed_mm_s"]
-        colour = report.FINGERTIP_COLOURS.get(tip)
+        colour = report.fingertip_colour(tip)
         values = [r.extra["deformation_mm"] for r in result.records
                   if r.fingertip == tip and r.level == speed and r.outcome == "detected"]
         if row["mean_mm"] is not None:

@@ -94,7 +94,7 @@ class LiveView:
         wall = time.perf_counter() - self._wall0
         t = self._task
         out = Text.assemble(
-            (f"{t.name}", "bold"), f"  {t.object} {t.mass_g:g} g, {t.fingertip.value}, {rig.backend}   ",
+            (f"{t.name}", "bold"), f"  {t.object} {t.mass_g:g} g, {t.fingertip}, {rig.backend}   ",
             ("phase ", "dim"), (f"{state.phase or '-'}", "bold cyan"),
             f"   sim {sim:6.2f} s  wall {wall:5.1f} s  ({sim / max(wall, 1e-9):.1f}x)",
         )

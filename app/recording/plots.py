@@ -4,8 +4,8 @@
   (% of the profile's full-scale range, one line per sensor), ζ dashed, the
   task's phases shaded;
 - ``heatmap_<t>s.png``: a spatial hot map (black → brown → red → orange →
-  yellow → white) of each fingertip at one instant: the WTS-FT's 4 × 8 cells,
-  or the BioTac's 24 electrodes on the layout of ``layouts.py``;
+  yellow → white) of each fingertip at one instant, drawn as its type's
+  ``HeatMap`` says: the WTS-FT's 4 × 8 cells, or the BioTac's 24 electrodes;
 - ``imu.png``: IMU yaw and pitch (deg);
 - ``hand.png``: per finger, the joint targets against the measured positions
   (the positions the controller read, so only while it runs).
@@ -28,10 +28,10 @@ from matplotlib.colors import LinearSegmentedColormap  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
-from app.recording.layouts import BIOTAC_ELECTRODE_XY_MM, BIOTAC_OUTLINE_MM, wts_grid  # noqa: E402
 from app.recording.reader import Recording  # noqa: E402
 from app.recording.tables import Table, tables  # noqa: E402
 from drivers.base import FINGERS, HAND_JOINTS  # noqa: E402
+from drivers.fingertips import HeatMap, find_fingertip  # noqa: E402
 
 HOT = LinearSegmentedColormap.from_list(
     "graspapp_hot", ["#000000", "#5c2e0e", "#d01010", "#ff8c00", "#ffe600", "#ffffff"])
@@ -109,26 +109,31 @@ def _value_at(table: Table | None, names: Sequence[str], at_s: float) -> np.ndar
     return np.array([table[n][i] for n in names], dtype=float)
 
 
+def _heatmap(rec: Recording) -> HeatMap | None:
+    tip = find_fingertip(rec.info.get("fingertip", ""))
+    return None if tip is None else tip.heatmap
+
+
 def fingertip_values(rec: Recording, t: dict[str, Table], finger: str, at_s: float) -> np.ndarray | None:
     """Activation (fraction of full scale) of the heat map's sensors at ``at_s``: 32 WTS
     cells, or the 24 BioTac electrodes (None when not recorded)."""
+    heatmap = _heatmap(rec)
+    if heatmap is None:
+        return None
     table = t.get(f"activation_{finger}")
-    if rec.info.get("fingertip") == "wts_ft":
-        if table is not None and "cell0" in table:
-            return _value_at(table, [f"cell{i}" for i in range(32)], at_s)
-        frames = t.get(f"frames_{finger}")
-        names = [n for n in (frames or {}) if n.startswith("r") and "c" in n]
-        raw = _value_at(frames, names, at_s)
-        return None if raw is None or len(raw) != 32 else raw / 4095.0
-    if table is not None and "E1" in table:
-        return _value_at(table, [f"E{i}" for i in range(1, 25)], at_s)
+    if table is not None and all(n in table for n in heatmap.sensors):
+        return _value_at(table, heatmap.sensors, at_s)
+    frames = t.get(f"frames_{finger}")
+    if heatmap.raw_words and frames is not None and all(n in frames for n in heatmap.raw_words):
+        raw = _value_at(frames, heatmap.raw_words, at_s)
+        return None if raw is None else raw / 4095.0
     return None
 
 
 def heatmap_figure(rec: Recording, t: dict[str, Table], at_s: float) -> Figure:
     fig = _figure("heatmap")
     axes = fig.subplots(1, 3)
-    wts = rec.info.get("fingertip") == "wts_ft"
+    heatmap = _heatmap(rec)
     image = None
     for ax, finger in zip(axes, FINGERS, strict=True):
         values = fingertip_values(rec, t, finger, at_s)
@@ -139,13 +144,14 @@ def heatmap_figure(rec: Recording, t: dict[str, Table], at_s: float) -> Figure:
             ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes)
             continue
         values = np.clip(values, 0.0, 1.0)
-        if wts:
-            image = ax.imshow(wts_grid(values), cmap=HOT, vmin=0.0, vmax=1.0, origin="upper",
+        assert heatmap is not None  # values come only with a known type
+        if heatmap.grid is not None:
+            image = ax.imshow(values.reshape(heatmap.grid), cmap=HOT, vmin=0.0, vmax=1.0, origin="upper",
                               interpolation="nearest")
-        else:
-            cx, cy, w, h = BIOTAC_OUTLINE_MM
+        elif heatmap.points_mm is not None and heatmap.outline_mm is not None:
+            cx, cy, w, h = heatmap.outline_mm
             ax.add_patch(Ellipse((cx, cy), w, h, facecolor="#202020", edgecolor="#808080", zorder=0))
-            xy = BIOTAC_ELECTRODE_XY_MM
+            xy = heatmap.points_mm
             image = ax.scatter(xy[:, 0], xy[:, 1], c=values, cmap=HOT, vmin=0.0, vmax=1.0, s=260,
                                edgecolors="#606060", linewidths=0.5, zorder=1)
             ax.set_xlim(cx - w / 2 - 1, cx + w / 2 + 1)

@@ -52,7 +52,8 @@ from app.recording import messages as m
 from app.recording.cdr import Encoder, Template, compile_encoder
 from app.recording.filelock import hold_lock
 from app.signals import uninterrupted
-from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, CameraImage, FingertipKind
+from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
+from drivers.fingertips import fingertip_type
 from drivers.replay.format import fingertip_topic
 
 log = logging.getLogger(__name__)
@@ -80,18 +81,6 @@ def git_commit() -> str:
         return ""
     return out.stdout.strip() if out.returncode == 0 else ""
 
-
-def sensor_names(kind: FingertipKind, channels: list[str]) -> list[str]:
-    """Names of the sensors in the detector's activation order (see trees.numerics.filters)."""
-    if kind is FingertipKind.WTS_FT:
-        return [f"cell{i}" for i in range(32)]
-    names: list[str] = []
-    for ch in channels:
-        if ch == "electrodes":
-            names += [f"E{i}" for i in range(1, 25)]
-        else:
-            names.append(ch.upper())
-    return names
 
 
 def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
@@ -252,26 +241,24 @@ class Recorder:
                           for topic, kind in m.TOPICS.items()}
         self._writer = writer
         self._add = writer.add_message
-        profile = doc.fingertip
+        profile, tip = doc.fingertip, fingertip_type(doc.task.fingertip)
         det = compiled.detector
         meta = {
             "task": doc.task.name, "object": doc.task.object, "mass_g": f"{doc.task.mass_g:g}",
-            "fingertip": doc.task.fingertip.value, "seed": str(doc.task.seed), "backend": rig.backend,
+            "fingertip": doc.task.fingertip, "seed": str(doc.task.seed), "backend": rig.backend,
             "pre_grasp": str(doc.task.pre_grasp), "graspapp_version": __version__, "git_commit": git_commit(),
             "task_file": str(loaded.path), "tick_s": repr(1.0 / tick_hz),
             "time_origin_unix_ns": str(self._origin_ns), "clock_at_start_s": repr(self._clock0),
             "zeta": repr(det.zeta), "psi": str(det.psi), "full_scale_counts": repr(det.full_scale),
             "filter_p": "" if profile.filter is None else repr(profile.filter.p),
-            "channels": ",".join(c.value for c in profile.channels),
-            "sensors": ",".join(sensor_names(doc.task.fingertip, [c.value for c in profile.channels])),
+            "channels": ",".join(profile.channels),
+            "sensors": ",".join(tip.sensor_names(profile.channels)),
             "hand_joints": ",".join(HAND_JOINTS), "arm_joints": ",".join(ARM_JOINTS),
             "hand_position_units": "Maestro targets in quarter-microseconds (4200..7950, larger = more open), "
                                    "not rad: /hand/joint_states and /hand/targets position",
             "arm_position_units": "rad",
             "arm_imu_every_ticks": str(self.sample_every_ticks),
-            "fingertip_frame_layout": "biotac_sp: " + ",".join(BIOTAC_FRAME_CHANNELS)
-                                      if doc.task.fingertip is FingertipKind.BIOTAC_SP
-                                      else "wts_ft: 8 rows x 4 columns, row-major",
+            "fingertip_frame_layout": f"{tip.name}: {tip.layout}",
         }
         writer.add_metadata("graspapp", meta)
         task_yaml = (self.out_dir / TASK_NAME).read_bytes()
@@ -290,7 +277,7 @@ class Recorder:
         self._n_phases = 0
         self._zeta, self._psi = float(det.zeta), int(det.psi)
         self._templates: dict[Any, _Fast] = {}
-        self._kind = doc.task.fingertip.value
+        self._kind = doc.task.fingertip
         self._hand_names, self._arm_names = list(HAND_JOINTS), list(ARM_JOINTS)
         self._empty = np.zeros(0)
         self._cov_none = np.array([-1.0] + [0.0] * 8)
@@ -470,7 +457,7 @@ class Recorder:
                         key = (finger, fr.kind, len(fr.values))
                         entry = templates.get(key) or register(
                             key, fingertip_topic(finger), m.FINGERTIP_FRAME,
-                            lambda v, finger=finger, kind=fr.kind.value: {
+                            lambda v, finger=finger, kind=fr.kind: {
                                 "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
                                 "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
                             _FRAME_VARS, values)

@@ -24,7 +24,8 @@ import numpy as np
 
 from app.recording.reader import RecordingError, no_messages, open_run, read_recording
 from app.task_loader import load_task
-from drivers.base import FINGER_OF_JOINT, FINGERS, FingertipKind
+from drivers.base import FINGER_OF_JOINT, FINGERS
+from drivers.fingertips import fingertip_type
 from drivers.replay import open_replay
 from trees.builder import detector_for
 from trees.numerics.controller import GraspCommand, control_step, initial_command
@@ -85,13 +86,14 @@ def replay_run(run: str | Path, *, zeta: float | None = None, psi: int | None = 
     kind = recorded.document.task.fingertip
     overrides: dict[str, Any] = {}
     if zeta is not None:
-        overrides[f"fingertips.{kind.value}.zeta"] = zeta
+        overrides[f"fingertips.{kind}.zeta"] = zeta
     if psi is not None:
-        overrides[f"fingertips.{kind.value}.psi"] = psi
+        overrides[f"fingertips.{kind}.psi"] = psi
     if filter_p is not None:
-        if kind is not FingertipKind.BIOTAC_SP:
-            raise RecordingError(f"--filter-p applies to the BioTac SP; this run used {kind.value}")
-        overrides[f"fingertips.{kind.value}.filter.p"] = filter_p
+        if not fingertip_type(kind).filtered:
+            raise RecordingError(f"--filter-p applies to a fingertip with a low-pass filter; this run used "
+                                 f"{kind}, which has none")
+        overrides[f"fingertips.{kind}.filter.p"] = filter_p
     doc = load_task(folder.task_yaml, overrides=overrides).document if overrides else recorded.document
     detector = detector_for(doc)
 
@@ -100,8 +102,8 @@ def replay_run(run: str | Path, *, zeta: float | None = None, psi: int | None = 
     if not rec.messages:
         raise RecordingError(no_messages(rec))
     session = open_replay(folder.mcap)
-    if session.kind is not kind:
-        raise RecordingError(f"{folder.path}: frames are {session.kind.value} but the task says {kind.value}")
+    if session.kind != kind:
+        raise RecordingError(f"{folder.path}: frames are {session.kind} but the task says {kind}")
 
     def settings(d: Any) -> dict[str, Any]:
         p = d.fingertip

@@ -11,25 +11,19 @@ from pathlib import Path
 import numpy as np
 
 from app.recording.reader import Recording, yaw_pitch
-from drivers.base import ARM_JOINTS, BIOTAC_FRAME_CHANNELS, FINGERS, HAND_JOINTS, WTS_COLS, WTS_ROWS
+from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
+from drivers.fingertips import find_fingertip
 from drivers.replay.format import fingertip_topic
 
 Table = dict[str, np.ndarray]
 
 
 def frame_columns(sensor_type: str, n: int) -> list[str]:
-    """Column names of a raw frame's words: BioTac channel names (PAC numbered), WTS cells by row/column."""
-    if sensor_type == "biotac_sp" and n == len(BIOTAC_FRAME_CHANNELS):
-        names, pac = [], 0
-        for ch in BIOTAC_FRAME_CHANNELS:
-            if ch == "PAC":
-                pac += 1
-                names.append(f"PAC{pac}")
-            else:
-                names.append(ch)
-        return names
-    if sensor_type == "wts_ft" and n == WTS_ROWS * WTS_COLS:
-        return [f"r{r}c{c}" for r in range(WTS_ROWS) for c in range(WTS_COLS)]
+    """Column names of a raw frame's words, as its fingertip type names them (BioTac channel names
+    with PAC numbered, WTS cells by row/column); ``w<i>`` for a type or size this build does not know."""
+    tip = find_fingertip(sensor_type)
+    if tip is not None and n == len(tip.frame_words):
+        return list(tip.frame_words)
     return [f"w{i}" for i in range(n)]
 
 

@@ -24,9 +24,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from drivers.base import BIOTAC_FRAME_CHANNELS, FINGERS, Fingertip, FingertipFrame, FingertipKind
+from drivers.base import BIOTAC_FRAME_CHANNELS, FINGERS, Fingertip, FingertipFrame
 from drivers.clock import Clock
 from drivers.errors import DeviceFault, DeviceNotFound, DriverError
+from drivers.fingertips.biotac_sp import BIOTAC_SP
 from drivers.hardware import cheetah as ch
 from drivers.hardware.biotac_protocol import WordStatus, decode_words, frame_commands
 
@@ -56,7 +57,7 @@ def decode_batch(data: bytes, n_tips: int) -> tuple[np.ndarray, np.ndarray]:
 class BioTacFingertip(Fingertip):
     """One BioTac SP on the shared Cheetah bus; frames are raw counts in ``BIOTAC_FRAME_CHANNELS`` order."""
 
-    kind = FingertipKind.BIOTAC_SP
+    kind = BIOTAC_SP.name
 
     def __init__(self, bus: _CheetahBioTacBus, finger: str, select: int, queue_frames: int) -> None:
         self.finger = finger
@@ -101,7 +102,7 @@ class BioTacFingertip(Fingertip):
         self._frames.append(
             FingertipFrame(
                 finger=self.finger,
-                kind=FingertipKind.BIOTAC_SP,
+                kind=BIOTAC_SP.name,
                 values=self._last.copy(),
                 device_time_s=device_time_s,
                 receive_time_s=receive_time_s,

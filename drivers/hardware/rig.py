@@ -15,9 +15,10 @@ import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from drivers.base import FINGERS, Arm, Camera, Fingertip, FingertipKind, Hand, Imu, Rig
+from drivers.base import FINGERS, Arm, Camera, Fingertip, Hand, Imu, Rig
 from drivers.clock import Clock, WallClock
 from drivers.errors import DriverError
+from drivers.fingertips import fingertip_type
 from drivers.hardware.ar10 import Ar10Hand
 from drivers.hardware.ar10_calibration import read_calibration
 from drivers.hardware.config import (
@@ -138,10 +139,10 @@ def open_rig(spec: RigSpec) -> Rig:
     clock = WallClock()
     opened: list[Any] = []
     try:
-        if spec.fingertip is FingertipKind.WTS_FT:
-            fingertips = open_wts_fingertips(_needed(hw.wts_ft, "wts_ft", "task.fingertip is wts_ft"), clock)
-        else:
-            fingertips = open_biotacs(_needed(hw.biotac, "biotac", "task.fingertip is biotac_sp"), clock)
+        tip = fingertip_type(spec.fingertip)
+        key = tip.hardware_section or tip.name
+        fingertips = tip.open_hardware(_needed(getattr(hw, key, None), key, f"task.fingertip is {tip.name}"),
+                                       clock)
         opened.extend(fingertips.values())
         hand: Hand = open_ar10(_needed(hw.ar10, "ar10", "the hand is driven through its Maestro"))
         opened.append(hand)

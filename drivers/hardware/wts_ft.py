@@ -9,9 +9,10 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Literal
 
-from drivers.base import WTS_COLS, WTS_ROWS, Fingertip, FingertipFrame, FingertipKind
+from drivers.base import WTS_COLS, WTS_ROWS, Fingertip, FingertipFrame
 from drivers.clock import Clock
 from drivers.errors import DeviceFault, DriverError, ProtocolError
+from drivers.fingertips.wts_ft import WTS_FT
 from drivers.hardware import wts_protocol as wp
 from drivers.hardware.config import WTS_MAX_RATE_HZ, WTS_MODE, WTS_RATE_HZ
 from drivers.hardware.serial_port import PORT_ERRORS, open_serial
@@ -45,7 +46,7 @@ class WtsFingertip(Fingertip):
     thread requests single frames at that rate. Frames are timed on ``clock``.
     """
 
-    kind = FingertipKind.WTS_FT
+    kind = WTS_FT.name
 
     def __init__(
         self,

@@ -22,9 +22,10 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from drivers.base import FINGERS, Fingertip, FingertipFrame, FingertipKind
+from drivers.base import FINGERS, Fingertip, FingertipFrame
 from drivers.clock import ManualClock
 from drivers.errors import DriverError
+from drivers.fingertips import find_fingertip, fingertip_names
 from drivers.replay.format import finger_of_topic
 
 
@@ -37,7 +38,7 @@ class _Track:
 class ReplayFingertip(Fingertip):
     """One finger's recorded frames, released as the session's cursor moves on."""
 
-    def __init__(self, session: ReplaySession, finger: str, kind: FingertipKind, track: _Track) -> None:
+    def __init__(self, session: ReplaySession, finger: str, kind: str, track: _Track) -> None:
         self.session, self.finger, self.kind = session, finger, kind
         self._track = track
         self._next = 0
@@ -61,7 +62,7 @@ class ReplayFingertip(Fingertip):
 class ReplaySession:
     """The recorded frames of one run: a fingertip per finger, a cursor and a clock."""
 
-    def __init__(self, tracks: dict[str, _Track], kind: FingertipKind, problem: str | None) -> None:
+    def __init__(self, tracks: dict[str, _Track], kind: str, problem: str | None) -> None:
         self.kind = kind
         self.clock = ManualClock()
         self.tick = -1
@@ -127,7 +128,7 @@ def open_replay(path: str | Path) -> ReplaySession:
                     track = tracks.setdefault(finger, _Track())
                     track.ticks.append(int(msg.tick))
                     track.frames.append(FingertipFrame(
-                        finger, FingertipKind(msg.sensor_type), np.asarray(msg.values, dtype=np.uint16),
+                        finger, msg.sensor_type, np.asarray(msg.values, dtype=np.uint16),
                         float(msg.device_time_s), float(msg.receive_time_s)))
         except (McapError, EOFError, struct.error, zlib.error, ValueError, IndexError) as exc:
             problem = f"{type(exc).__name__}: {exc}"
@@ -141,4 +142,8 @@ def open_replay(path: str | Path) -> ReplaySession:
         order = np.argsort(np.asarray(track.ticks), kind="stable")
         track.ticks = [track.ticks[i] for i in order]
         track.frames = [track.frames[i] for i in order]
-    return ReplaySession(tracks, FingertipKind(kinds.pop()), problem)
+    kind = kinds.pop()
+    if find_fingertip(kind) is None:
+        raise DriverError(f"replay: {path}: frames of an unknown fingertip type {kind!r}; known: "
+                          f"{', '.join(fingertip_names())}")
+    return ReplaySession(tracks, kind, problem)

@@ -17,8 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from drivers.base import FingertipKind
-from drivers.sim import biotac, wts
+from drivers.fingertips import fingertip_type
 from drivers.sim.config import SimSpec
 from drivers.sim.skin import SkinContacts, SkinReader
 from drivers.sim.world import DISTAL_LEN, _fingertip_xml, _option_xml
@@ -30,19 +29,17 @@ PROBE_Z_M = 0.05
 class FingertipBench:
     """One fingertip over a surface. Heights in m, forces in N, time in s."""
 
-    def __init__(self, sim: SimSpec, kind: FingertipKind, *, seed: int = 0, side: bool = False,
+    def __init__(self, sim: SimSpec, kind: str, *, seed: int = 0, side: bool = False,
                  friction: float = 1.0,
                  plate_half_m: tuple[float, float] = (0.06, 0.06), plate_offset_m: tuple[float, float] = (0.0, 0.0)
                  ) -> None:
-        self.kind = FingertipKind(kind)
-        tips = sim.fingertips
+        self.kind = kind
+        self.tip = tip = fingertip_type(kind).sim_model()
+        cfg = tip.config(sim.fingertips)
         # Palmar side (+z of the finger frame) down; on its side: the +y edge down.
         quat = "0.7071068 0.7071068 0 0" if side else "0 1 0 0"
         # Centre the skin over the origin of the surface.
-        if self.kind == FingertipKind.BIOTAC_SP:
-            centre_x = float(biotac.SKIN_CENTRE[0])
-        else:
-            centre_x = tips.wts_ft.size_mm[0] / 2000.0 - wts.INSET_X_M
+        centre_x = tip.skin_centre_x(cfg)
         surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="1 0 0" '
                    'damping="0" armature="10"/>'
                    f'<geom name="surface" type="box" size="{plate_half_m[0]} {plate_half_m[1]} 0.01" '
@@ -54,7 +51,7 @@ class FingertipBench:
             '<body name="probe" pos="0 0 0.05"><joint name="probe" type="slide" axis="0 0 1" armature="5"/>'
             '<inertial pos="0 0 0" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>'
             f'<body name="finger" quat="{quat}" pos="{-DISTAL_LEN - centre_x} 0 0">'
-            f'{_fingertip_xml("index", self.kind, tips)}</body></body>'
+            f'{_fingertip_xml("index", kind, sim.fingertips)}</body></body>'
             '</worldbody></mujoco>')
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
@@ -67,12 +64,8 @@ class FingertipBench:
         self.skin_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "index_tip")
         self._skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         rng = np.random.default_rng(seed)
-        if self.kind == FingertipKind.BIOTAC_SP:
-            self.sensor: Any = biotac.BiotacModel(tips.biotac_sp, rng)
-            self.frame_s = biotac.FRAME_S
-        else:
-            self.sensor = wts.WtsModel(tips.wts_ft, rng)
-            self.frame_s = wts.FRAME_S
+        self.sensor: Any = tip.model(cfg, rng)
+        self.frame_s = tip.frame_s
         self.height = 0.05
         self.surface_speed = 0.0
         self._next_frame = self.frame_s
@@ -124,10 +117,7 @@ class FingertipBench:
         return self._skin.read(self.data, with_slip)[0]
 
     def frame(self) -> np.ndarray:
-        c = self.contacts(with_slip=self.kind == FingertipKind.BIOTAC_SP)
-        if self.kind == FingertipKind.BIOTAC_SP:
-            return self.sensor.frame(c, self.frame_s)
-        return self.sensor.frame(c)
+        return self.tip.frame(self.sensor, self.contacts(with_slip=self.tip.with_slip))
 
     @property
     def normal_force_n(self) -> float:

@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from drivers.base import AR10_SLOPE_RANGE, SAWYER_REACH_M
+from drivers.base import AR10_SLOPE_RANGE, SAWYER_REACH_M, WTS_COLS, WTS_ROWS
 from drivers.model import Strict
 from drivers.sim.surfaces import FLOOR_BELOW_TABLE_M
 
@@ -140,6 +140,17 @@ class SimBiotac(Strict):
     contact_heat_rate_per_s: HeatRate
     core_heat_rate_per_s: HeatRate
 
+    def range_problems(self) -> list[tuple[str, str]]:
+        """(field, message) for values that must agree with each other."""
+        out = []
+        low, high = self.electrode_rest_counts
+        if low > high:
+            out.append(("electrode_rest_counts", f"low {low} is above high {high}"))
+        if self.electrode_floor_counts >= low:
+            out.append(("electrode_floor_counts", f"{self.electrode_floor_counts} is not below the rest reading "
+                        f"{low}: pressing would not lower the electrodes"))
+        return out
+
 
 class SimWts(Strict):
     skin: Annotated[str, Field(description="the skin's surface in materials.friction")]
@@ -160,6 +171,15 @@ class SimWts(Strict):
     cell_spread_mm: SpreadMm
     face_angle_deg: Annotated[float, Field(gt=0, lt=90, description="degrees off the face normal, in (0, 90)")]
     cell_noise_counts: NoiseCounts
+
+    def range_problems(self) -> list[tuple[str, str]]:
+        """(field, message) for values that must agree with each other."""
+        length, width, _ = self.size_mm
+        pitch = self.cell_pitch_mm
+        if WTS_ROWS * pitch > length or WTS_COLS * pitch > width:
+            return [("cell_pitch_mm", f"{WTS_ROWS} x {WTS_COLS} cells at {pitch} mm need {WTS_ROWS * pitch:g} x "
+                     f"{WTS_COLS * pitch:g} mm, more than the {length:g} x {width:g} mm pad")]
+        return []
 
 
 class SimFingertips(Strict):

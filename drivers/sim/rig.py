@@ -30,7 +30,6 @@ import numpy as np
 from drivers.base import (
     ARM_JOINTS,
     FINGERS,
-    FingertipKind,
     GroundTruth,
     Imu,
     ImuSample,
@@ -39,6 +38,7 @@ from drivers.base import (
 )
 from drivers.clock import ManualClock
 from drivers.errors import DriverError
+from drivers.fingertips import fingertip_type
 from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm
@@ -95,19 +95,15 @@ class SimWorld:
                             np.asarray(robot.hand.open if hand_start is None else hand_start),
                             robot.hand.speed, robot.hand.acceleration)
         tips = sim.fingertips
-        tip_cfg = tips.biotac_sp if kind == FingertipKind.BIOTAC_SP else tips.wts_ft
+        self.tip = tip = fingertip_type(kind).sim_model()
+        tip_cfg = tip.config(tips)
         self.fingertips = {f: FrameQueue(f, kind, tip_cfg.host_latency_s, lambda: self.time_s)
                            for f in FINGERS}
-        if kind == FingertipKind.BIOTAC_SP:
-            self._models: list[Any] = [biotac.BiotacModel(tips.biotac_sp, self._rng[2 + i])
-                                       for i in range(3)]
-            self.frame_s = biotac.FRAME_S
-        else:
-            self._models = [wts.WtsModel(tips.wts_ft, self._rng[2 + i]) for i in range(3)]
-            self.frame_s = wts.FRAME_S
+        self._models: list[Any] = [tip.model(tip_cfg, self._rng[2 + i]) for i in range(3)]
+        self.frame_s = tip.frame_s
         self._kv_over_kp = hand_cfg.servo_damping_nms_per_rad / hand_cfg.servo_stiffness_nm_per_rad
         self._next_frame = -SETTLE_S + self.frame_s
-        self._with_slip = kind == FingertipKind.BIOTAC_SP
+        self._with_slip = tip.with_slip
         # The arm's joints as slices when they are contiguous (cheaper to write at every step).
         self._arm_qpos, self._arm_dof = _as_slice(self.h.arm_qpos), _as_slice(self.h.arm_dof)
         self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)

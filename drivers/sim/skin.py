@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from drivers.base import Fingertip, FingertipFrame, FingertipKind
+from drivers.base import Fingertip, FingertipFrame
 
 
 @dataclass(frozen=True, slots=True)
@@ -245,7 +245,7 @@ class FrameQueue(Fingertip):
     reach the host ``latency_s`` after they were sampled (the transport and
     forwarding delay of the real acquisition chain)."""
 
-    def __init__(self, finger: str, kind: FingertipKind, latency_s: float, clock: Callable[[], float]) -> None:
+    def __init__(self, finger: str, kind: str, latency_s: float, clock: Callable[[], float]) -> None:
         self.finger = finger
         self.kind = kind
         self._latency = float(latency_s)

@@ -37,12 +37,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, FingertipKind
+from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
 from drivers.errors import DriverError
+from drivers.fingertips import fingertip_type
 from drivers.model import MaterialsSpec, Shape
 from drivers.registry import RigSpec
-from drivers.sim import biotac, sawyer, wts
-from drivers.sim.config import SimBiotac, SimFingertips, SimHand, SimPhysics, SimWts
+from drivers.sim import sawyer
+from drivers.sim.config import SimFingertips, SimHand, SimPhysics
 from drivers.sim.memory import return_large_blocks_to_os
 from drivers.sim.shapes import add_shape
 from drivers.sim.surfaces import FLOOR_BELOW_TABLE_M, HAND_SURFACE, TABLE_SURFACE
@@ -152,18 +153,11 @@ def _arm_xml(limits: np.ndarray) -> tuple[str, str]:
     return "".join(opened), "".join(reversed(closing))
 
 
-def _fingertip_xml(finger: str, kind: FingertipKind, tips: SimFingertips) -> str:
+def _fingertip_xml(finger: str, kind: str, tips: SimFingertips) -> str:
     """The skin body on its slide at the end of the distal link (local finger frame)."""
-    if kind == FingertipKind.BIOTAC_SP:
-        cfg: SimBiotac | SimWts = tips.biotac_sp
-        geom = (f'<geom name="{finger}_skin" type="ellipsoid" size="{_vec(biotac.SKIN_SEMI_AXES)}" '
-                f'pos="{_vec(biotac.SKIN_CENTRE)}" rgba=".9 .75 .6 1" {_attrs(_SKIN)} condim="4"/>')
-    else:
-        cfg = tips.wts_ft
-        length, width, thick = (x / 1000.0 for x in tips.wts_ft.size_mm)
-        geom = (f'<geom name="{finger}_skin" type="box" size="{length / 2} {width / 2} {thick / 2}" '
-                f'pos="{length / 2 - wts.INSET_X_M} 0 {thick / 2 - wts.INSET_Z_M}" rgba=".15 .15 .15 1" '
-                f'{_attrs(_SKIN)} condim="4"/>')
+    tip = fingertip_type(kind).sim_model()
+    cfg = tip.config(tips)
+    geom = tip.skin_geom(finger, cfg)
     k = cfg.skin_stiffness_n_per_mm * 1000.0
     travel = cfg.skin_travel_mm / 1000.0
     mass = cfg.mass_g / 1000.0
@@ -178,7 +172,7 @@ def _fingertip_xml(finger: str, kind: FingertipKind, tips: SimFingertips) -> str
         f'</body>')
 
 
-def _finger_xml(finger: str, kind: FingertipKind, hand: SimHand, tips: SimFingertips) -> str:
+def _finger_xml(finger: str, kind: str, hand: SimHand, tips: SimFingertips) -> str:
     pos, rot = FINGER_BASES[finger]
     link_mass = hand.link_mass_g / 1000.0
     arm = hand.armature_kgm2
@@ -200,7 +194,7 @@ def _finger_xml(finger: str, kind: FingertipKind, hand: SimHand, tips: SimFinger
         f'</body></body>')
 
 
-def _hand_xml(kind: FingertipKind, hand: SimHand, tips: SimFingertips) -> str:
+def _hand_xml(kind: str, hand: SimHand, tips: SimFingertips) -> str:
     fingers = "".join(_finger_xml(f, kind, hand, tips) for f in FINGERS)
     return (
         f'<body name="hand" pos="{_vec(HAND_OFFSET_FLANGE)}" quat="{_quat(HAND_IN_FLANGE)}" gravcomp="1">'
@@ -317,7 +311,7 @@ def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
         g.friction = [hand_mu, 0.002, 0.0001]
         g.priority = 1
         g.solref, g.solimp = solref, solimp
-    skin_cfg = tips.biotac_sp if kind == FingertipKind.BIOTAC_SP else tips.wts_ft
+    skin_cfg = fingertip_type(kind).sim_model().config(tips)
     skin_mu = friction_of(materials, skin_cfg.skin, material)
     torsion = skin_mu * skin_cfg.patch_radius_mm / 1000.0
     pair_solref = physics.deformable_solref if obj.deformable else solref

@@ -7,19 +7,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.base import (
-    BIOTAC_ELECTRODE_SLOTS,
-    BIOTAC_PDC_SLOT,
     FINGER_OF_JOINT,
     FINGERS,
     MAESTRO_MAX,
     MAESTRO_MIN,
-    WTS_CELLS,
     Arm,
     Camera,
     CameraImage,
     Fingertip,
     FingertipFrame,
-    FingertipKind,
     GroundTruth,
     Hand,
     Imu,
@@ -30,6 +26,8 @@ from drivers.base import (
     Rig,
 )
 from drivers.clock import ManualClock
+from drivers.fingertips import fingertip_type
+from drivers.fingertips.biotac_sp import BIOTAC_SP
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,7 +55,7 @@ class StubEvent:
 
 @dataclass
 class StubWorld:
-    kind: FingertipKind = FingertipKind.BIOTAC_SP
+    kind: str = BIOTAC_SP.name
     surface: dict[str, float | None] = field(default_factory=lambda: {f: 6000.0 for f in FINGERS})
     """Per finger: the joint position where it meets the object (None: nothing there)."""
     events: list[StubEvent] = field(default_factory=list)
@@ -169,27 +167,15 @@ class StubHand(Hand):
 
 
 class StubFingertip(Fingertip):
-    """One frame per tick, in the device's layout: contact lowers electrodes
-    and raises PDC (BioTac), or raises a block of cells (WTS-FT)."""
+    """One frame per tick, in the device's layout: the fingertip type's own rest and pressed
+    frames (``FingertipType.stub_frame``)."""
 
     def __init__(self, world: StubWorld, finger: str) -> None:
         self.world, self.finger, self.kind = world, finger, world.kind
         self._last: float | None = None
-        self._rest = self._frame(False)
-        self._pressed = self._frame(True)
-
-    def _frame(self, touching: bool) -> np.ndarray:
-        if self.kind is FingertipKind.BIOTAC_SP:
-            values = np.full(54, 2048, dtype=np.uint16)
-            values[list(BIOTAC_ELECTRODE_SLOTS)] = 2800
-            if touching:
-                values[list(BIOTAC_ELECTRODE_SLOTS[:8])] = 2000
-                values[BIOTAC_PDC_SLOT] = 2600
-            return values
-        values = np.zeros(WTS_CELLS, dtype=np.uint16)
-        if touching:
-            values[12:20] = 2500
-        return values
+        tip = fingertip_type(self.kind)
+        self._rest = tip.stub_frame(False)
+        self._pressed = tip.stub_frame(True)
 
     def poll(self) -> list[FingertipFrame]:
         if self.finger in self.world.stopped_streams:

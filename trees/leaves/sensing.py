@@ -70,15 +70,15 @@ class SenseFingertips(Leaf):
                 fault = tip.fault()
                 last = tip.last_receive_time()
             except Exception as exc:  # noqa: BLE001 - name the finger whose driver raised
-                return self._fail(f"fingertip {finger} ({tip.kind.value}): {describe(exc)}")
+                return self._fail(f"fingertip {finger} ({tip.kind}): {describe(exc)}")
             if fault:
-                return self._fail(f"fingertip {finger} ({tip.kind.value}): {fault}")
+                return self._fail(f"fingertip {finger} ({tip.kind}): {fault}")
             reference = last if last is not None else self._since
             assert reference is not None
             if now - reference > self.stale_after_s:
                 seen = "no frame yet" if last is None else f"no frame for {now - last:.3f} s"
                 return self._fail(
-                    f"fingertip {finger} ({tip.kind.value}) stream is stale: {seen} "
+                    f"fingertip {finger} ({tip.kind}) stream is stale: {seen} "
                     f"(limit {self.stale_after_s:g} s) - check its cable/port"
                 )
         before = self.state.contact.tolist()

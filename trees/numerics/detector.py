@@ -1,6 +1,7 @@
 """Contact detection for the three fingertips of one type, frame by frame.
 
-Stateful only where the spec is: the BioTac's eq. 1 reference per finger.
+Stateful only where the spec is: eq. 1's reference per finger, for a fingertip type that
+filters (the BioTac SP).
 The same detector runs in the tree and in ``graspapp replay``, so a replay
 with the recorded settings reproduces the recorded contact vector.
 """
@@ -11,22 +12,23 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from drivers.base import FINGERS, FingertipFrame, FingertipKind
+from drivers.base import FINGERS, FingertipFrame
+from drivers.fingertips import fingertip_type
 from trees.numerics.contact import contact_from_activation
-from trees.numerics.filters import biotac_slots, lowpass
+from trees.numerics.filters import lowpass
 
 
 class ContactDetector:
     """Turns fingertip frames into activations (fraction of full scale) and C.
 
-    BioTac: eq. 1 runs on each counted sensor; with ``adapt_out_of_contact``
+    A filtered type (BioTac): eq. 1 runs on each counted sensor; with ``adapt_out_of_contact``
     the reference of a finger in contact is frozen, so Ā = |A − r| keeps a
-    steady press detected. WTS-FT: the cell counts themselves, no filter.
+    steady press detected. Otherwise (WTS-FT): the newest frame's counts, no filter.
     """
 
     def __init__(
         self,
-        kind: FingertipKind,
+        kind: str,
         *,
         zeta: float,
         psi: int,
@@ -35,25 +37,27 @@ class ContactDetector:
         filter_p: float | None = None,
         adapt_out_of_contact: bool = True,
     ) -> None:
-        self.kind = FingertipKind(kind)
+        self.kind = kind
+        tip = fingertip_type(kind)
         self.zeta, self.psi, self.full_scale = zeta, psi, float(full_scale_counts)
         self.adapt_out_of_contact = adapt_out_of_contact
-        if self.kind is FingertipKind.BIOTAC_SP:
-            if filter_p is None:
-                raise ValueError("the BioTac SP needs its filter constant P")
-            self.p = float(filter_p)
-            self._slots: np.ndarray | None = biotac_slots(list(channels))
-        else:
-            self._slots = None
-        n = len(self._slots) if self._slots is not None else 32
+        self.filtered = tip.filtered
+        if tip.filtered and filter_p is None:
+            raise ValueError(f"the {tip.label} needs its filter constant P")
+        self.p = float(filter_p) if tip.filtered and filter_p is not None else 0.0
+        slots = tip.slots(list(channels))
+        n = len(slots)
+        # The counted sensors' frame words; None when they are the whole frame in order (no copy).
+        self._slots: np.ndarray | None = (
+            None if n == len(tip.frame_words) and bool((slots == np.arange(n)).all()) else slots)
         self.reference = np.zeros((len(FINGERS), n))
-        """Eq. 1's A per finger and sensor (raw counts); unused for the WTS-FT."""
+        """Eq. 1's A per finger and sensor (raw counts); unused without the filter."""
         self._started = np.zeros(len(FINGERS), dtype=bool)
         self._all_started = False
         self.contact = np.zeros(len(FINGERS), dtype=bool)
         self._activation = np.zeros((len(FINGERS), n))
         self._activation_views: dict[str, np.ndarray] | None = None
-        self._q = 1.0 - self.p if self._slots is not None else 0.0
+        self._q = 1.0 - self.p if self.filtered else 0.0
         """Eq. 1's 1 − P, as ``_update_finger``'s ``lowpass`` computes it."""
 
     @property
@@ -74,23 +78,23 @@ class ContactDetector:
             # The common case: one frame each (uint16 counts are exact in float64).
             raw = np.array([batches[0][0].values, batches[1][0].values, batches[2][0].values], dtype=np.float64)
             self._update_rows(raw if self._slots is None else raw[:, self._slots])
-        elif self._slots is None and batches[0] and batches[1] and batches[2]:
-            # WTS-FT, several frames each: only the newest counts (no filter state), all fingers at once.
+        elif not self.filtered and batches[0] and batches[1] and batches[2]:
+            # No filter, several frames each: only the newest counts (no filter state), all fingers at once.
             raw = np.array([batches[0][-1].values, batches[1][-1].values, batches[2][-1].values], dtype=np.float64)
-            self._update_rows(raw)
+            self._update_rows(raw if self._slots is None else raw[:, self._slots])
         elif not (batches[0] or batches[1] or batches[2]):
             return self.contact.copy()  # nothing new (a BioTac tick between its frames)
         else:
             for k, batch in enumerate(batches):
                 if batch:
-                    # The WTS-FT needs only the newest frame: no need to stack the others.
-                    rows = batch[-1:] if self._slots is None else batch
+                    # Without the filter only the newest frame counts: no need to stack the others.
+                    rows = batch if self.filtered else batch[-1:]
                     self._update_finger(k, np.stack([f.values for f in rows]))
         return self.contact.copy()
 
     def _update_rows(self, raw: np.ndarray) -> None:
         """One new sample for every finger (raw: (3, n) counted sensors, float64)."""
-        if self._slots is None:
+        if not self.filtered:
             counts = raw
         else:
             if not self._all_started:
@@ -110,11 +114,13 @@ class ContactDetector:
         self.contact = contact_from_activation(self._activation, self.zeta, self.psi)
 
     def _update_finger(self, k: int, raw: np.ndarray) -> None:
-        """Several (or one) new samples for finger k (raw: (m, 54 or 32))."""
-        if self._slots is None:
+        """Several (or one) new samples for finger k (raw: (m, frame words))."""
+        if self._slots is not None:
+            raw = raw[:, self._slots]
+        if not self.filtered:
             counts = raw[-1].astype(np.float64)  # the newest frame only (no filter state)
         else:
-            raw = raw[:, self._slots].astype(np.float64)
+            raw = raw.astype(np.float64)
             if not self._started[k]:
                 self.reference[k] = raw[0]
                 self._started[k] = True

@@ -1,5 +1,5 @@
-"""The BioTac's low-pass filter (eq. 1) and activation (eq. 2), and the frame
-layouts that turn raw device words into the sensors that count for contact.
+"""The BioTac's low-pass filter (eq. 1) and activation (eq. 2); which frame words count for
+contact, each fingertip type says (``drivers.fingertips``).
 
     A(t) = P · A(t−1) + (1 − P) · r(t)        (eq. 1)
     Ā(t) = | A(t) − r(t) |                     (eq. 2)
@@ -13,29 +13,6 @@ activation for as long as it lasts.
 from __future__ import annotations
 
 import numpy as np
-
-from drivers.base import (
-    BIOTAC_ELECTRODE_SLOTS,
-    BIOTAC_PAC_SLOTS,
-    BIOTAC_PDC_SLOT,
-    BIOTAC_TAC_SLOT,
-    BIOTAC_TDC_SLOT,
-)
-
-_BIOTAC_SLOTS: dict[str, tuple[int, ...]] = {
-    "electrodes": BIOTAC_ELECTRODE_SLOTS,
-    "pdc": (BIOTAC_PDC_SLOT,),
-    # One PAC value per frame, the last of its 27 samples: eq. 2 then measures
-    # how far the vibration has taken it from its own low-passed level.
-    "pac": (BIOTAC_PAC_SLOTS[-1],),
-    "tac": (BIOTAC_TAC_SLOT,),
-    "tdc": (BIOTAC_TDC_SLOT,),
-}
-
-
-def biotac_slots(channels: list[str]) -> np.ndarray:
-    """Indices into a 54-word BioTac frame of the sensors named by ``channels``."""
-    return np.array([slot for ch in channels for slot in _BIOTAC_SLOTS[ch]], dtype=np.intp)
 
 
 def lowpass(reference: np.ndarray, raw: np.ndarray, p: float) -> np.ndarray:
