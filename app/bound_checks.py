@@ -22,7 +22,7 @@ from drivers.base import (
     MAESTRO_MIN,
     SAWYER_REACH_M,
 )
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.sim.config import SimSpec
 from drivers.sim.shape_math import shape_volume_m3
 from drivers.sim.surfaces import FIXED_SURFACES

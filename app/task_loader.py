@@ -21,7 +21,7 @@ from app.field_reasons import reason_at
 from app.yaml_marks import Budget, KeyPath, Mark, MarkedData, Problem, TaskFileError, dotted, parse_marked
 from app.yaml_source import SourceError, read_source
 from drivers.base import ARM_JOINTS
-from drivers.fingertips import find_fingertip, fingertip_type
+from drivers.fingertips.registry import find_fingertip, fingertip_type
 from drivers.model import ShapeClass
 from trees.task_model import Document
 

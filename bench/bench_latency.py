@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from drivers.base import AR10_JOINT_IDS, FINGERS  # noqa: E402
 from drivers.clock import WallClock  # noqa: E402
 from drivers.emulators.bench_rig import start_emulated_hand  # noqa: E402
+from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.hardware.ar10 import Ar10Hand  # noqa: E402
 from drivers.hardware.ar10_calibration import read_calibration  # noqa: E402
 from drivers.hardware.rig import TickPacer  # noqa: E402
@@ -128,7 +129,7 @@ def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> list[floa
             tip.poll()
         recorder.reset()
         state = GraspState(targets=np.full(6, PRE_SHAPE))
-        detector = ContactDetector("wts_ft", zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
+        detector = ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
         sense = SenseFingertips("sense", fingertips=tips, detector=detector, clock=clock, state=state,
                                 stale_after_s=0.5)
         close = CloseGrasp("close", hand=hand, limits=lambda: limits, kp=np.full(6, kp_per_s / tick_hz),

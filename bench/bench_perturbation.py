@@ -33,6 +33,7 @@ from app.experiments.perturbation import (  # noqa: E402
     task_file_for,
 )
 from app.experiments.trials import TrialExecutor  # noqa: E402
+from drivers.fingertips.registry import study_fingertips  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 GOAL_S = 20 * 60
@@ -80,7 +81,7 @@ def main() -> int:
     else:
         objects, reps, oscillations, step, coarse = STUDY_OBJECTS, 10, None, 10.0, 16
     config = PerturbationConfig(
-        tasks=[REPO / task_file_for(o) for o in objects], fingertips=("biotac_sp", "wts_ft"), reps=reps,
+        tasks=[REPO / task_file_for(o) for o in objects], fingertips=study_fingertips(), reps=reps,
         step_g=step, coarse_steps=coarse, oscillations=oscillations, max_g=1500.0,
         known_pre_grasp=not args.camera_pre_grasp)
 

@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.runner import rig_spec, run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
+from drivers.fingertips.registry import fingertip_names  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim.rig import open_world  # noqa: E402
 
@@ -69,7 +70,7 @@ class _Snapshot:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=str(REPO / "tasks" / "can_850g.yaml"))
-    parser.add_argument("--fingertip", choices=["biotac_sp", "wts_ft"], default=None)
+    parser.add_argument("--fingertip", choices=fingertip_names(), default=None)
     args = parser.parse_args()
     overrides = {"task.fingertip": args.fingertip} if args.fingertip else None
     loaded = load_task(args.task, overrides)

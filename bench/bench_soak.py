@@ -43,9 +43,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from app.experiments.perturbation import STUDY_OBJECTS, run_trial, task_file_for  # noqa: E402
 from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, trial_seed  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
+from drivers.fingertips.registry import study_fingertips  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-FINGERTIPS = ("biotac_sp", "wts_ft")
+FINGERTIPS = study_fingertips()
 GOAL_GROWTH_PCT = 5.0
 
 

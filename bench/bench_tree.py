@@ -22,7 +22,8 @@ from py_trees.common import ParallelPolicy
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.task_loader import load_task  # noqa: E402
-from drivers.base import BIOTAC_FRAME_CHANNELS, FINGERS, FingertipFrame, FingertipKind  # noqa: E402
+from drivers.base import FINGERS, FingertipFrame  # noqa: E402
+from drivers.fingertips.registry import fingertip_type, study_fingertips  # noqa: E402
 from drivers.stub import StubWorld, open_stub_rig  # noqa: E402
 from trees.builder import build_tree, detector_for  # noqa: E402
 
@@ -63,11 +64,11 @@ def bare_tick_cost(n_nodes: int, ticks: int) -> float:
     return (time.perf_counter() - t0) / ticks
 
 
-def detection_throughput(kind: FingertipKind, batch: int, seconds: float = 1.0) -> float:
+def detection_throughput(kind: str, batch: int, seconds: float = 1.0) -> float:
     """Fingertip frames per second through the tree's ContactDetector."""
-    loaded = load_task(REPO / "tasks" / "can_850g.yaml", overrides={"task.fingertip": kind.value})
+    loaded = load_task(REPO / "tasks" / "can_850g.yaml", overrides={"task.fingertip": kind})
     detector = detector_for(loaded.document)
-    n = len(BIOTAC_FRAME_CHANNELS) if kind is FingertipKind.BIOTAC_SP else 32
+    n = len(fingertip_type(kind).frame_words)
     rng = np.random.default_rng(0)
     values = rng.integers(2000, 3000, (batch, n)).astype(np.uint16)
     frames = {f: [FingertipFrame(f, kind, values[i], 0.0, 0.0) for i in range(batch)] for f in FINGERS}
@@ -85,10 +86,10 @@ def main() -> None:
     print(f"tree tick: compiled {compiled * 1e6:.1f} us, bare py_trees ({nodes} nodes) {bare * 1e6:.1f} us, "
           f"ratio {compiled / bare:.2f}x (goal <= 1.25x)")
     need = 3 * 4400.0
-    for kind in FingertipKind:
+    for kind in study_fingertips():
         for batch in (1, 44):
             rate = detection_throughput(kind, batch)
-            print(f"contact detection {kind.value:9s} batch {batch:2d}: {rate:,.0f} frames/s = "
+            print(f"contact detection {kind:9s} batch {batch:2d}: {rate:,.0f} frames/s = "
                   f"{rate / need:.1f}x the need of three BioTacs (3 x 4.4 kHz; goal >= 10x)")
 
 

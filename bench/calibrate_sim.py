@@ -36,7 +36,7 @@ from app.experiments.touch import summarise as touch_summary  # noqa: E402
 from app.runner import RunOptions, run_task  # noqa: E402
 from app.task_loader import load_task, parse_override  # noqa: E402
 from app.yaml_marks import TaskFileError  # noqa: E402
-from drivers.base import FingertipKind  # noqa: E402
+from drivers.fingertips.registry import study_fingertips  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 TOUCH_SPEEDS_MM_S = (10.0, 20.0)
@@ -54,7 +54,7 @@ def touch(seeds: list[int]) -> None:
               f"({row['detected']}/{row['pushes']} detected; study {row['published_mm']:g} mm)")
 
 
-def perturb(task: str, kind: FingertipKind, mass_g: float, seed: int,
+def perturb(task: str, kind: str, mass_g: float, seed: int,
             overrides: dict[str, Any]) -> tuple[str, float | None]:
     """One perturbation trial: (outcome, max slip mm)."""
     loaded = load_task(REPO / "tasks" / f"{task}.yaml",
@@ -88,13 +88,13 @@ def main() -> int:
             for problem in exc.problems:
                 print(problem, file=sys.stderr)
             return 2
-        keys = [(t, k, m, s) for t in args.tasks.split(",") for k in FingertipKind for m in masses for s in seeds]
+        keys = [(t, k, m, s) for t in args.tasks.split(",") for k in study_fingertips() for m in masses for s in seeds]
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             runs = pool.map(perturb, *zip(*keys, strict=True), [overrides] * len(keys))
             outcomes = dict(zip(keys, runs, strict=True))
         print(f"perturbation trials (held of {len(seeds)} seeds; max slip mm per seed, - when none)")
         for task in args.tasks.split(","):
-            for kind in FingertipKind:
+            for kind in study_fingertips():
                 cells = []
                 for mass in masses:
                     outs = [outcomes[(task, kind, mass, s)] for s in seeds]

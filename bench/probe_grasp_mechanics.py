@@ -43,7 +43,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.runner import RunOptions, RunResult, rig_spec, run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
-from drivers.base import FINGERS, FingertipKind  # noqa: E402
+from drivers.base import FINGERS  # noqa: E402
+from drivers.fingertips.biotac_sp import BIOTAC_SP  # noqa: E402
+from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.sim import wts  # noqa: E402
 from drivers.sim.rig import SimWorld, open_world  # noqa: E402
 from trees.stop import StopRequest  # noqa: E402
@@ -64,14 +66,14 @@ class Case:
 
 
 CASES = (
-    Case("cube box, WTS-FT, 140 g", "cube_box", "wts_ft"),
-    Case("plastic cup, WTS-FT, 12 g", "plastic_cup", "wts_ft"),
-    Case("water bottle, WTS-FT, 360 g", "water_bottle", "wts_ft", 360),
-    Case("can, WTS-FT, 400 g", "can_850g", "wts_ft", 400),
-    Case("cube box, BioTac SP, 450 g", "cube_box", "biotac_sp", 450),
-    Case("tea cup, BioTac SP, 1390 g", "tea_cup", "biotac_sp", 1390),
-    Case("water bottle, BioTac SP, 18 g", "water_bottle", "biotac_sp"),
-    Case("water bottle, WTS-FT, 18 g", "water_bottle", "wts_ft"),
+    Case("cube box, WTS-FT, 140 g", "cube_box", WTS_FT.name),
+    Case("plastic cup, WTS-FT, 12 g", "plastic_cup", WTS_FT.name),
+    Case("water bottle, WTS-FT, 360 g", "water_bottle", WTS_FT.name, 360),
+    Case("can, WTS-FT, 400 g", "can_850g", WTS_FT.name, 400),
+    Case("cube box, BioTac SP, 450 g", "cube_box", BIOTAC_SP.name, 450),
+    Case("tea cup, BioTac SP, 1390 g", "tea_cup", BIOTAC_SP.name, 1390),
+    Case("water bottle, BioTac SP, 18 g", "water_bottle", BIOTAC_SP.name),
+    Case("water bottle, WTS-FT, 18 g", "water_bottle", WTS_FT.name),
 )
 
 
@@ -112,7 +114,7 @@ class Probe:
         self._source = np.array([index.get(_source_of(n), -1) for n in names])
         self._is_object = np.zeros(m.ngeom, dtype=bool)
         self._is_object[w.h.object_geoms] = True
-        self._wts = w.kind == FingertipKind.WTS_FT
+        self._wts = w.kind == WTS_FT.name
         self._wrench = np.zeros(6)
         hand = w.cfg.hand
         # Per joint (thumb, index, ring × proximal, distal): the servos' stall and the brakes' holding torque.
@@ -368,7 +370,7 @@ def figures(records: list[RunRecord], where: Path) -> list[Path]:
     made = []
     colours = dict(zip(FINGERS, ("tab:red", "tab:blue", "tab:green"), strict=True))
     # 1. Where the WTS-FT's skins meet the object during the grasp (pad frame).
-    wts_cases = [c for c in CASES if c.fingertip == "wts_ft"]
+    wts_cases = [c for c in CASES if c.fingertip == WTS_FT.name]
     fig, axes = plt.subplots(1, len(wts_cases), figsize=(3.2 * len(wts_cases), 3.4), sharey=True)
     cfg = load_task(REPO / "tasks" / "cube_box.yaml").document.sim.fingertips.wts_ft
     cells, _, area = wts.pad_geometry(cfg)

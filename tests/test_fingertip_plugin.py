@@ -19,7 +19,7 @@ from app.runner import Outcome, run_task
 from app.task_loader import LoadedTask, TaskFileError, load_task
 from drivers.base import FINGERS, FingertipFrame
 from drivers.errors import DriverError
-from drivers.fingertips import (
+from drivers.fingertips.registry import (
     Channel,
     FingertipType,
     HeatMap,

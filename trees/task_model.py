@@ -16,7 +16,7 @@ from typing import Annotated
 from pydantic import Field
 
 from drivers.base import SAWYER_MAX_SPEED_RAD_S
-from drivers.fingertips import ChannelName, FingertipName
+from drivers.fingertips.registry import ChannelName, FingertipName
 from drivers.hardware.config import HardwareSpec
 from drivers.model import (
     FillingSubstance,

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from app.experiments import report
-from drivers.fingertips import fingertip_names, study_fingertips
+from drivers.fingertips.registry import fingertip_names, study_fingertips
 
 EXIT_INTERRUPTED = 130
 

@@ -14,7 +14,7 @@ from app.signals import stop_on_signals
 from app.task_loader import load_task, parse_value
 from drivers.base import FINGERS
 from drivers.errors import describe
-from drivers.fingertips import fingertip_names
+from drivers.fingertips.registry import fingertip_names
 from trees.stop import StopRequest
 
 if TYPE_CHECKING:

@@ -22,7 +22,7 @@ from app.experiments.progress import TrialProgress
 from app.experiments.search import MassSearch, SearchResult, decided, fails
 from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
 from app.task_loader import LoadedTask, load_task
-from drivers.fingertips import study_fingertips
+from drivers.fingertips.registry import study_fingertips
 
 log = logging.getLogger(__name__)
 

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from app.experiments.trials import TrialRecord
-from drivers.fingertips import StudyFigures, find_fingertip
+from drivers.fingertips.registry import StudyFigures, find_fingertip
 
 
 def published(tip: str) -> StudyFigures | None:

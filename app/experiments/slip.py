@@ -28,7 +28,7 @@ import numpy as np
 from app.experiments import report
 from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
-from drivers.fingertips import study_fingertips
+from drivers.fingertips.registry import study_fingertips
 
 DEFAULT_FORCES_N: tuple[float, ...] = tuple(round(0.5 * i, 2) for i in range(21))
 """0 to 10 N in 0.5 N steps."""

@@ -45,7 +45,7 @@ import numpy as np
 from app.experiments.trials import Trial, TrialRecord
 from drivers.base import FINGERS, FingertipFrame
 from drivers.errors import DriverError
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.sim.config import SimSpec
 
 SPONGE_MODULUS_KPA = 10.0

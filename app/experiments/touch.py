@@ -25,7 +25,7 @@ import numpy as np
 from app.experiments import report
 from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
-from drivers.fingertips import study_fingertips
+from drivers.fingertips.registry import study_fingertips
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from matplotlib.patches import Ellipse  # noqa: E402
 from app.recording.reader import Recording  # noqa: E402
 from app.recording.tables import Table, tables  # noqa: E402
 from drivers.base import FINGERS, HAND_JOINTS  # noqa: E402
-from drivers.fingertips import HeatMap, find_fingertip  # noqa: E402
+from drivers.fingertips.registry import HeatMap, find_fingertip  # noqa: E402
 
 HOT = LinearSegmentedColormap.from_list(
     "graspapp_hot", ["#000000", "#5c2e0e", "#d01010", "#ff8c00", "#ffe600", "#ffffff"])

@@ -53,7 +53,7 @@ from app.recording.cdr import Encoder, Template, compile_encoder
 from app.recording.filelock import hold_lock
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.replay.format import fingertip_topic
 
 log = logging.getLogger(__name__)

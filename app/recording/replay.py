@@ -25,7 +25,7 @@ import numpy as np
 from app.recording.reader import RecordingError, no_messages, open_run, read_recording
 from app.task_loader import load_task
 from drivers.base import FINGER_OF_JOINT, FINGERS
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.replay import open_replay
 from trees.builder import detector_for
 from trees.numerics.controller import GraspCommand, control_step, initial_command

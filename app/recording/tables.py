@@ -12,7 +12,7 @@ import numpy as np
 
 from app.recording.reader import Recording, yaw_pitch
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
-from drivers.fingertips import find_fingertip
+from drivers.fingertips.registry import find_fingertip
 from drivers.replay.format import fingertip_topic
 
 Table = dict[str, np.ndarray]

@@ -42,16 +42,9 @@ ELECTRODE_XY_MM: np.ndarray = _electrodes()
 ELECTRODES = tuple(f"E{i}" for i in range(1, 25))
 
 
-def _frame_words() -> tuple[str, ...]:
-    """The frame's channel names with the 27 PAC samples numbered."""
-    names, pac = [], 0
-    for ch in BIOTAC_FRAME_CHANNELS:
-        if ch == "PAC":
-            pac += 1
-            names.append(f"PAC{pac}")
-        else:
-            names.append(ch)
-    return tuple(names)
+_PAC_NUMBER = iter(range(1, len(BIOTAC_PAC_SLOTS) + 1))
+FRAME_WORDS = tuple(f"PAC{next(_PAC_NUMBER)}" if ch == "PAC" else ch for ch in BIOTAC_FRAME_CHANNELS)
+"""The frame's channel names with the 27 PAC samples numbered."""
 
 
 def _stub_frame(touching: bool) -> np.ndarray:
@@ -67,7 +60,7 @@ def _stub_frame(touching: bool) -> np.ndarray:
 BIOTAC_SP = register(FingertipType(
     name="biotac_sp",
     label="BioTac SP",
-    frame_words=_frame_words(),
+    frame_words=FRAME_WORDS,
     layout=",".join(BIOTAC_FRAME_CHANNELS),
     frame_rate_hz=BIOTAC_FRAME_RATE_HZ,
     channels={

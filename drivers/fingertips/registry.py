@@ -1,14 +1,10 @@
-"""Fingertip types, registered by name: everything that differs between a BioTac SP, a WTS-FT
-and whatever comes next, in one place.
+"""Fingertip types, registered by name: all that differs between a BioTac SP, a WTS-FT and the next one.
 
-A ``FingertipType`` bundles the frame layout, the contact channels, whether eq. 1's low-pass
-filter runs, the heat-map layout, the study's published figures and where its simulation model
-and hardware driver live. The rest of the code asks ``fingertip_type(name)`` and never compares
-names. The sim model and the driver are named as ``"module:attribute"`` and imported only when
-a run needs them, so that a stub test never imports MuJoCo and a sim run never the serial stack.
-
-Adding a fingertip: one module that calls ``register`` (imported by ``drivers.fingertips``, or
-by the test that uses it) and its YAML profile under ``fingertips:``.
+The rest of the code asks ``fingertip_type(name)`` and never compares names. The sim model and
+the hardware driver are named ``"module:attribute"`` and imported only when a run needs them, so a
+stub test never imports MuJoCo and a sim run never the serial stack. Adding a fingertip: one
+module that calls ``register`` (imported by ``drivers.fingertips``, or by the test using it) and
+its profile under ``fingertips:`` in YAML.
 """
 
 from __future__ import annotations
@@ -28,8 +24,7 @@ from drivers.errors import DriverError
 
 @dataclass(frozen=True)
 class Channel:
-    """One contact channel a task profile may name: the frame words it reads, and their
-    sensor names in the detector's activations (and the recording's tables)."""
+    """A contact channel a profile may name: the frame words it counts and their sensor names."""
 
     slots: tuple[int, ...]
     sensors: tuple[str, ...]
@@ -37,28 +32,25 @@ class Channel:
 
 @dataclass(frozen=True)
 class HeatMap:
-    """How the recording's plots draw one fingertip: a grid image or dots at positions."""
+    """How the plots draw the fingertip: ``sensors`` as a row-major ``grid`` image, or as dots at
+    ``points_mm`` inside ``outline_mm`` (centre x, centre y, width, height); ``raw_words`` are the
+    frame columns drawn (as a fraction of 4095) when the activations were not recorded."""
 
     sensors: tuple[str, ...]
-    """The activations drawn, in order."""
     grid: tuple[int, int] | None = None
-    """(rows, columns) of a row-major image; None: dots at ``points_mm``."""
     points_mm: np.ndarray | None = None
     outline_mm: tuple[float, float, float, float] | None = None
-    """Centre x, centre y, width and height of the ellipse drawn behind the dots (mm)."""
     raw_words: tuple[str, ...] = ()
-    """Frame columns to draw (as a fraction of 4095) when the activations were not recorded."""
 
 
 @dataclass(frozen=True)
 class StudyFigures:
-    """What the study (docs/study.md) published for this fingertip, for the experiment reports."""
+    """What the study published (docs/study.md): smallest deformation detected (mm), the heaviest
+    mass held while shaken per object (g), the shape of its slip curve; and its plot colour."""
 
     colour: str
     touch_mm: float
-    """Deformation at first touch detection (mm)."""
     max_mass_g: Mapping[str, float]
-    """Per object: the heaviest mass still held through the shake (g)."""
     slip_shape: str
 
 
@@ -74,25 +66,23 @@ class FingertipType:
     frame_rate_hz: float
     channels: Mapping[str, Channel]
     filtered: bool
-    """Eq. 1's low-pass filter runs on the counted sensors (the profile must give its ``p``);
-    otherwise the activation is the newest frame's counts."""
+    """Eq. 1's low-pass filter runs (the profile must give ``p``); else the newest frame's counts."""
     heatmap: HeatMap
     stub_frame: Callable[[bool], np.ndarray]
     """The stub rig's frame at rest (False) or pressed (True)."""
     sim: str | None = None
-    """``"module:attribute"`` of the simulation model (``drivers.sim.tips.SimTip``), or None."""
+    """``"module:attribute"`` of the simulation side (``drivers.sim.tips``)."""
     hardware_section: str | None = None
-    """The ``hardware:`` key that says where the devices are."""
+    """The ``hardware:`` key saying where the devices are, handed to ``hardware``."""
     hardware: str | None = None
     """``"module:function"`` opening the three fingertips from that section and a clock."""
     study: StudyFigures | None = None
 
     def slots(self, channels: Sequence[str]) -> np.ndarray:
-        """Indices into a frame of the sensors the named channels count, in order."""
+        """Indices into a frame of the sensors the channels count, in the detector's order."""
         return np.array([s for ch in channels for s in self.channels[ch].slots], dtype=np.intp)
 
     def sensor_names(self, channels: Sequence[str]) -> list[str]:
-        """Names of the counted sensors, in the detector's activation order."""
         return [n for ch in channels for n in self.channels[ch].sensors]
 
     def sim_model(self) -> Any:
@@ -110,7 +100,6 @@ _TYPES: dict[str, FingertipType] = {}
 
 
 def register(tip: FingertipType) -> FingertipType:
-    """Add a fingertip type; a second type under the same name is a mistake."""
     if tip.name in _TYPES and _TYPES[tip.name] is not tip:
         raise ValueError(f"a fingertip type {tip.name!r} is already registered")
     _TYPES[tip.name] = tip
@@ -119,7 +108,7 @@ def register(tip: FingertipType) -> FingertipType:
 
 @contextmanager
 def registered(tip: FingertipType) -> Iterator[FingertipType]:
-    """``tip`` registered for the duration of a block (tests' own fingertip types)."""
+    """``tip`` registered for the duration of a block (a test's own fingertip type)."""
     register(tip)
     try:
         yield tip
@@ -132,7 +121,7 @@ def fingertip_names() -> list[str]:
 
 
 def study_fingertips() -> tuple[str, ...]:
-    """The fingertips the study compared (those with published figures)."""
+    """The fingertips the study compared (those with published figures), the experiments' default."""
     return tuple(n for n in fingertip_names() if _TYPES[n].study is not None)
 
 
@@ -141,10 +130,9 @@ def find_fingertip(name: str) -> FingertipType | None:
 
 
 def fingertip_type(name: str) -> FingertipType:
-    try:
-        return _TYPES[name]
-    except KeyError:
-        raise DriverError(f"unknown fingertip {name!r}; known: {', '.join(fingertip_names())}") from None
+    if (tip := _TYPES.get(name)) is None:
+        raise DriverError(f"unknown fingertip {name!r}; known: {', '.join(fingertip_names())}")
+    return tip
 
 
 def _known(name: str) -> str:
@@ -155,7 +143,7 @@ def _known(name: str) -> str:
 
 
 class _NamesSchema:
-    """The JSON Schema of a name: the names registered when the schema is written (editor completion)."""
+    """A name's JSON Schema: the names registered when the schema is written (editor completion)."""
 
     def __init__(self, names: Callable[[], list[str]]) -> None:
         self._names = names
@@ -166,9 +154,8 @@ class _NamesSchema:
 
 FingertipName = Annotated[str, AfterValidator(_known), _NamesSchema(fingertip_names)]
 """A registered fingertip type's name, as task files give it."""
-
 ChannelName = Annotated[str, _NamesSchema(lambda: sorted({c for t in _TYPES.values() for c in t.channels}))]
-"""A contact channel of some fingertip type (which type's, the task loader checks against the task)."""
+"""A channel of some fingertip type (the task loader checks it is one of the task's type)."""
 
 
 def _resolve(target: str, what: str) -> Any:

@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 from drivers.base import FINGERS, Arm, Camera, Fingertip, Hand, Imu, Rig
 from drivers.clock import Clock, WallClock
 from drivers.errors import DriverError
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.hardware.ar10 import Ar10Hand
 from drivers.hardware.ar10_calibration import read_calibration
 from drivers.hardware.config import (

@@ -25,7 +25,7 @@ from mcap_ros2.decoder import DecoderFactory
 from drivers.base import FINGERS, Fingertip, FingertipFrame
 from drivers.clock import ManualClock
 from drivers.errors import DriverError
-from drivers.fingertips import find_fingertip, fingertip_names
+from drivers.fingertips.registry import find_fingertip, fingertip_names
 from drivers.replay.format import finger_of_topic
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.sim.config import SimSpec
 from drivers.sim.skin import SkinContacts, SkinReader
 from drivers.sim.world import DISTAL_LEN, _fingertip_xml, _option_xml

@@ -38,7 +38,7 @@ from drivers.base import (
 )
 from drivers.clock import ManualClock
 from drivers.errors import DriverError
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.registry import RigSpec
 from drivers.sim import biotac, wts
 from drivers.sim.arm import SimArm

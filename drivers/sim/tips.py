@@ -1,12 +1,13 @@
-"""The simulation side of each fingertip type: its settings, sensor model and skin geom.
+"""The simulation side of each fingertip type (``FingertipType.sim`` names these objects).
 
-``drivers.fingertips`` names these objects (``FingertipType.sim``); the world, the fingertip
-bench and the sponge experiment ask the type for them instead of comparing names.
+Each has ``frame_s`` (the frame period) and ``with_slip`` (the model needs the contacts' slip
+speeds, a pass over the friction rows); ``config`` picks its settings from ``sim.fingertips``,
+``model`` builds one finger's sensor model, ``frame`` gives one frame from one skin's contacts,
+``skin_geom`` the skin's MJCF geom in the skin body's frame and ``skin_centre_x`` where along the
+finger (m, from the tip body) the skin's centre is.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 
@@ -16,34 +17,7 @@ from drivers.sim.skin import SkinContacts
 from drivers.sim.world import _SKIN, _attrs, _vec
 
 
-class SimTip:
-    """One fingertip type's simulation: a sensor model per finger, frames at ``frame_s``."""
-
-    frame_s: float
-    with_slip: bool
-    """Whether the model needs the slip speeds of the skin's contacts (they cost a pass over
-    the friction rows)."""
-
-    def config(self, tips: SimFingertips) -> Any:
-        raise NotImplementedError
-
-    def model(self, cfg: Any, rng: np.random.Generator) -> Any:
-        raise NotImplementedError
-
-    def frame(self, model: Any, contacts: SkinContacts) -> np.ndarray:
-        """One frame of ``model`` from one skin's contacts."""
-        raise NotImplementedError
-
-    def skin_geom(self, finger: str, cfg: Any) -> str:
-        """The skin's MJCF geom in the skin body's frame."""
-        raise NotImplementedError
-
-    def skin_centre_x(self, cfg: Any) -> float:
-        """Where along the finger (m, from the tip body) the skin's centre is."""
-        raise NotImplementedError
-
-
-class BiotacTip(SimTip):
+class BiotacTip:
     frame_s = biotac.FRAME_S
     with_slip = True
 
@@ -64,7 +38,7 @@ class BiotacTip(SimTip):
         return float(biotac.SKIN_CENTRE[0])
 
 
-class WtsTip(SimTip):
+class WtsTip:
     frame_s = wts.FRAME_S
     with_slip = False
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
 from drivers.errors import DriverError
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from drivers.model import MaterialsSpec, Shape
 from drivers.registry import RigSpec
 from drivers.sim import sawyer

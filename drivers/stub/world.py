@@ -26,8 +26,8 @@ from drivers.base import (
     Rig,
 )
 from drivers.clock import ManualClock
-from drivers.fingertips import fingertip_type
 from drivers.fingertips.biotac_sp import BIOTAC_SP
+from drivers.fingertips.registry import fingertip_type
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from drivers.base import FINGERS, FingertipFrame
-from drivers.fingertips import fingertip_type
+from drivers.fingertips.registry import fingertip_type
 from trees.numerics.contact import contact_from_activation
 from trees.numerics.filters import lowpass
 
