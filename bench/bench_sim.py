@@ -105,7 +105,7 @@ def main() -> int:
     finally:
         sim_rig.mujoco.mj_step = step  # type: ignore[assignment]
     sim_s = result.sim_time_s
-    print(f"trial: {loaded.document.task.name} ({world.kind.value}), outcome {result.outcome.value}, "
+    print(f"trial: {loaded.document.task.name} ({world.kind}), outcome {result.outcome.value}, "
           f"max slip {result.max_slip_mm if result.max_slip_mm is not None else float('nan'):.1f} mm")
     print(f"  {sim_s:.1f} s simulated in {wall:.2f} s wall: {sim_s / wall:.1f}x real time (goal >= 20x)")
     print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial); "

@@ -13,7 +13,9 @@
   per mass how many seeds held and each run's max slip (study: heaviest
   held — can 850 g BioTac / 300 g WTS, tea cup 500 g / 400 g).
 
-Nothing here changes a parameter file: it measures. ``--set`` tries a value
+Nothing here changes a parameter file: it measures. To fit parameters to the
+table instead of trying values by hand, use ``graspapp calibrate sim``
+(docs/calibration.md, "graspapp calibrate sim"). ``--set`` tries a value
 for one run (a task override such as ``sim.hand.servo_stiffness_nm_per_rad=65``
 or ``materials.friction.rubber.foil_plastic.mu=0.45``); the physical
 parameters live in tasks/library/sim.yaml and materials.yaml.
@@ -58,7 +60,7 @@ def perturb(task: str, kind: str, mass_g: float, seed: int,
             overrides: dict[str, Any]) -> tuple[str, float | None]:
     """One perturbation trial: (outcome, max slip mm)."""
     loaded = load_task(REPO / "tasks" / f"{task}.yaml",
-                       {"task.fingertip": kind.value, "task.mass_g": mass_g, "task.seed": seed, **overrides})
+                       {"task.fingertip": kind, "task.mass_g": mass_g, "task.seed": seed, **overrides})
     result = run_task(loaded, options=RunOptions(end_after_phase="shake"))
     return result.outcome.value, result.max_slip_mm
 
@@ -101,7 +103,7 @@ def main() -> int:
                     held = sum(o == "held" for o, _ in outs)
                     slips = "/".join("-" if s is None else f"{s:.0f}" for _, s in outs)
                     cells.append(f"{mass:.0f} g: {held}/{len(outs)} ({slips})")
-                print(f"  {task:9s} {kind.value:10s} " + "; ".join(cells))
+                print(f"  {task:9s} {kind:10s} " + "; ".join(cells))
     return 0
 
 

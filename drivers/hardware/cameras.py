@@ -38,6 +38,8 @@ DEFAULT_HFOV_DEG = 60.0
 class OpenCvCamera(Camera):
     """A USB camera through OpenCV; colour only (depth all zeros = no return)."""
 
+    capture_blocks = True  # it waits for the device: the tree captures on a thread
+
     def __init__(
         self,
         capture: Any,
@@ -80,6 +82,8 @@ class OpenCvCamera(Camera):
 
 class RealSenseCamera(Camera):
     """An Intel RealSense through pyrealsense2: bgr8 colour with z16 depth aligned to it, in metres."""
+
+    capture_blocks = True  # it waits for the device: the tree captures on a thread
 
     def __init__(
         self,
