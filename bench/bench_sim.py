@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app.runner import rig_spec, run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
+from drivers.fingertips.registry import fingertip_names  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim.rig import open_world  # noqa: E402
 
@@ -69,7 +70,7 @@ class _Snapshot:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=str(REPO / "tasks" / "can_850g.yaml"))
-    parser.add_argument("--fingertip", choices=["biotac_sp", "wts_ft"], default=None)
+    parser.add_argument("--fingertip", choices=fingertip_names(), default=None)
     args = parser.parse_args()
     overrides = {"task.fingertip": args.fingertip} if args.fingertip else None
     loaded = load_task(args.task, overrides)
@@ -104,7 +105,7 @@ def main() -> int:
     finally:
         sim_rig.mujoco.mj_step = step  # type: ignore[assignment]
     sim_s = result.sim_time_s
-    print(f"trial: {loaded.document.task.name} ({world.kind.value}), outcome {result.outcome.value}, "
+    print(f"trial: {loaded.document.task.name} ({world.kind}), outcome {result.outcome.value}, "
           f"max slip {result.max_slip_mm if result.max_slip_mm is not None else float('nan'):.1f} mm")
     print(f"  {sim_s:.1f} s simulated in {wall:.2f} s wall: {sim_s / wall:.1f}x real time (goal >= 20x)")
     print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial); "

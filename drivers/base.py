@@ -92,11 +92,6 @@ WTS_ROWS, WTS_COLS = 8, 4
 WTS_CELLS = WTS_ROWS * WTS_COLS
 
 
-class FingertipKind(enum.StrEnum):
-    BIOTAC_SP = "biotac_sp"
-    WTS_FT = "wts_ft"
-
-
 @dataclass(frozen=True, slots=True)
 class FingertipFrame:
     """One complete frame from one fingertip, exactly as the device sent it.
@@ -109,7 +104,8 @@ class FingertipFrame:
     """
 
     finger: str
-    kind: FingertipKind
+    kind: str
+    """The fingertip type's registered name (``drivers.fingertips``)."""
     values: np.ndarray
     device_time_s: float
     receive_time_s: float
@@ -119,7 +115,7 @@ class Fingertip(ABC):
     """One tactile fingertip on one finger."""
 
     finger: str
-    kind: FingertipKind
+    kind: str
 
     @abstractmethod
     def poll(self) -> list[FingertipFrame]:

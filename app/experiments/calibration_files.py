@@ -26,7 +26,7 @@ from app.experiments.perturbation import task_file_for
 from app.experiments.trials import trial_seed
 from app.task_loader import LoadedTask, load_task, mark_for, pydantic_problems
 from app.yaml_marks import KeyPath, MarkedData, Problem, TaskFileError, dotted, load_marked
-from drivers.base import FingertipKind
+from drivers.fingertips.registry import FingertipName
 from drivers.model import Strict
 
 REFUSED_ROOTS = {
@@ -65,7 +65,7 @@ class TouchTarget(Strict):
     kind: Literal["touch"]
     name: str | None = None
     object: Literal["sponge"] = "sponge"
-    fingertip: FingertipKind
+    fingertip: FingertipName
     value: float = Field(gt=0, description="sponge deformation at detection, mm")
     tolerance: float = Field(gt=0, description="mm; the residual is (measured - value) / tolerance")
     speed_mm_s: float = Field(20.0, gt=0, le=200)
@@ -80,7 +80,7 @@ class MassLimitTarget(Strict):
     kind: Literal["mass_limit"]
     name: str | None = None
     object: str = Field(min_length=1)
-    fingertip: FingertipKind
+    fingertip: FingertipName
     value: float = Field(gt=0, description="mass limit, g")
     tolerance: float = Field(gt=0, description="g; the residual is (measured - value) / tolerance")
     masses: list[Annotated[float, Field(gt=0)]] | None = Field(None, min_length=2, max_length=20)
@@ -164,7 +164,7 @@ def load_calibration(parameters_file: Path, targets_file: Path, base_seed: int =
     for i, target in enumerate(targets.targets):
         spec = _target_spec(i, target, targets_file, base_seed)
         try:
-            task = load_task(spec.task_path, {"task.fingertip": target.fingertip.value})
+            task = load_task(spec.task_path, {"task.fingertip": target.fingertip})
         except TaskFileError as exc:
             problems.append(_at(targets_marked, ("targets", i, "task" if target.task else "kind"),
                                 f"task {spec.task_path} does not load: {exc.problems[0]}"))
@@ -199,7 +199,7 @@ def _at(marked: MarkedData, loc: KeyPath, message: str) -> Problem:
 
 
 def _target_spec(i: int, target: TouchTarget | MassLimitTarget, targets_file: Path, base_seed: int) -> TargetSpec:
-    tip = target.fingertip.value
+    tip = target.fingertip
     if target.task is not None:
         task_path = targets_file.parent / target.task
     elif isinstance(target, TouchTarget):
