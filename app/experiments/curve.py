@@ -82,7 +82,10 @@ def run_curve(config: CurveConfig, *, progress: bool = True) -> CurveResult:
     trials, grids = _plan(config)
     records, partial = run_all(trials, "app.experiments.perturbation:run_trial", workers=config.workers,
                                description="held-fraction curve", progress=progress)
-    published = {key: report.PUBLISHED_PERTURBATION_G.get(key) for key in grids}
+    published = {}
+    for obj, tip in grids:
+        study = report.published(tip)
+        published[(obj, tip)] = None if study is None else study.max_mass_g.get(obj)
     return CurveResult(records, grids, published, partial)
 
 
@@ -162,10 +165,11 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
     """One panel per object: held fraction per mass, a line per fingertip, the fitted 50 % points."""
     plt = report.pyplot()
     objects = list(dict.fromkeys(r["object"] for r in rows))
-    fig, axes = plt.subplots(1, len(objects), figsize=(3.6 * len(objects), 3.4), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(objects), figsize=(max(5.5, 3.6 * len(objects)), 3.8), squeeze=False,
+                             sharey=True)
     for ax, obj in zip(axes[0], objects, strict=True):
         for r in (r for r in rows if r["object"] == obj):
-            colour = report.FINGERTIP_COLOURS.get(r["fingertip"])
+            colour = report.fingertip_colour(r["fingertip"])
             xs = [p["mass_g"] for p in r["points"]]
             ys = [p["held"] / p["reps"] for p in r["points"]]
             ax.plot(xs, ys, "o-", color=colour, label=r["fingertip"])
@@ -178,8 +182,9 @@ def plot(path: Path, rows: list[dict[str, Any]]) -> None:
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("held fraction")
-    axes[0][-1].legend(loc="upper right", fontsize="small")
-    fig.suptitle("Held fraction against mass (dotted: fitted 50 % point; dashed: the study's limit)")
+    axes[0][-1].legend(loc="lower left", fontsize="small")
+    fig.suptitle("Held fraction against mass\n(dotted: fitted 50 % point; dashed: the study's limit)",
+                 fontsize="medium")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
