@@ -145,9 +145,10 @@ def _signal_inside_a_record(tmp_path: Path, at_tick: int, signals: int):  # noqa
 
     recorder._tick_record = tick_with_sigint  # noqa: SLF001
     world = StubWorld()
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when the suite runs in the background (nohup, some CI)
     with stop_on_signals(stop):
         result = run_task(_short_task(), rig=open_stub_rig(world), observers=[recorder], stop=stop)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back afterwards
+    assert signal.getsignal(signal.SIGINT) is before  # put back afterwards
     rec = read_recording(recorder.mcap_path)
     assert rec.complete
     return result, rec, world

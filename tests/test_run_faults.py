@@ -419,6 +419,7 @@ def test_the_first_signal_only_requests_the_stop_and_a_second_one_forces() -> No
     from trees.stop import StopRequest
 
     stop = StopRequest()
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)  # whatever launched the suite set
     with stop_on_signals(stop):
         signal.raise_signal(signal.SIGTERM)  # handled before raise_signal returns
         assert wait_until(lambda: stop.requested, timeout_s=10.0)
@@ -427,5 +428,4 @@ def test_the_first_signal_only_requests_the_stop_and_a_second_one_forces() -> No
             signal.raise_signal(signal.SIGINT)
             wait_until(lambda: False, timeout_s=10.0)  # the handler raises while this waits
     assert stop.reason == "terminated (SIGTERM)"  # the first reason stays
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
