@@ -121,6 +121,18 @@ def _finish(out_dir: Path, markdown: str, partial: bool) -> int:
     return 0
 
 
+def _run_and_write(experiment: str, run: Any, config: Any, write: Any, args: argparse.Namespace,
+                   **settings: Any) -> int:
+    """Run a protocol, write its files into --out and print its summary (exit 2 on a bad configuration)."""
+    try:
+        result = run(config, progress=not args.quiet)
+    except ValueError as exc:
+        return _bad(str(exc))
+    out_dir = args.out or report.default_out_dir(experiment)
+    write(out_dir, result, _settings(args, **settings))
+    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+
+
 def _settings(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
     skip = {"func", "protocol", "command", "verbose", "quiet", "out"}
     out = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k not in skip}
@@ -141,13 +153,7 @@ def perturbation(args: argparse.Namespace) -> int:
         coarse_steps=args.coarse_steps, linear=args.linear, base_seed=args.seed, workers=args.workers,
         shake_scale=args.shake_scale, oscillations=args.oscillations, all_reps=args.all_reps,
         full_task=args.full_task, known_pre_grasp=args.known_pre_grasp)
-    try:
-        result = run_perturbation(config, progress=not args.quiet)
-    except ValueError as exc:
-        return _bad(str(exc))
-    out_dir = args.out or report.default_out_dir("perturbation")
-    write(out_dir, result, _settings(args, tasks=[str(t) for t in tasks]))
-    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+    return _run_and_write("perturbation", run_perturbation, config, write, args, tasks=[str(t) for t in tasks])
 
 
 def _study_tasks(args: argparse.Namespace) -> list[Path] | str:
@@ -178,13 +184,7 @@ def curve_cmd(args: argparse.Namespace) -> int:
         return _bad(tasks)
     config = CurveConfig(tasks=tasks, fingertips=args.fingertips, masses_g=args.masses_g, points=args.points,
                          max_g=args.max_g, reps=args.reps, base_seed=args.seed, workers=args.workers)
-    try:
-        result = run_curve(config, progress=not args.quiet)
-    except ValueError as exc:
-        return _bad(str(exc))
-    out_dir = args.out or report.default_out_dir("curve")
-    write(out_dir, result, _settings(args, tasks=[str(t) for t in tasks]))
-    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+    return _run_and_write("curve", run_curve, config, write, args, tasks=[str(t) for t in tasks])
 
 
 def touch_cmd(args: argparse.Namespace) -> int:
@@ -195,13 +195,7 @@ def touch_cmd(args: argparse.Namespace) -> int:
         return _bad("--workers and --reps must be at least 1 and --speed-mm-s positive")
     config = TouchConfig(task=Path(args.task), fingertips=args.fingertips, reps=args.reps, base_seed=args.seed,
                          workers=args.workers, speeds_mm_s=tuple(args.speed_mm_s), modulus_kpa=args.modulus_kpa)
-    try:
-        result = run_touch(config, progress=not args.quiet)
-    except ValueError as exc:
-        return _bad(str(exc))
-    out_dir = args.out or report.default_out_dir("touch")
-    write(out_dir, result, _settings(args))
-    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+    return _run_and_write("touch", run_touch, config, write, args)
 
 
 def slip_cmd(args: argparse.Namespace) -> int:
@@ -215,10 +209,4 @@ def slip_cmd(args: argparse.Namespace) -> int:
         return _bad("--forces must be non-negative and rising")
     config = SlipConfig(task=Path(args.task), fingertips=args.fingertips, forces_n=tuple(forces), reps=args.reps,
                         base_seed=args.seed, workers=args.workers, hold_s=args.hold_s)
-    try:
-        result = run_slip(config, progress=not args.quiet)
-    except ValueError as exc:
-        return _bad(str(exc))
-    out_dir = args.out or report.default_out_dir("slip")
-    write(out_dir, result, _settings(args, forces=forces))
-    return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
+    return _run_and_write("slip", run_slip, config, write, args, forces=forces)
