@@ -1,0 +1,239 @@
+"""What each fast twin saves of a full simulated trial.
+
+    python bench/bench_twins.py [--rounds 3] [--only NAME ...]
+
+A fast twin is a second, faster copy of a slow path (Python floats instead of a numpy
+expression, a batched or direct frame path instead of the per-frame one). For each twin
+still in the code, this runs the whole can_850g trial (BioTac SP; the WTS-FT twins on
+``--fingertip wts_ft``) with the code as it is and with the twin's slow form swapped in,
+interleaved round by round with a baseline trial in the same process, and prints the
+median CPU time of each and what the twin saves: "saves X % of a trial". CPU time of
+this process (``time.process_time``), not wall time: the machine is shared and the
+other jobs' load moves wall time more than these changes do.
+
+The slow forms swapped in are the code paths the twins shadow (the per-frame sensor
+models and ``SkinReader.read``): the trial's outcome and slip must not change, and the
+bench says so if they do. docs/speed.md keeps the table, with the twins that were
+measured here and deleted for saving less than 5 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+from app.runner import run_task  # noqa: E402
+from app.task_loader import load_task  # noqa: E402
+from drivers.base import FINGER_OF_JOINT, MAESTRO_MAX  # noqa: E402
+from drivers.errors import DriverError  # noqa: E402
+from drivers.sim import biotac as sim_biotac  # noqa: E402
+from drivers.sim import hand as sim_hand  # noqa: E402
+from drivers.sim import rig as sim_rig  # noqa: E402
+from drivers.sim import wts as sim_wts  # noqa: E402
+from trees.leaves import hand as leaves_hand  # noqa: E402
+from trees.numerics import controller  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+TASK = REPO / "tasks" / "can_850g.yaml"
+
+
+@contextmanager
+def _patched(owner: Any, name: str, value: Any) -> Iterator[None]:
+    old = getattr(owner, name)
+    setattr(owner, name, value)
+    try:
+        yield
+    finally:
+        setattr(owner, name, old)
+
+
+TWINS: dict[str, tuple[str, Callable[[], Any]]] = {}
+"""name → (fingertip of the trial, the context that swaps the slow form in)."""
+
+
+def twin(name: str, fingertip: str) -> Callable[[Callable[[], Any]], Callable[[], Any]]:
+    def register(swap: Callable[[], Any]) -> Callable[[], Any]:
+        TWINS[name] = (fingertip, swap)
+        return swap
+    return register
+
+
+@twin("feedback_units", "biotac_sp")
+def _numpy_feedback() -> Any:
+    """SimHand.positions as the numpy expression."""
+    def positions(self: sim_hand.SimHand) -> np.ndarray:
+        noise = self._rng.normal(0.0, self._noise, 6)
+        units = MAESTRO_MAX - self._joint_angles / self._ranges * sim_hand._SPAN
+        raw = np.minimum(np.maximum(np.round((units - self._intercept) / self._slope + noise), 0.0), 1023.0)
+        return self._intercept + self._slope * raw
+    return _patched(sim_hand.SimHand, "positions", positions)
+
+
+@twin("clamp_targets", "biotac_sp")
+def _numpy_clamp() -> Any:
+    """SimHand.set_targets rounding and clipping in numpy."""
+    def set_targets(self: sim_hand.SimHand, targets: np.ndarray) -> None:
+        t = np.asarray(targets, dtype=float)
+        if t.shape != (6,) or not np.isfinite(t).all():
+            raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
+        clamped = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
+        if self._rest_angles is not None and (clamped != self._targets).any():
+            self._rest_angles = None
+        self._targets = clamped
+    return _patched(sim_hand.SimHand, "set_targets", set_targets)
+
+
+@twin("ratchet", "biotac_sp")
+def _numpy_ratchet() -> Any:
+    """SimWorld._update_lock as np.where."""
+    def update_lock(self: sim_rig.SimWorld, pulse_angle: np.ndarray) -> None:
+        lock = np.asarray(self._lock, dtype=float)
+        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
+                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
+        self.data.ctrl[self._lock_act] = self._lock
+    return _patched(sim_rig.SimWorld, "_update_lock", update_lock)
+
+
+@twin("hand_touches_object", "biotac_sp")
+def _numpy_touch() -> Any:
+    """SimWorld.hand_touches_object over the boolean lookups in numpy."""
+    def touches(self: sim_rig.SimWorld) -> bool:
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
+        hand, obj = self._hand_geom, self._object_geom
+        return bool(np.any((hand[geom[:, 0]] & obj[geom[:, 1]]) | (hand[geom[:, 1]] & obj[geom[:, 0]])))
+    return _patched(sim_rig.SimWorld, "hand_touches_object", touches)
+
+
+@twin("control_step", "biotac_sp")
+def _numpy_controller() -> Any:
+    """The grasp controller's rule element-wise in numpy."""
+    finger = np.asarray(FINGER_OF_JOINT)
+
+    def step(previous: controller.GraspCommand, actual: np.ndarray, contact: np.ndarray, kp: np.ndarray,
+             s_min: np.ndarray, s_max: np.ndarray) -> controller.GraspCommand:
+        c = np.asarray(contact, dtype=bool)
+        in_contact = c[finger]
+        latch = np.minimum(np.maximum(np.asarray(actual, dtype=float), s_min), s_max)
+        hold = np.where(in_contact, np.where(np.isnan(previous.hold), latch, previous.hold), np.nan)
+        closing, hit = controller.min_detector_step(previous.targets, kp, s_min)
+        targets = np.where(in_contact, hold, np.minimum(closing, s_max))
+        finger_hit = (hit & ~in_contact).reshape(3, 2).all(axis=1)
+        return controller.GraspCommand(targets, hold, ~c & (previous.min_detector | finger_hit))
+    return _patched(leaves_hand, "control_step", step)
+
+
+@twin("biotac_direct", "biotac_sp")
+def _biotac_general() -> Any:
+    """BiotacDirect off: SkinReader.read and biotac.frames_of at every BioTac frame."""
+    return _patched(sim_rig, "BiotacDirect", lambda *a, **kw: None)
+
+
+@contextmanager
+def _biotac_per_frame() -> Iterator[None]:
+    """BiotacDirect off and biotac.frames_of as one BiotacModel.frame per finger and frame."""
+    def frames_of(models: Any, batches: Any, dt_s: float) -> list[np.ndarray]:
+        return [np.array([m.frame(c, dt_s) for c in b], dtype=np.uint16).reshape(len(b), 54)
+                for m, b in zip(models, batches, strict=True)]
+    with _patched(sim_rig, "BiotacDirect", lambda *a, **kw: None), _patched(sim_biotac, "frames_of", frames_of):
+        yield
+
+
+TWINS["biotac_frames_of"] = ("biotac_sp", _biotac_per_frame)
+
+
+@contextmanager
+def _wts_read(per_frame: bool) -> Iterator[None]:
+    """The WTS-FT's skins read per frame with SkinReader.read (no SkinLog); with ``per_frame``
+    also one WtsModel.frame per finger and frame instead of the batch."""
+    def read_skins(self: sim_rig.SimWorld) -> None:
+        self._pending_t.append(self._next_frame)
+        self._pending.append(self._skins.read(self.data))
+
+    def frames_from(models: Any, _: Any, world: list[Any]) -> list[np.ndarray]:
+        w = world[0]
+        pending, w._pending = w._pending, []
+        batches = [[skins[k] for skins in pending] for k in range(len(models))]
+        if not per_frame:
+            return sim_wts.frames_of(models, batches)
+        return [np.array([m.frame(c) for c in b], dtype=np.uint16).reshape(len(b), 32)
+                for m, b in zip(models, batches, strict=True)]
+
+    worlds: list[Any] = []
+    init = sim_rig.SimWorld.__init__
+
+    def init_and_keep(self: sim_rig.SimWorld, *a: Any, **kw: Any) -> None:
+        worlds[:] = [self]
+        init(self, *a, **kw)
+
+    with (_patched(sim_rig.SimWorld, "__init__", init_and_keep),
+          _patched(sim_rig.SimWorld, "_read_skins", read_skins),
+          _patched(sim_wts, "frames_from", lambda models, contacts: frames_from(models, contacts, worlds))):
+        yield
+
+
+TWINS["wts_skin_log"] = ("wts_ft", lambda: _wts_read(False))
+TWINS["wts_batched_frames"] = ("wts_ft", lambda: _wts_read(True))
+
+
+def _trial(fingertip: str) -> tuple[float, str]:
+    loaded = load_task(TASK, {"task.fingertip": fingertip})
+    t0 = time.process_time()
+    result = run_task(loaded)
+    cpu = time.process_time() - t0
+    slip = result.max_slip_mm
+    return cpu, f"{result.outcome.value}, max slip {'-' if slip is None else f'{slip:.1f}'} mm"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=3, help="trials of each kind (median taken)")
+    parser.add_argument("--only", nargs="*", choices=sorted(TWINS), default=None)
+    args = parser.parse_args()
+    names = args.only or sorted(TWINS)
+    tips = sorted({TWINS[n][0] for n in names})
+    base: dict[str, list[float]] = {t: [] for t in tips}
+    slow: dict[str, list[float]] = {n: [] for n in names}
+    results: dict[str, str] = {}
+    changed: list[str] = []
+    for r in range(args.rounds):
+        for tip in tips:
+            cpu, res = _trial(tip)
+            base[tip].append(cpu)
+            results.setdefault(tip, res)
+        for n in names:
+            tip, swap = TWINS[n]
+            with swap():
+                cpu, res = _trial(tip)
+            slow[n].append(cpu)
+            if res != results[tip]:
+                changed.append(f"{n}: {res} (baseline {results[tip]})")
+        print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
+    for tip in tips:
+        print(f"baseline {tip}: {results[tip]}; median CPU {statistics.median(base[tip]):.2f} s "
+              f"(runs {', '.join(f'{v:.2f}' for v in base[tip])})")
+    print(f"{'twin':<22} {'trial':<10} {'with twin':>10} {'slow form':>10}  saving")
+    for n in names:
+        tip = TWINS[n][0]
+        b, s = statistics.median(base[tip]), statistics.median(slow[n])
+        print(f"{n:<22} {tip:<10} {b:>9.2f}s {s:>9.2f}s  saves {100 * (s - b) / s:.1f} % of a trial "
+              f"(slow runs {', '.join(f'{v:.2f}' for v in slow[n])})")
+    for c in changed:
+        print(f"RESULT CHANGED with the slow form: {c}")
+    return 1 if changed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
