@@ -14,7 +14,9 @@ other jobs' load moves wall time more than these changes do.
 The slow forms swapped in are the code paths the twins shadow (the per-frame sensor
 models and ``SkinReader.read``): the trial's outcome and slip must not change, and the
 bench says so if they do. docs/speed.md keeps the table, with the twins that were
-measured here and deleted for saving less than 5 %.
+measured here (commit ce9a192) and deleted for saving less than 5 %: the hand's feedback
+and target clamping, the brakes' ratchet and the touch lookup in Python floats and lists,
+the grasp controller in Python floats.
 """
 
 from __future__ import annotations
@@ -34,14 +36,9 @@ import numpy as np  # noqa: E402
 
 from app.runner import run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
-from drivers.base import FINGER_OF_JOINT, MAESTRO_MAX  # noqa: E402
-from drivers.errors import DriverError  # noqa: E402
 from drivers.sim import biotac as sim_biotac  # noqa: E402
-from drivers.sim import hand as sim_hand  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim import wts as sim_wts  # noqa: E402
-from trees.leaves import hand as leaves_hand  # noqa: E402
-from trees.numerics import controller  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 TASK = REPO / "tasks" / "can_850g.yaml"
@@ -66,73 +63,6 @@ def twin(name: str, fingertip: str) -> Callable[[Callable[[], Any]], Callable[[]
         TWINS[name] = (fingertip, swap)
         return swap
     return register
-
-
-@twin("feedback_units", "biotac_sp")
-def _numpy_feedback() -> Any:
-    """SimHand.positions as the numpy expression."""
-    def positions(self: sim_hand.SimHand) -> np.ndarray:
-        noise = self._rng.normal(0.0, self._noise, 6)
-        units = MAESTRO_MAX - self._joint_angles / self._ranges * sim_hand._SPAN
-        raw = np.minimum(np.maximum(np.round((units - self._intercept) / self._slope + noise), 0.0), 1023.0)
-        return self._intercept + self._slope * raw
-    return _patched(sim_hand.SimHand, "positions", positions)
-
-
-@twin("clamp_targets", "biotac_sp")
-def _numpy_clamp() -> Any:
-    """SimHand.set_targets rounding and clipping in numpy."""
-    def set_targets(self: sim_hand.SimHand, targets: np.ndarray) -> None:
-        t = np.asarray(targets, dtype=float)
-        if t.shape != (6,) or not np.isfinite(t).all():
-            raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        clamped = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
-        if self._rest_angles is not None and (clamped != self._targets).any():
-            self._rest_angles = None
-        self._targets = clamped
-    return _patched(sim_hand.SimHand, "set_targets", set_targets)
-
-
-@twin("ratchet", "biotac_sp")
-def _numpy_ratchet() -> Any:
-    """SimWorld._update_lock as np.where."""
-    def update_lock(self: sim_rig.SimWorld, pulse_angle: np.ndarray) -> None:
-        lock = np.asarray(self._lock, dtype=float)
-        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
-                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
-        self.data.ctrl[self._lock_act] = self._lock
-    return _patched(sim_rig.SimWorld, "_update_lock", update_lock)
-
-
-@twin("hand_touches_object", "biotac_sp")
-def _numpy_touch() -> Any:
-    """SimWorld.hand_touches_object over the boolean lookups in numpy."""
-    def touches(self: sim_rig.SimWorld) -> bool:
-        d = self.data
-        if d.ncon == 0:
-            return False
-        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand, obj = self._hand_geom, self._object_geom
-        return bool(np.any((hand[geom[:, 0]] & obj[geom[:, 1]]) | (hand[geom[:, 1]] & obj[geom[:, 0]])))
-    return _patched(sim_rig.SimWorld, "hand_touches_object", touches)
-
-
-@twin("control_step", "biotac_sp")
-def _numpy_controller() -> Any:
-    """The grasp controller's rule element-wise in numpy."""
-    finger = np.asarray(FINGER_OF_JOINT)
-
-    def step(previous: controller.GraspCommand, actual: np.ndarray, contact: np.ndarray, kp: np.ndarray,
-             s_min: np.ndarray, s_max: np.ndarray) -> controller.GraspCommand:
-        c = np.asarray(contact, dtype=bool)
-        in_contact = c[finger]
-        latch = np.minimum(np.maximum(np.asarray(actual, dtype=float), s_min), s_max)
-        hold = np.where(in_contact, np.where(np.isnan(previous.hold), latch, previous.hold), np.nan)
-        closing, hit = controller.min_detector_step(previous.targets, kp, s_min)
-        targets = np.where(in_contact, hold, np.minimum(closing, s_max))
-        finger_hit = (hit & ~in_contact).reshape(3, 2).all(axis=1)
-        return controller.GraspCommand(targets, hold, ~c & (previous.min_detector | finger_hit))
-    return _patched(leaves_hand, "control_step", step)
 
 
 @twin("biotac_direct", "biotac_sp")

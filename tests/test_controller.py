@@ -5,13 +5,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from tests.tolerance import assert_close
 from trees.numerics.controller import control_step, initial_command, min_detector_step
 
 S_MIN = np.full(6, 4300.0)
 S_MAX = np.full(6, 7950.0)
 KP = np.full(6, 50.0)
-SERVO_ABS = 1e-9  # servo units (quarter-microseconds): far below the one-unit command resolution
 
 
 def test_min_detector_step_as_the_original() -> None:
@@ -67,44 +65,3 @@ def test_targets_never_leave_the_limits(start, actuals, contacts, kp, lo, hi) ->
     for actual, contact in zip(actuals, contacts, strict=False):
         cmd = control_step(cmd, actual, np.array(contact), kp, s_min, s_max)
         assert np.all(cmd.targets >= s_min) and np.all(cmd.targets <= s_max)
-
-
-_FINGER = np.asarray([0, 0, 1, 1, 2, 2])
-_MASKS = [k == _FINGER for k in range(3)]
-
-
-def _reference_step(previous, actual, contact, kp, s_min, s_max):  # noqa: ANN001, ANN202
-    """The rule in element-wise numpy, as the controller computed it before it moved to Python floats."""
-    in_contact = np.asarray(contact, dtype=bool)[_FINGER]
-    was_holding = ~np.isnan(previous.hold)
-    hold = np.where(in_contact, np.where(was_holding, previous.hold, np.clip(actual, s_min, s_max)), np.nan)
-    closing, hit = min_detector_step(previous.targets, kp, s_min)
-    closing = np.minimum(closing, s_max)
-    targets = np.where(in_contact, hold, closing)
-    free_hit = hit & ~in_contact
-    finger_hit = np.array([bool(free_hit[m].all()) for m in _MASKS])
-    min_detector = np.where(np.asarray(contact, dtype=bool), False, previous.min_detector | finger_hit)
-    holding = ~np.isnan(hold)
-    complete = bool(np.all(np.array([holding[m].all() for m in _MASKS]) | min_detector))
-    return targets, hold, min_detector, complete
-
-
-@given(
-    arrays(np.float64, 6, elements=st.floats(4000, 8200)),
-    st.lists(arrays(np.float64, 6, elements=st.floats(3000, 9000)), min_size=1, max_size=30),
-    st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans()), min_size=30, max_size=30),
-    arrays(np.float64, 6, elements=st.floats(0.5, 800)),
-    arrays(np.float64, 6, elements=st.floats(4200, 6500)),
-    arrays(np.float64, 6, elements=st.floats(5500, 7950)),
-)
-def test_control_step_equals_the_elementwise_numpy_rule(start, actuals, contacts, kp, s_min, s_max) -> None:
-    """Within a billionth of a servo unit, NaN holds included, for any limits (even s_min > s_max on a joint)."""
-    cmd = initial_command(start)
-    for actual, contact in zip(actuals, contacts, strict=False):
-        want = _reference_step(cmd, actual, np.array(contact), kp, s_min, s_max)
-        cmd = control_step(cmd, actual, np.array(contact), kp, s_min, s_max)
-        assert_close(cmd.targets, want[0], abs_=SERVO_ABS)
-        assert_close(cmd.hold, want[1], abs_=SERVO_ABS)
-        np.testing.assert_array_equal(cmd.min_detector, want[2])
-        assert cmd.targets.dtype == np.float64 and cmd.min_detector.dtype == bool
-        assert cmd.complete is want[3]

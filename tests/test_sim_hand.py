@@ -67,6 +67,10 @@ def test_targets_are_clamped_and_bad_commands_refused() -> None:
     with pytest.raises(DriverError):
         rig.hand.set_targets(np.zeros(5))
     with pytest.raises(DriverError):
+        rig.hand.set_targets(np.array([6000, np.nan, 6000, 6000, 6000, 6000]))
+    rig.hand.set_targets(np.array([6000.4, 6000.6, 6000.5, 6001.5, 6000, 6000]))  # whole units, halves to even
+    assert rig.hand.targets().tolist() == [6000, 6001, 6000, 6002, 6000, 6000]
+    with pytest.raises(DriverError):
         rig.hand.set_speed(-1, 0)
     rig.hand.set_limits(np.full(6, 5000.0), np.full(6, 7000.0))
     rig.hand.set_targets(np.array([4300, 7900, 6000, 6000, 6000, 6000], float))

@@ -22,9 +22,6 @@ same ≈ 6-unit quantisation as the real hand's.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-
 import numpy as np
 
 from drivers.base import MAESTRO_MAX, MAESTRO_MIN, Hand
@@ -36,45 +33,6 @@ MAESTRO_UPDATE_S = 0.01
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
 
 
-def feedback_units(angles: Sequence[float], ranges: Sequence[float], noise: Sequence[float],
-                   slope: float, intercept: float) -> list[float]:
-    """The Maestro's position readings (units) of joints at ``angles`` (rad): each angle in units,
-    back to a 10-bit potentiometer count, plus ``noise`` (counts), rounded and clipped to 0..1023,
-    then in units again (``intercept + slope · raw``).
-
-    The numpy form ``intercept + slope · min(max(round((MAX − a/r·SPAN − intercept)/slope + n), 0),
-    1023)`` in Python floats, the same operations in the same order on six joints (numpy's
-    per-call cost was most of the work): round half to even as np.round (with its sign on a zero
-    result), np.maximum / np.minimum keeping a NaN (tests/test_sim_hand_feedback.py compares the
-    two bit for bit on random inputs)."""
-    out = []
-    for a, r, n in zip(angles, ranges, noise, strict=True):
-        raw = (MAESTRO_MAX - a / r * _SPAN - intercept) / slope + n
-        if math.isfinite(raw):
-            raw = math.copysign(float(round(raw)), raw)
-        if not (raw > 0.0 or raw != raw):  # np.maximum(−0.0, 0.0) is the 0.0
-            raw = 0.0
-        if not (raw <= 1023.0 or raw != raw):
-            raw = 1023.0
-        out.append(intercept + slope * raw)
-    return out
-
-
-def clamp_targets(values: Sequence[float], lo: Sequence[float], hi: Sequence[float]) -> list[float]:
-    """Finite targets rounded to whole Maestro units and clipped to ``lo``..``hi`` per joint.
-
-    ``np.minimum(np.maximum(np.round(t), lo), hi)`` (np.clip's definition) in Python floats, the
-    same operations on six joints (called every tick; numpy's per-call cost was most of the work):
-    round half to even with np.round's sign on a zero, np.maximum / np.minimum giving their second
-    operand on a tie (tests/test_sim_hand_feedback.py compares the two bit for bit)."""
-    out = []
-    for v, low, high in zip(values, lo, hi, strict=True):
-        r = math.copysign(float(round(v)), v)
-        r = r if r > low else low
-        out.append(r if r < high else high)
-    return out
-
-
 class SimHand(Hand):
     """Six joints of the simulated AR10 (``HAND_JOINTS`` order, Maestro units)."""
 
@@ -82,12 +40,10 @@ class SimHand(Hand):
                  feedback_noise_raw: float, rng: np.random.Generator, start: np.ndarray,
                  speed: int, acceleration: int) -> None:
         self._ranges = np.asarray(ranges_rad, dtype=float)
-        self._ranges_list: list[float] = self._ranges.tolist()
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
         self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
@@ -101,13 +57,13 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
-        values = t.tolist() if t.shape == (6,) else None
-        if values is None or not all(map(math.isfinite, values)):
+        if t.shape != (6,) or not np.isfinite(t).all():
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        clamped = clamp_targets(values, self._lo_list, self._hi_list)
-        if self._rest_angles is not None and clamped != self._targets.tolist():
+        # Whole Maestro units within the limits (np.clip's definition, without its wrapper's cost).
+        clamped = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
+        if self._rest_angles is not None and (clamped != self._targets).any():
             self._rest_angles = None  # a new target: update_pulse must look again
-        self._targets = np.array(clamped)
+        self._targets = clamped
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
@@ -118,12 +74,14 @@ class SimHand(Hand):
             raise DriverError(f"sim hand: limits must be two 6-vectors with s_min <= s_max, got {lo!r}, {hi!r}")
         self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
         self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
 
     def positions(self) -> np.ndarray:
-        noise = self._rng.normal(0.0, self._noise, 6).tolist()
-        return np.array(feedback_units(self._joint_angles.tolist(), self._ranges_list, noise,
-                                       self._slope, self._intercept))
+        # Each angle in units, back to a 10-bit potentiometer count plus noise, rounded and
+        # clipped to 0..1023, then in units again with the calibration form.
+        noise = self._rng.normal(0.0, self._noise, 6)
+        units = MAESTRO_MAX - self._joint_angles / self._ranges * _SPAN
+        raw = np.minimum(np.maximum(np.round((units - self._intercept) / self._slope + noise), 0.0), 1023.0)
+        return self._intercept + self._slope * raw
 
     def set_speed(self, speed: int, acceleration: int) -> None:
         if not (0 <= int(speed) <= 16383 and 0 <= int(acceleration) <= 255):

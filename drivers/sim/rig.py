@@ -120,7 +120,6 @@ class SimWorld:
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
         self._hand_geom, self._object_geom = self._geom_lookups()
-        self._hand_geom_list, self._object_geom_list = self._hand_geom.tolist(), self._object_geom.tolist()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -140,7 +139,7 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock: list[float] = angles.tolist()
+        self._lock = angles.copy()
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -190,8 +189,11 @@ class SimWorld:
         self._observe_hand()
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
-        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
-        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self._hand_qpos].tolist())
+        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
+        pulse's angle where it opens by more than 1 mrad below the lock)."""
+        lock = self._lock
+        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
+                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
@@ -264,9 +266,9 @@ class SimWorld:
         d = self.data
         if d.ncon == 0:
             return False
-        # A few contacts: Python's booleans over the listed pairs beat the numpy calls.
-        hand, obj = self._hand_geom_list, self._object_geom_list
-        return any((hand[a] and obj[b]) or (hand[b] and obj[a]) for a, b in d.contact.geom[: d.ncon].tolist())
+        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
+        hand, obj = self._hand_geom, self._object_geom
+        return bool(np.any((hand[geom[:, 0]] & obj[geom[:, 1]]) | (hand[geom[:, 1]] & obj[geom[:, 0]])))
 
     def object_on_table(self) -> bool:
         d = self.data
@@ -276,19 +278,6 @@ class SimWorld:
         obj = self._object_geom
         t = self.h.table_geom
         return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
-
-
-def ratchet(lock: list[float], pulse_angle: list[float], q: list[float]) -> list[float]:
-    """The brakes' new set points (rad) per joint: the pulse's angle where it opens by more than
-    1 mrad below the lock, else the larger of the lock and the joint's angle ``q``.
-
-    ``np.where(pulse < lock − 1e-3, pulse, np.maximum(lock, q))`` in Python floats, element for
-    element the same operations (six joints: numpy's per-call cost is most of the work);
-    np.maximum gives its second operand unless the first is larger (so max(0.0, −0.0) is −0.0), as
-    ``a if a > b else b``, and propagates a NaN from either side (``a != a``: a NaN lock stays NaN)
-    (tests/test_sim_ratchet.py compares the two bit for bit on random inputs)."""
-    return [p if p < lk - 1e-3 else (lk if lk > qk or lk != lk else qk)
-            for lk, p, qk in zip(lock, pulse_angle, q, strict=True)]
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

@@ -21,10 +21,8 @@ import numpy as np
 
 from drivers.base import FINGER_OF_JOINT
 
-_JOINTS = tuple(enumerate(FINGER_OF_JOINT))
-"""(joint, its finger) for the six joints. The controller runs at every tick on six numbers: in
-plain Python floats it costs a fraction of the numpy calls (the same IEEE arithmetic)."""
-_NAN = float("nan")
+_FINGER = np.asarray(FINGER_OF_JOINT)
+"""The finger of each of the six joints."""
 
 
 def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -52,12 +50,8 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        hold = self.hold.tolist()
-        finger_holding = [True, True, True]
-        for i, k in _JOINTS:
-            if hold[i] != hold[i]:  # NaN: this joint holds nothing
-                finger_holding[k] = False
-        return all(h or bool(m) for h, m in zip(finger_holding, self.min_detector.tolist(), strict=True))
+        holding = ~np.isnan(self.hold).reshape(3, 2)
+        return bool((holding.all(axis=1) | self.min_detector).all())
 
 
 def control_step(
@@ -68,42 +62,18 @@ def control_step(
     s_min: np.ndarray,
     s_max: np.ndarray,
 ) -> GraspCommand:
-    """One step of the per-joint rule for all six joints (see module docstring).
-
-    The same values as the element-wise numpy form (tests/test_controller.py keeps it as the
-    reference): hold = clip(actual) when contact begins, closing = min(max(targets − Kp → s_min), s_max).
-    """
-    c = np.asarray(contact, dtype=bool).tolist()
-    a = np.asarray(actual, dtype=np.float64).tolist()
-    kp_, lo_, hi_ = (np.asarray(v, dtype=np.float64).tolist() for v in (kp, s_min, s_max))
-    prev_targets, prev_hold = previous.targets.tolist(), previous.hold.tolist()
-    targets, hold = [0.0] * 6, [_NAN] * 6
-    free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
-    for i, k in _JOINTS:
-        lo, hi = lo_[i], hi_[i]
-        stepped = prev_targets[i] - kp_[i]
-        hit = stepped < lo
-        closing = lo if hit else stepped
-        if hi < closing:
-            closing = hi
-        if c[k]:
-            h = prev_hold[i]
-            if h != h:  # not holding yet: latch the actual position, clipped to the limits
-                h = a[i]
-                if h < lo:  # (a NaN stays NaN, as in np.clip)
-                    h = lo
-                if hi < h:
-                    h = hi
-            hold[i] = targets[i] = h
-            free_hit[k] = False
-        else:
-            targets[i] = closing
-            if not hit:
-                free_hit[k] = False
-    # A finger that has touched again is no longer at its limit.
-    prev_md = previous.min_detector.tolist()
-    min_detector = [not c[k] and (bool(prev_md[k]) or free_hit[k]) for k in range(3)]
-    return GraspCommand(targets=np.array(targets), hold=np.array(hold), min_detector=np.array(min_detector))
+    """One step of the per-joint rule for all six joints (see module docstring)."""
+    touching = np.asarray(contact, dtype=bool)
+    in_contact = touching[_FINGER]
+    # Not holding yet: latch the actual position, clipped to the limits (a NaN stays NaN).
+    latch = np.minimum(np.maximum(np.asarray(actual, dtype=np.float64), s_min), s_max)
+    hold = np.where(in_contact, np.where(np.isnan(previous.hold), latch, previous.hold), np.nan)
+    closing, hit = min_detector_step(previous.targets, kp, s_min)
+    targets = np.where(in_contact, hold, np.minimum(closing, s_max))
+    # A finger is at its limit when each of its joints stepped below s_min out of contact; one
+    # that has touched again is no longer at its limit.
+    at_limit = (hit & ~in_contact).reshape(3, 2).all(axis=1)
+    return GraspCommand(targets=targets, hold=hold, min_detector=~touching & (previous.min_detector | at_limit))
 
 
 def initial_command(targets: np.ndarray) -> GraspCommand:
