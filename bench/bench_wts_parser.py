@@ -3,8 +3,7 @@
 Parses (CRC check included) and decodes a stream of periodic frames, fed in
 USB-sized chunks with a corrupted frame and some junk every 100 frames, and
 prints frames/s, the ratio to the need (3 × 400 = 1,200 frames/s) and to the
-goal of 50,000 frames/s. The plain byte-at-a-time CRC is timed in the same
-run as the baseline the fast CRC is compared with.
+goal of 50,000 frames/s.
 
     python bench/bench_wts_parser.py
 """
@@ -50,19 +49,10 @@ def main() -> None:
     stream = make_stream(FRAMES)
     frames, elapsed = min((run(stream) for _ in range(3)), key=lambda r: r[1])
     fps = frames / elapsed
-    t0 = time.perf_counter()
-    for i in range(0, len(stream), 77):
-        wp.crc16(stream[i : i + 75])
-    slow_crc = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    for i in range(0, len(stream), 77):
-        wp.crc16_fast(stream[i : i + 75])
-    fast_crc = time.perf_counter() - t0
     print(f"parsed and decoded {frames} frames in {elapsed * 1000:.1f} ms: {fps:,.0f} frames/s")
     print(f"need (3 sensors x 400 fps = {NEED_FPS} frames/s): ratio {fps / NEED_FPS:.1f}")
     verdict = "met" if fps >= GOAL_FPS else "NOT met"
     print(f"goal ({GOAL_FPS:,} frames/s): ratio {fps / GOAL_FPS:.2f} -> {verdict}")
-    print(f"fast CRC vs byte-at-a-time baseline: {slow_crc / fast_crc:.1f}x faster")
 
 
 if __name__ == "__main__":

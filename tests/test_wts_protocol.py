@@ -27,11 +27,10 @@ def test_crc_table_is_the_msb_first_ccitt_table() -> None:
 
 
 @given(st.binary(max_size=300))
-def test_crc_over_a_whole_packet_is_zero_and_fast_form_agrees(payload: bytes) -> None:
+def test_crc_over_a_whole_packet_is_zero(payload: bytes) -> None:
     packet = wp.encode_packet(0x20, payload)
     assert wp.crc16(packet) == 0
-    assert wp.crc16_fast(packet) == 0
-    assert wp.crc16_fast(payload) == wp.crc16(payload)
+    assert wp.crc16(memoryview(packet)) == 0  # the parser checks views of its buffer
 
 
 def test_packet_layout() -> None:

@@ -105,45 +105,12 @@ CRC_TABLE: tuple[int, ...] = _make_table()
 """MSB-first CRC-CCITT (0x1021) table, T[i] = crc of byte i shifted in from the top."""
 
 
-def _make_word_table(table: tuple[int, ...]) -> list[int]:
-    # Two reflected byte steps collapse into one lookup on crc ^ (b0 | b1 << 8):
-    # after step 1 the low byte is (T[x] & 0xFF) ^ (w >> 8) and the high byte T[x] >> 8.
-    out = [0] * 65536
-    for w in range(65536):
-        t = table[w & 0xFF]
-        out[w] = table[(t ^ (w >> 8)) & 0xFF] ^ (t >> 8)
-    return out
-
-
-_WORD_TABLE: list[int] | None = None
-
-
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
     """The WTS CRC of ``data`` (a 16-bit integer; sent little-endian)."""
     table = CRC_TABLE
     for b in bytes(data):
         crc = table[(crc ^ b) & 0xFF] ^ (crc >> 8)
     return crc
-
-
-def crc16_fast(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
-    """``crc16`` two bytes per lookup (a 64 Ki-entry table built on first use)."""
-    global _WORD_TABLE
-    words = _WORD_TABLE
-    if words is None:
-        words = _WORD_TABLE = _make_word_table(CRC_TABLE)
-    view = memoryview(data).cast("B")
-    n = len(view) & ~1
-    if n:
-        for w in view[:n].cast("H"):  # native order; x86/ARM are little-endian as the wire
-            crc = words[crc ^ w]
-    if n != len(view):
-        crc = CRC_TABLE[(crc ^ view[n]) & 0xFF] ^ (crc >> 8)
-    return crc
-
-
-if struct.pack("=H", 1) != b"\x01\x00":  # pragma: no cover - big-endian hosts
-    crc16_fast = crc16  # noqa: F811 - the word trick assumes a little-endian host
 
 
 def encode_packet(packet_id: int, payload: bytes = b"") -> bytes:
@@ -153,7 +120,7 @@ def encode_packet(packet_id: int, payload: bytes = b"") -> bytes:
     if len(payload) > 0xFFFF:
         raise ValueError(f"payload of {len(payload)} bytes does not fit a u16 size")
     body = PREAMBLE + bytes((packet_id,)) + struct.pack("<H", len(payload)) + bytes(payload)
-    return body + struct.pack("<H", crc16_fast(body))
+    return body + struct.pack("<H", crc16(body))
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,7 +193,7 @@ class WtsParser:
             if end - start < total:
                 break
             packet = memoryview(buf)[start : start + total]
-            ok = crc16_fast(packet) == 0
+            ok = crc16(packet) == 0
             packet.release()
             if ok:
                 body = bytes(buf[start + HEADER_SIZE : start + HEADER_SIZE + size])
