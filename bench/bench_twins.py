@@ -16,7 +16,8 @@ models and ``SkinReader.read``): the trial's outcome and slip must not change, a
 bench says so if they do. docs/speed.md keeps the table, with the twins that were
 measured here (commit ce9a192) and deleted for saving less than 5 %: the hand's feedback
 and target clamping, the brakes' ratchet and the touch lookup in Python floats and lists,
-the grasp controller in Python floats.
+the grasp controller in Python floats; and the BioTac's batch of several frames
+(``biotac.frames_of``: 8 % of a trial without BiotacDirect, run by no shipped task).
 """
 
 from __future__ import annotations
@@ -36,7 +37,6 @@ import numpy as np  # noqa: E402
 
 from app.runner import run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
-from drivers.sim import biotac as sim_biotac  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim import wts as sim_wts  # noqa: E402
 
@@ -67,21 +67,8 @@ def twin(name: str, fingertip: str) -> Callable[[Callable[[], Any]], Callable[[]
 
 @twin("biotac_direct", "biotac_sp")
 def _biotac_general() -> Any:
-    """BiotacDirect off: SkinReader.read and biotac.frames_of at every BioTac frame."""
+    """BiotacDirect off: SkinReader.read and one BiotacModel.frame per finger at every BioTac frame."""
     return _patched(sim_rig, "BiotacDirect", lambda *a, **kw: None)
-
-
-@contextmanager
-def _biotac_per_frame() -> Iterator[None]:
-    """BiotacDirect off and biotac.frames_of as one BiotacModel.frame per finger and frame."""
-    def frames_of(models: Any, batches: Any, dt_s: float) -> list[np.ndarray]:
-        return [np.array([m.frame(c, dt_s) for c in b], dtype=np.uint16).reshape(len(b), 54)
-                for m, b in zip(models, batches, strict=True)]
-    with _patched(sim_rig, "BiotacDirect", lambda *a, **kw: None), _patched(sim_biotac, "frames_of", frames_of):
-        yield
-
-
-TWINS["biotac_frames_of"] = ("biotac_sp", _biotac_per_frame)
 
 
 @contextmanager

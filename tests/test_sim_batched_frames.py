@@ -1,10 +1,11 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models
 (within the stated tolerances of tests/tolerance.py: the paths may round differently on another CPU).
 
-The skin contacts the rig reads per frame (``SkinReader.read`` for the BioTac, ``SkinLog`` for the
-WTS-FT) are checked against the straightforward per-frame read kept here as the reference.
+The skin contacts the rig reads per frame (``SkinReader.read`` for the BioTac without its direct
+path, ``SkinLog`` for the WTS-FT) are checked against the straightforward per-frame read kept here
+as the reference.
 
-``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
+``WtsModel.frames`` / ``wts.frames_from`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
 on a short scripted grasp of the can (real skin contacts from MuJoCo) and on synthetic contacts
 that reach every branch (patches, lines, points, several touching geoms, edges, empty skins).
@@ -22,7 +23,7 @@ from sim_scripted import REPO, scripted_grasp
 
 from app.task_loader import load_task
 from drivers.base import FINGERS
-from drivers.sim import biotac, wts
+from drivers.sim import wts
 from drivers.sim.config import SimWts
 from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
 from tests.tolerance import assert_close, assert_counts_close
@@ -78,19 +79,19 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     """Every batch the rig computes during a short grasp is also run frame by frame on twins."""
     from drivers.sim import rig as sim_rig
 
-    seen = {"frames": 0, "touched": 0, "lit": 0, "reads": 0}
+    seen = {"frames": 0, "touched": 0, "lit": 0, "reads": 0, "read_touched": 0}
     twins: dict[int, Any] = {}  # id(model) → a copy holding the same state and generator
     init = sim_rig.SimWorld.__init__
 
     def init_and_twin(self: Any, *a: Any, **kw: Any) -> None:
         init(self, *a, **kw)
-        # The BioTac's general path (SkinReader, then frames_of); the rig's direct path is checked
-        # against it in tests/test_sim_biotac_direct.py.
+        # The BioTac's general path (SkinReader, then each model's frame); the rig's direct path is
+        # checked against it in tests/test_sim_biotac_direct.py.
         self._direct = None
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
-    wts_batched, wts_from, bt_batched = wts.frames_of, wts.frames_from, biotac.frames_of
+    wts_batched, wts_from = wts.frames_of, wts.frames_from
 
     def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
         got = wts_batched(models, batches)
@@ -104,15 +105,8 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
-    def bt_frames_of(models: list[Any], batches: list[list[SkinContacts]], dt_s: float) -> list[np.ndarray]:
-        got = bt_batched(models, batches, dt_s)
-        for m, batch, g in zip(models, batches, got, strict=True):
-            _compare(g, twins.get(id(m)), batch, (dt_s,), seen)
-        return got
-
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
     monkeypatch.setattr(wts, "frames_from", wts_frames_from)
-    monkeypatch.setattr(biotac, "frames_of", bt_frames_of)
     capture, take = SkinLog.capture, SkinLog.take
     expected: list[list[SkinContacts]] = []
 
@@ -145,6 +139,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
                 assert_close(getattr(g, field), getattr(r, field))
                 assert_close(getattr(lg, field), getattr(r, field))
         seen["reads"] += 1
+        seen["read_touched"] += sum(c.force_n.size > 0 for c in got)
         return got
 
     monkeypatch.setattr(SkinReader, "read", checked_read)
@@ -152,11 +147,15 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     monkeypatch.setattr(SkinLog, "take", checked_take)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
     rate = 1.0 / run.world.frame_s
-    # Every frame went through the check, and many of them were real touches.
-    assert seen["frames"] >= 3 * rate * 2.0
-    assert seen["touched"] > 50
-    assert seen["lit"] > 50
-    assert seen["reads"] * 3 >= seen["frames"]  # (the reads include the settling before the twins)
+    if kind == "wts_ft":
+        # Every frame went through the check, and many of them were real touches.
+        assert seen["frames"] >= 3 * rate * 2.0
+        assert seen["touched"] > 50
+        assert seen["lit"] > 50
+        assert seen["reads"] * 3 >= seen["frames"]  # (the reads include the settling before the twins)
+    else:  # the BioTac's frames come one by one from its model: its skin reads were checked
+        assert seen["reads"] >= rate * 2.0
+        assert seen["read_touched"] > 50
     # And the queues hold what the batches produced: one frame per sample time, in order.
     run.rig.advance(0.05)
     for finger in FINGERS:
@@ -183,13 +182,10 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
     assert sim is not None
     tips = sim.fingertips
     rng = np.random.default_rng(11)
-    w, b = wts.WtsModel(tips.wts_ft, np.random.default_rng(3)), biotac.BiotacModel(
-        tips.biotac_sp, np.random.default_rng(4))
-    w_ref, b_ref = copy.deepcopy(w), copy.deepcopy(b)
+    w = wts.WtsModel(tips.wts_ft, np.random.default_rng(3))
+    w_ref = copy.deepcopy(w)
     three = [wts.WtsModel(tips.wts_ft, np.random.default_rng(20 + i)) for i in range(3)]
     three_ref = copy.deepcopy(three)
-    three_bt = [biotac.BiotacModel(tips.biotac_sp, np.random.default_rng(30 + i)) for i in range(3)]
-    three_bt_ref = copy.deepcopy(three_bt)
     lit = 0
     for _ in range(60):
         batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9)))
@@ -202,14 +198,6 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
         for g, m_ref, part in zip(wts.frames_of(three, split), three_ref, split, strict=True):
             assert_counts_close(g, np.array([m_ref.frame(c) for c in part],
                                             dtype=np.uint16).reshape(len(part), 32))
-        for g, m_ref, part in zip(biotac.frames_of(three_bt, split, biotac.FRAME_S), three_bt_ref, split, strict=True):
-            assert_counts_close(g, np.array([m_ref.frame(c, biotac.FRAME_S) for c in part],
-                                            dtype=np.uint16).reshape(len(part), 54))
-        assert_counts_close(b.frames(batch, biotac.FRAME_S),
-                            np.array([b_ref.frame(c, biotac.FRAME_S) for c in batch]))
     assert lit > 100
     # Same generator state afterwards: the same number of draws was made.
     assert w._rng.standard_normal() == w_ref._rng.standard_normal()
-    assert b._rng.standard_normal() == b_ref._rng.standard_normal()
-    assert_close(b._temp, b_ref._temp)
-    assert_close(b._prev_force, b_ref._prev_force)

@@ -1,7 +1,7 @@
 """The BioTac frames computed straight from MuJoCo's arrays (``BiotacDirect``, what the sim rig uses)
-must equal the general path: ``SkinReader.read(with_slip=True)`` then ``biotac.frames_of`` (itself
-checked against ``BiotacModel.frame`` in tests/test_sim_batched_frames.py), run on twins of the models
-holding the same generator state; equal as counts within tests/tolerance.py's stated tolerance.
+must equal the general path: ``SkinReader.read(with_slip=True)`` then each model's
+``BiotacModel.frame``, run on twins of the models holding the same generator state; equal as counts
+within tests/tolerance.py's stated tolerance.
 
 Checked at every frame of a short scripted grasp of the can (real contacts), and on synthetic
 contact sets that reach every branch: no contacts, contacts on no skin, inactive contacts, skins
@@ -29,7 +29,7 @@ from tests.tolerance import assert_close, assert_counts_close
 
 def _expected(reader: SkinReader, twins: list[biotac.BiotacModel], data: Any) -> np.ndarray:
     skins = reader.read(data, with_slip=True)
-    return np.stack([v[0] for v in biotac.frames_of(twins, [[c] for c in skins], biotac.FRAME_S)])
+    return np.stack([m.frame(c, biotac.FRAME_S) for m, c in zip(twins, skins, strict=True)])
 
 
 def test_direct_frames_equal_the_general_path_on_a_scripted_grasp(monkeypatch) -> None:

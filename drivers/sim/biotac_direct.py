@@ -2,14 +2,15 @@
 
 ``BiotacDirect.frames(data)`` reads the three skins' contacts and computes one
 54-word frame per finger in one function, without building ``SkinContacts``
-or going through the general batch of ``biotac.frames_of``. It runs at every
-BioTac frame (≈ 81.5 a second of simulated time), so it keeps the number of
-numpy calls low.
+or calling each model's ``frame``. It runs at every BioTac frame (≈ 81.5 a
+second of simulated time), so it keeps the number of numpy calls low: it saves
+17 % of a can_850g trial's CPU time against ``SkinReader.read`` and one
+``BiotacModel.frame`` per finger (bench/bench_twins.py, docs/speed.md).
 
 The values are those of ``SkinReader.read(data, with_slip=True)`` followed by
-``biotac.frames_of(models, [[c] for c in contacts], dt_s)`` (and so of
-``BiotacModel.frame``), bit for bit (tests/test_sim_biotac_direct.py): the same
-arithmetic on the same operands in the same order —
+``BiotacModel.frame(contacts, dt_s)`` for each finger (tests/test_sim_biotac_direct.py
+compares them within a stated tolerance): the same arithmetic on the same operands
+in the same order —
 
 - the contacts of each skin in MuJoCo's order, rotated into the skin's frame
   by the same ``(pos − xpos) @ rot`` product on the same slice;

@@ -11,7 +11,7 @@ at the end of ``advance`` (nobody can poll in between; the batched models give
 the same values as frame by frame, see tests/test_sim_batched_frames.py); the
 BioTac's (at most one per tick) right away, all three fingers in one call
 straight from MuJoCo's arrays (``drivers.sim.biotac_direct``, the same values
-as the general path, see tests/test_sim_biotac_direct.py), queued at the end.
+as each model's ``frame``, see tests/test_sim_biotac_direct.py), queued at the end.
 The hand's Maestro ramps update every 10 ms; the arm's planned motion is
 written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
@@ -46,7 +46,7 @@ from drivers.sim.biotac_direct import BiotacDirect
 from drivers.sim.config import SimSpec
 from drivers.sim.config import SimWorld as SimWorldSpec
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
+from drivers.sim.skin import FrameQueue, SkinLog, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -113,10 +113,9 @@ class SimWorld:
         self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
         self._hand_qpos, self._hand_dof = _as_slice(self.h.hand_qpos), _as_slice(self.h.hand_dof)
         self._pending_t: list[float] = []
-        self._pending: list[list[SkinContacts]] = []
         self._pending_values: list[np.ndarray] = []
         # The BioTac's frames straight from MuJoCo's arrays (elliptic cones: the slip speeds come from
-        # the friction rows); otherwise through SkinReader and the general batch.
+        # the friction rows); otherwise through SkinReader and each model's frame.
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
         self._hand_geom, self._object_geom = self._geom_lookups()
@@ -207,16 +206,17 @@ class SimWorld:
     def _read_skins(self) -> None:
         """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
         ``advance``, nobody can poll before, all frames of all fingers in one batch), or the frames
-        themselves (BioTac SP, direct)."""
+        themselves (BioTac SP: at most one frame per control tick)."""
         self._pending_t.append(self._next_frame)
         if self._direct is not None:
             # At most one frame per control tick: computed right away, in one pass from MuJoCo's arrays
             # (each finger's model only ever sees its own frames in order, so the values are the same).
             self._pending_values.append(self._direct.frames(self.data))
         elif self._with_slip:
-            # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
-            # costs less than collecting and taking a batch of one.
-            self._pending.append(self._skins.read(self.data, with_slip=True))
+            # (Pyramidal cones, in no shipped task: the per-frame model, see docs/speed.md.)
+            skins = self._skins.read(self.data, with_slip=True)
+            frames = [m.frame(c, self.frame_s) for m, c in zip(self._models, skins, strict=True)]
+            self._pending_values.append(np.array(frames))
         else:
             self._log.capture(self.data)
 
@@ -226,18 +226,13 @@ class SimWorld:
             return
         times = self._pending_t
         self._pending_t = []
-        if self._direct is not None:
+        if self._with_slip:
             pending_values, self._pending_values = self._pending_values, []
             for v, t in zip(pending_values, times, strict=True):
                 for k, finger in enumerate(FINGERS):
                     self.fingertips[finger].push(v[k], t)
             return
-        if self._with_slip:
-            pending, self._pending = self._pending, []
-            values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],
-                                      self.frame_s)
-        else:
-            values = wts.frames_from(self._models, self._log.take())
+        values = wts.frames_from(self._models, self._log.take())
         for finger, v in zip(FINGERS, values, strict=True):
             self.fingertips[finger].push_many(v, times)
 
