@@ -39,6 +39,7 @@ from app.runner import run_task  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim import wts as sim_wts  # noqa: E402
+from drivers.sim.skin import SkinContacts  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 TASK = REPO / "tasks" / "can_850g.yaml"
@@ -75,29 +76,23 @@ def _biotac_general() -> Any:
 def _wts_read(per_frame: bool) -> Iterator[None]:
     """The WTS-FT's skins read per frame with SkinReader.read (no SkinLog); with ``per_frame``
     also one WtsModel.frame per finger and frame instead of the batch."""
+    pending: list[list[SkinContacts]] = []  # (one trial, one world at a time)
+    models: list[Any] = []
+
     def read_skins(self: sim_rig.SimWorld) -> None:
         self._pending_t.append(self._next_frame)
-        self._pending.append(self._skins.read(self.data))
+        pending.append(self._skins.read(self.data))
+        models[:] = self._models
 
-    def frames_from(models: Any, _: Any, world: list[Any]) -> list[np.ndarray]:
-        w = world[0]
-        pending, w._pending = w._pending, []
+    def frames_from(*_: Any) -> list[np.ndarray]:
         batches = [[skins[k] for skins in pending] for k in range(len(models))]
+        pending.clear()
         if not per_frame:
             return sim_wts.frames_of(models, batches)
         return [np.array([m.frame(c) for c in b], dtype=np.uint16).reshape(len(b), 32)
                 for m, b in zip(models, batches, strict=True)]
 
-    worlds: list[Any] = []
-    init = sim_rig.SimWorld.__init__
-
-    def init_and_keep(self: sim_rig.SimWorld, *a: Any, **kw: Any) -> None:
-        worlds[:] = [self]
-        init(self, *a, **kw)
-
-    with (_patched(sim_rig.SimWorld, "__init__", init_and_keep),
-          _patched(sim_rig.SimWorld, "_read_skins", read_skins),
-          _patched(sim_wts, "frames_from", lambda models, contacts: frames_from(models, contacts, worlds))):
+    with _patched(sim_rig.SimWorld, "_read_skins", read_skins), _patched(sim_wts, "frames_from", frames_from):
         yield
 
 

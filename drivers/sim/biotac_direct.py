@@ -4,7 +4,7 @@
 54-word frame per finger in one function, without building ``SkinContacts``
 or calling each model's ``frame``. It runs at every BioTac frame (≈ 81.5 a
 second of simulated time), so it keeps the number of numpy calls low: it saves
-17 % of a can_850g trial's CPU time against ``SkinReader.read`` and one
+17–19 % of a can_850g trial's CPU time against ``SkinReader.read`` and one
 ``BiotacModel.frame`` per finger (bench/bench_twins.py, docs/speed.md).
 
 The values are those of ``SkinReader.read(data, with_slip=True)`` followed by

@@ -168,6 +168,8 @@ class SkinLog:
     contacts in one vectorised pass. The values equal ``SkinReader.read`` at each frame:
     the same element-wise arithmetic, and each contact's rotation into its skin frame as a
     stacked (1, 3) @ (3, 3) product (``tests/test_sim_batched_frames.py`` checks both).
+    At the WTS-FT's 400 frames/s it saves 10–15 % of a can_850g trial's CPU time against
+    ``SkinReader.read`` at every frame (bench/bench_twins.py, docs/speed.md).
     """
 
     def __init__(self, reader: SkinReader) -> None:
