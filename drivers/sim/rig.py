@@ -118,7 +118,7 @@ class SimWorld:
         # the friction rows); otherwise through SkinReader and each model's frame.
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
-        self._hand_geom, self._object_geom = self._geom_lookups()
+        self._hand_geom, self._object_geom, self._table_geom = self._geom_lookups()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -247,32 +247,29 @@ class SimWorld:
     def object_pos(self) -> np.ndarray:
         return self.data.xpos[self.h.object_body].copy()
 
-    def _geom_lookups(self) -> tuple[np.ndarray, np.ndarray]:
-        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
+    def _geom_lookups(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's, the table's."""
         palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
-        hand = np.zeros(self.model.ngeom, dtype=bool)
+        hand, obj, table = (np.zeros(self.model.ngeom, dtype=bool) for _ in range(3))
         hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
-        obj = np.zeros(self.model.ngeom, dtype=bool)
         obj[list(self.h.object_geoms)] = True
-        return hand, obj
+        table[[self.h.table_geom] if self.h.table_geom >= 0 else []] = True
+        return hand, obj, table
+
+    def _in_contact(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether any contact is between a geom of lookup ``a`` and one of lookup ``b``."""
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
+        return bool(np.any((a[geom[:, 0]] & b[geom[:, 1]]) | (a[geom[:, 1]] & b[geom[:, 0]])))
 
     def hand_touches_object(self) -> bool:
         """Whether any contact is between the hand (fingers, palm) and the object."""
-        d = self.data
-        if d.ncon == 0:
-            return False
-        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        hand, obj = self._hand_geom, self._object_geom
-        return bool(np.any((hand[geom[:, 0]] & obj[geom[:, 1]]) | (hand[geom[:, 1]] & obj[geom[:, 0]])))
+        return self._in_contact(self._hand_geom, self._object_geom)
 
     def object_on_table(self) -> bool:
-        d = self.data
-        if d.ncon == 0:
-            return False
-        geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        obj = self._object_geom
-        t = self.h.table_geom
-        return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
+        return self._in_contact(self._object_geom, self._table_geom)
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:
