@@ -145,7 +145,8 @@ class BiotacDirect:
         f_all, s_all = force.tolist(), slip.tolist()
         local = np.zeros((self._n, 24))
         if len(set(fingers)) == len(fingers):
-            # One contact per touched skin (nearly always): read's (1, 3) @ (3, 3) rotations stacked
+            # One contact per touched skin (nearly always; ≈ 5 % of a trial against the loop below,
+            # docs/speed.md): read's (1, 3) @ (3, 3) rotations stacked
             # into one matmul (each slice the same product), the kernels as one (24, K) array, and
             # each (24, 1) @ (1,) product with the force exactly the element-wise product.
             every = fingers == self._every
