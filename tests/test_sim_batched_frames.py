@@ -1,9 +1,8 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models
 (within the stated tolerances of tests/tolerance.py: the paths may round differently on another CPU).
 
-The skin contacts the rig reads per frame (``SkinReader.read`` for the BioTac without its direct
-path, ``SkinLog`` for the WTS-FT) are checked against the straightforward per-frame read kept here
-as the reference.
+The skin contacts the WTS-FT's rig collects per frame (``SkinLog``) are checked against
+``SkinReader.read`` (the straightforward per-frame read) at each frame.
 
 ``WtsModel.frames`` / ``wts.frames_from`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
@@ -29,37 +28,6 @@ from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinRea
 from tests.tolerance import assert_close, assert_counts_close
 
 _FIELDS = ("pos", "normal", "force_n", "slip_m_s", "other")
-
-
-def _reference_read(reader: SkinReader, data: mujoco.MjData, with_slip: bool) -> list[SkinContacts]:
-    """The skin read as it was before it was optimised: one boolean selection per skin."""
-    ncon = data.ncon
-    if ncon == 0:
-        return [EMPTY] * reader._n
-    contact = data.contact
-    geom = contact.geom[:ncon]
-    addr = contact.efc_address[:ncon]
-    s0, s1 = reader._lut[geom[:, 0]], reader._lut[geom[:, 1]]
-    idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
-    if idx.size == 0:
-        return [EMPTY] * reader._n
-    first = s0[idx] >= 0
-    finger = np.where(first, s0[idx], s1[idx])
-    rows = addr[idx]
-    normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
-    force = np.maximum(data.efc_force[rows], 0.0)
-    vel = data.efc_vel
-    slip = np.hypot(vel[rows + 1], vel[rows + 2]) if with_slip else np.zeros(idx.size)
-    pos_w = contact.pos[idx]
-    other = np.where(first, geom[idx, 1], geom[idx, 0])
-    out = [EMPTY] * reader._n
-    for k in np.flatnonzero(np.bincount(finger, minlength=reader._n)).tolist():
-        body = reader._bodies[k]
-        rot = data.xmat[body].reshape(3, 3)
-        sel = finger == k
-        out[k] = SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel], slip[sel],
-                              other[sel])
-    return out
 
 
 def _compare(got: np.ndarray, twin: Any, batch: list[SkinContacts], dt: tuple[float, ...],
@@ -107,11 +75,11 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
 
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
     monkeypatch.setattr(wts, "frames_from", wts_frames_from)
-    capture, take = SkinLog.capture, SkinLog.take
+    capture, take, read = SkinLog.capture, SkinLog.take, SkinReader.read
     expected: list[list[SkinContacts]] = []
 
     def checked_capture(self: SkinLog, data: mujoco.MjData, with_slip: bool = False) -> None:
-        expected.append(_reference_read(self._r, data, with_slip))
+        expected.append(read(self._r, data, with_slip))
         capture(self, data, with_slip)
 
     def checked_take(self: SkinLog) -> FlatContacts:
@@ -127,17 +95,14 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         expected.clear()
         return got
 
-    read = SkinReader.read
-
     def checked_read(self: SkinReader, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
         got = read(self, data, with_slip)
         log = SkinLog(self)  # and a batch of one through the collecting path, with slip speeds
         capture(log, data, with_slip)
         logged = [b[0] for b in take(log).batches()]
-        for g, lg, r in zip(got, logged, _reference_read(self, data, with_slip), strict=True):
+        for g, lg in zip(got, logged, strict=True):
             for field in _FIELDS:
-                assert_close(getattr(g, field), getattr(r, field))
-                assert_close(getattr(lg, field), getattr(r, field))
+                assert_close(getattr(lg, field), getattr(g, field))
         seen["reads"] += 1
         seen["read_touched"] += sum(c.force_n.size > 0 for c in got)
         return got

@@ -50,56 +50,34 @@ class SkinReader:
         self._empty = [EMPTY] * self._n
 
     def read(self, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
-        """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds.
-
-        Runs at every fingertip frame, so it keeps the number of numpy calls low: the skin
-        contacts are gathered once, sorted by skin (stably: MuJoCo's order within a skin), and
-        each skin gets slices of them.
-        """
+        """One ``SkinContacts`` per skin geom (MuJoCo's order within a skin); ``with_slip`` also
+        measures sliding speeds."""
         ncon = data.ncon
         if ncon == 0:
             return list(self._empty)
         contact = data.contact
         geom = contact.geom[:ncon]
         addr = contact.efc_address[:ncon]
-        skin = self._lut[geom]
-        s0, s1 = skin[:, 0], skin[:, 1]
+        s0, s1 = self._lut[geom[:, 0]], self._lut[geom[:, 1]]
         # Either side is a skin (the lookup is −1 elsewhere), and the contact is active.
-        idx = np.flatnonzero((s0 + s1 > -2) & (addr >= 0))
+        idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
         if idx.size == 0:
             return list(self._empty)
         first = s0[idx] >= 0
         finger = np.where(first, s0[idx], s1[idx])
-        if idx.size > 1 and (finger[1:] < finger[:-1]).any():
-            order = np.argsort(finger, kind="stable")
-            idx, first, finger = idx[order], first[order], finger[order]
-        rows = addr[idx]
         # frame row 0 is the normal from geom1 to geom2: outward from the skin when it is geom1.
-        sign = np.where(first, 1.0, -1.0)
-        normal_w = contact.frame[idx, :3] * sign[:, None]
-        force, slip = self.forces_and_slip(data, idx, rows, with_slip)
+        normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
+        force, slip = self.forces_and_slip(data, idx, addr[idx], with_slip)
         force = np.maximum(force, 0.0)
         pos_w = contact.pos[idx]
-        pair = geom[idx]
-        other = np.where(first, pair[:, 1], pair[:, 0])
+        other = np.where(first, geom[idx, 1], geom[idx, 0])
         out = list(self._empty)
-        xpos, xmat = data.xpos, data.xmat
-        fingers = finger.tolist()
-        lo = 0
-        n = len(fingers)
-        while lo < n:
-            k = fingers[lo]
-            hi = lo + 1
-            while hi < n and fingers[hi] == k:
-                hi += 1
+        for k in np.flatnonzero(np.bincount(finger, minlength=self._n)).tolist():
             body = self._bodies[k]
-            rot = xmat[body].reshape(3, 3)
-            if lo == 0 and hi == n:
-                out[k] = SkinContacts((pos_w - xpos[body]) @ rot, normal_w @ rot, force, slip, other)
-            else:
-                out[k] = SkinContacts((pos_w[lo:hi] - xpos[body]) @ rot, normal_w[lo:hi] @ rot, force[lo:hi],
-                                      slip[lo:hi], other[lo:hi])
-            lo = hi
+            rot = data.xmat[body].reshape(3, 3)
+            sel = finger == k
+            out[k] = SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel], slip[sel],
+                                  other[sel])
         return out
 
     def forces_and_slip(self, data: mujoco.MjData, idx: np.ndarray, rows: np.ndarray,
