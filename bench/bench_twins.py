@@ -7,7 +7,8 @@ expression, a batched or direct frame path instead of the per-frame one). For ea
 still in the code, this runs the whole can_850g trial (BioTac SP; the WTS-FT twins on
 ``--fingertip wts_ft``) with the code as it is and with the twin's slow form swapped in,
 interleaved round by round with a baseline trial in the same process, and prints the
-median CPU time of each and what the twin saves: "saves X % of a trial". CPU time of
+median CPU time of each and what the twin saves: "saves X % of a trial" (and the same
+between the fastest runs, which contention cannot make faster). CPU time of
 this process (``time.process_time``), not wall time: the machine is shared and the
 other jobs' load moves wall time more than these changes do.
 
@@ -140,8 +141,10 @@ def main() -> int:
     for n in names:
         tip = TWINS[n][0]
         b, s = statistics.median(base[tip]), statistics.median(slow[n])
+        # Contention only adds time: the fastest runs' ratio is the check on the medians'.
+        low = 100 * (min(slow[n]) - min(base[tip])) / min(slow[n])
         print(f"{n:<22} {tip:<10} {b:>9.2f}s {s:>9.2f}s  saves {100 * (s - b) / s:.1f} % of a trial "
-              f"(slow runs {', '.join(f'{v:.2f}' for v in slow[n])})")
+              f"({low:.1f} % between the fastest runs; slow runs {', '.join(f'{v:.2f}' for v in slow[n])})")
     for c in changed:
         print(f"RESULT CHANGED with the slow form: {c}")
     return 1 if changed else 0

@@ -170,8 +170,8 @@ def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContact
     fingers; per frame stay only the grouping of contacts (``_group_loads``). The kernels of
     frames with the same number of point loads are stacked (n, 32, m) and multiplied in one
     ``matmul``, which gives the same sums as ``frame``'s (32, m) @ (m,) product. In the sim rig
-    (``frames_from`` on a ``SkinLog``'s contacts) the batch saves about 22 % of a can_850g WTS-FT
-    trial's CPU time against one ``frame`` per finger and frame, 30–33 % with the log
+    (``frames_from`` on a ``SkinLog``'s contacts) the batch saves 15–22 % of a can_850g WTS-FT
+    trial's CPU time against one ``frame`` per finger and frame, 24–33 % with the log
     (bench/bench_twins.py, docs/speed.md).
     """
     head = models[0]
