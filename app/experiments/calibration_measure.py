@@ -78,7 +78,7 @@ def jobs_for(target: TargetSpec, overrides: dict[str, Any], first_id: int) -> li
     session (records are matched to their Optuna trial by it); the seed is the target's fixed one."""
     spec = target.spec
     frozen = tuple(sorted(overrides.items()))
-    tip = spec.fingertip.value
+    tip = spec.fingertip
     if isinstance(spec, TouchTarget):
         return [Trial("touch", str(target.task_path), "sponge", tip, spec.speed_mm_s, first_id + k, seed, frozen)
                 for k, seed in enumerate(target.seeds)]
@@ -134,7 +134,7 @@ def measure(target: TargetSpec, records: Sequence[TrialRecord]) -> TargetResult:
         measured = fifty_percent_mass([p.mass_g for p in curve], [p.fraction for p in curve])
         detail = ", ".join(f"{p.mass_g:g} g {p.held}/{p.runs}" for p in curve)
     residual = (measured - spec.value) / spec.tolerance
-    result = TargetResult(target.name, spec.kind, spec.fingertip.value, spec.value, spec.tolerance, measured,
+    result = TargetResult(target.name, spec.kind, spec.fingertip, spec.value, spec.tolerance, measured,
                           residual, detail)
     if isinstance(spec, MassLimitTarget):
         result.curve = curve
