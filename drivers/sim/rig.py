@@ -40,7 +40,7 @@ from drivers.clock import ManualClock
 from drivers.errors import DriverError
 from drivers.fingertips.registry import fingertip_type
 from drivers.registry import RigSpec
-from drivers.sim import biotac, wts
+from drivers.sim import wts
 from drivers.sim.arm import SimArm
 from drivers.sim.biotac_direct import BiotacDirect
 from drivers.sim.config import SimSpec
@@ -211,7 +211,7 @@ class SimWorld:
         elif self._with_slip:
             # (Pyramidal cones, in no shipped task: the per-frame model, see docs/speed.md.)
             skins = self._skins.read(self.data, with_slip=True)
-            frames = [m.frame(c, self.frame_s) for m, c in zip(self._models, skins, strict=True)]
+            frames = [self.tip.frame(m, c) for m, c in zip(self._models, skins, strict=True)]
             self._pending_values.append(np.array(frames))
         else:
             self._log.capture(self.data)
