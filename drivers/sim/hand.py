@@ -14,13 +14,21 @@ whatever squeeze is already in a soft fingertip, and a finger pushed by
 the object stays where its screw is.
 
 Pulse ↔ angle: 7950 (open) is 0 rad and 4200 the joint's full range, linear.
-Feedback: the joint's potentiometer reads ``raw = (u − intercept) / slope``
-(10-bit, with noise), and ``positions()`` maps raw back with the published
-calibration form ``u = intercept + slope · raw`` — so readings carry the
-same ≈ 6-unit quantisation as the real hand's.
+Feedback: each linear servo's potentiometer sits on its output rod, on the
+motor's side of the finger's structural compliance, so it reads where the
+rod is, not where the finger is: the joint's angle plus the structure's
+deflection, ``clip(set point − joint, ±stall / stiffness)`` (a stalled rod
+stops where the structure's force reaches the stall). Latching that reading
+keeps the rod where it stopped, and with it the squeeze it was driving
+with. The reading is ``raw = (u − intercept) / slope`` (10-bit, with
+noise), and ``positions()`` maps raw back with the published calibration
+form ``u = intercept + slope · raw`` — so readings carry the same ≈ 6-unit
+quantisation as the real hand's.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -38,7 +46,8 @@ class SimHand(Hand):
 
     def __init__(self, ranges_rad: np.ndarray, feedback_slope: float, feedback_intercept: float,
                  feedback_noise_raw: float, rng: np.random.Generator, start: np.ndarray,
-                 speed: int, acceleration: int) -> None:
+                 speed: int, acceleration: int, rod_slack_rad: Sequence[float] = (0.0,) * 6) -> None:
+        self._rod_slack: list[float] = [float(x) for x in rod_slack_rad]
         self._ranges = np.asarray(ranges_rad, dtype=float)
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
@@ -51,6 +60,7 @@ class SimHand(Hand):
         self._speed, self._accel = 0, 0
         self.set_speed(speed, acceleration)
         self._joint_angles = self.units_to_angle(self._pulse)
+        self._rod_angles: list[float] = self._joint_angles.tolist()
         self._joint_speeds = np.zeros(6)
         self._closed = False
 
@@ -76,10 +86,10 @@ class SimHand(Hand):
         self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
 
     def positions(self) -> np.ndarray:
-        # Each angle in units, back to a 10-bit potentiometer count plus noise, rounded and
+        # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded and
         # clipped to 0..1023, then in units again with the calibration form.
         noise = self._rng.normal(0.0, self._noise, 6)
-        units = MAESTRO_MAX - self._joint_angles / self._ranges * _SPAN
+        units = MAESTRO_MAX - np.asarray(self._rod_angles) / self._ranges * _SPAN
         raw = np.minimum(np.maximum(np.round((units - self._intercept) / self._slope + noise), 0.0), 1023.0)
         return self._intercept + self._slope * raw
 
@@ -139,6 +149,9 @@ class SimHand(Hand):
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
         self._joint_angles = np.asarray(angles, dtype=float).copy()
         self._joint_speeds = np.asarray(speeds, dtype=float).copy()
+        set_points = self.units_to_angle(self._pulse).tolist()
+        self._rod_angles = [q + min(max(sp - q, -slack), slack) for q, sp, slack
+                            in zip(self._joint_angles.tolist(), set_points, self._rod_slack, strict=True)]
 
     @property
     def pulse(self) -> np.ndarray:

@@ -93,7 +93,9 @@ class SimWorld:
         self.hand = SimHand(ranges, hand_cfg.feedback_slope, hand_cfg.feedback_intercept,
                             hand_cfg.feedback_noise_raw, self._rng[1],
                             np.asarray(robot.hand.open if hand_start is None else hand_start),
-                            robot.hand.speed, robot.hand.acceleration)
+                            robot.hand.speed, robot.hand.acceleration,
+                            rod_slack_rad=np.tile(np.asarray(hand_cfg.torque_limit_nm, float)
+                                                  / hand_cfg.servo_stiffness_nm_per_rad, 3))
         tips = sim.fingertips
         self.tip = tip = fingertip_type(kind).sim_model()
         tip_cfg = tip.config(tips)

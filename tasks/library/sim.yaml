@@ -25,7 +25,8 @@ sim:
     distal_range_rad: 1.6
     servo_stiffness_nm_per_rad: 65      # the finger's structural stiffness behind the lead screw
     servo_damping_nms_per_rad: 9
-    torque_limit_nm: [0.35, 0.22]       # [proximal, distal] stall torque of the linear servos
+    servo_stall_force_n: 28             # the linear servos' stall force (micro linear servos: 18-80 N); calibrated
+    servo_lever_mm: [8.75, 5.5]         # [proximal, distal] lever of the rod on the joint: stall 0.245 / 0.154 N·m
     holding_torque_nm: [1.0, 0.66]      # what the self-locking lead screws hold before giving way
     armature_kgm2: 0.01                 # reflected lead-screw inertia
     feedback_slope: -6.3                # target = intercept + slope · raw (protocols.md)
@@ -68,7 +69,7 @@ sim:
       skin: rubber
       host_latency_s: 0.04              # serial → forwarding board → Ethernet → grasp node
       mass_g: 28
-      size_mm: [38, 22, 12]             # length along the finger, width, thickness
+      size_mm: [30, 16, 12]             # the sensing face: the 27.2 x 13.6 mm cell matrix and a 1.2-1.4 mm rim; thickness
       skin_stiffness_n_per_mm: 20       # thin rubber cover on a rigid pad
       skin_travel_mm: 0.4
       skin_damping_ns_per_m: 4.0
