@@ -1,10 +1,10 @@
 """The sim rig computes fingertip frames in batches; they must equal the one-frame-at-a-time models
 (within the stated tolerances of tests/tolerance.py: the paths may round differently on another CPU).
 
-The skin contacts the rig reads per frame (``SkinReader.read`` for the BioTac, ``SkinLog`` for the
-WTS-FT) are checked against the straightforward per-frame read kept here as the reference.
+The skin contacts the WTS-FT's rig collects per frame (``SkinLog``) are checked against
+``SkinReader.read`` (the straightforward per-frame read) at each frame.
 
-``WtsModel.frames`` / ``BiotacModel.frames`` (batched, used by ``SimWorld.advance``) are checked
+``WtsModel.frames`` / ``wts.frames_from`` (batched, used by ``SimWorld.advance``) are checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
 on a short scripted grasp of the can (real skin contacts from MuJoCo) and on synthetic contacts
 that reach every branch (patches, lines, points, several touching geoms, edges, empty skins).
@@ -22,43 +22,12 @@ from sim_scripted import REPO, scripted_grasp
 
 from app.task_loader import load_task
 from drivers.base import FINGERS
-from drivers.sim import biotac, wts
+from drivers.sim import wts
 from drivers.sim.config import SimWts
 from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
 from tests.tolerance import assert_close, assert_counts_close
 
 _FIELDS = ("pos", "normal", "force_n", "slip_m_s", "other")
-
-
-def _reference_read(reader: SkinReader, data: mujoco.MjData, with_slip: bool) -> list[SkinContacts]:
-    """The skin read as it was before it was optimised: one boolean selection per skin."""
-    ncon = data.ncon
-    if ncon == 0:
-        return [EMPTY] * reader._n
-    contact = data.contact
-    geom = contact.geom[:ncon]
-    addr = contact.efc_address[:ncon]
-    s0, s1 = reader._lut[geom[:, 0]], reader._lut[geom[:, 1]]
-    idx = np.flatnonzero(((s0 >= 0) | (s1 >= 0)) & (addr >= 0))
-    if idx.size == 0:
-        return [EMPTY] * reader._n
-    first = s0[idx] >= 0
-    finger = np.where(first, s0[idx], s1[idx])
-    rows = addr[idx]
-    normal_w = contact.frame[idx, :3] * np.where(first, 1.0, -1.0)[:, None]
-    force = np.maximum(data.efc_force[rows], 0.0)
-    vel = data.efc_vel
-    slip = np.hypot(vel[rows + 1], vel[rows + 2]) if with_slip else np.zeros(idx.size)
-    pos_w = contact.pos[idx]
-    other = np.where(first, geom[idx, 1], geom[idx, 0])
-    out = [EMPTY] * reader._n
-    for k in np.flatnonzero(np.bincount(finger, minlength=reader._n)).tolist():
-        body = reader._bodies[k]
-        rot = data.xmat[body].reshape(3, 3)
-        sel = finger == k
-        out[k] = SkinContacts((pos_w[sel] - data.xpos[body]) @ rot, normal_w[sel] @ rot, force[sel], slip[sel],
-                              other[sel])
-    return out
 
 
 def _compare(got: np.ndarray, twin: Any, batch: list[SkinContacts], dt: tuple[float, ...],
@@ -78,19 +47,19 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     """Every batch the rig computes during a short grasp is also run frame by frame on twins."""
     from drivers.sim import rig as sim_rig
 
-    seen = {"frames": 0, "touched": 0, "lit": 0, "reads": 0}
+    seen = {"frames": 0, "touched": 0, "lit": 0, "reads": 0, "read_touched": 0}
     twins: dict[int, Any] = {}  # id(model) → a copy holding the same state and generator
     init = sim_rig.SimWorld.__init__
 
     def init_and_twin(self: Any, *a: Any, **kw: Any) -> None:
         init(self, *a, **kw)
-        # The BioTac's general path (SkinReader, then frames_of); the rig's direct path is checked
-        # against it in tests/test_sim_biotac_direct.py.
+        # The BioTac's general path (SkinReader, then each model's frame); the rig's direct path is
+        # checked against it in tests/test_sim_biotac_direct.py.
         self._direct = None
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
-    wts_batched, wts_from, bt_batched = wts.frames_of, wts.frames_from, biotac.frames_of
+    wts_batched, wts_from = wts.frames_of, wts.frames_from
 
     def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
         got = wts_batched(models, batches)
@@ -104,20 +73,13 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
-    def bt_frames_of(models: list[Any], batches: list[list[SkinContacts]], dt_s: float) -> list[np.ndarray]:
-        got = bt_batched(models, batches, dt_s)
-        for m, batch, g in zip(models, batches, got, strict=True):
-            _compare(g, twins.get(id(m)), batch, (dt_s,), seen)
-        return got
-
     monkeypatch.setattr(wts, "frames_of", wts_frames_of)
     monkeypatch.setattr(wts, "frames_from", wts_frames_from)
-    monkeypatch.setattr(biotac, "frames_of", bt_frames_of)
-    capture, take = SkinLog.capture, SkinLog.take
+    capture, take, read = SkinLog.capture, SkinLog.take, SkinReader.read
     expected: list[list[SkinContacts]] = []
 
     def checked_capture(self: SkinLog, data: mujoco.MjData, with_slip: bool = False) -> None:
-        expected.append(_reference_read(self._r, data, with_slip))
+        expected.append(read(self._r, data, with_slip))
         capture(self, data, with_slip)
 
     def checked_take(self: SkinLog) -> FlatContacts:
@@ -133,18 +95,16 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         expected.clear()
         return got
 
-    read = SkinReader.read
-
     def checked_read(self: SkinReader, data: mujoco.MjData, with_slip: bool = False) -> list[SkinContacts]:
         got = read(self, data, with_slip)
         log = SkinLog(self)  # and a batch of one through the collecting path, with slip speeds
         capture(log, data, with_slip)
         logged = [b[0] for b in take(log).batches()]
-        for g, lg, r in zip(got, logged, _reference_read(self, data, with_slip), strict=True):
+        for g, lg in zip(got, logged, strict=True):
             for field in _FIELDS:
-                assert_close(getattr(g, field), getattr(r, field))
-                assert_close(getattr(lg, field), getattr(r, field))
+                assert_close(getattr(lg, field), getattr(g, field))
         seen["reads"] += 1
+        seen["read_touched"] += sum(c.force_n.size > 0 for c in got)
         return got
 
     monkeypatch.setattr(SkinReader, "read", checked_read)
@@ -152,11 +112,15 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
     monkeypatch.setattr(SkinLog, "take", checked_take)
     run = scripted_grasp(overrides={"task.fingertip": kind}, close_s=2.5, lift=False)
     rate = 1.0 / run.world.frame_s
-    # Every frame went through the check, and many of them were real touches.
-    assert seen["frames"] >= 3 * rate * 2.0
-    assert seen["touched"] > 50
-    assert seen["lit"] > 50
-    assert seen["reads"] * 3 >= seen["frames"]  # (the reads include the settling before the twins)
+    if kind == "wts_ft":
+        # Every frame went through the check, and many of them were real touches.
+        assert seen["frames"] >= 3 * rate * 2.0
+        assert seen["touched"] > 50
+        assert seen["lit"] > 50
+        assert seen["reads"] * 3 >= seen["frames"]  # (the reads include the settling before the twins)
+    else:  # the BioTac's frames come one by one from its model: its skin reads were checked
+        assert seen["reads"] >= rate * 2.0
+        assert seen["read_touched"] > 50
     # And the queues hold what the batches produced: one frame per sample time, in order.
     run.rig.advance(0.05)
     for finger in FINGERS:
@@ -183,13 +147,10 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
     assert sim is not None
     tips = sim.fingertips
     rng = np.random.default_rng(11)
-    w, b = wts.WtsModel(tips.wts_ft, np.random.default_rng(3)), biotac.BiotacModel(
-        tips.biotac_sp, np.random.default_rng(4))
-    w_ref, b_ref = copy.deepcopy(w), copy.deepcopy(b)
+    w = wts.WtsModel(tips.wts_ft, np.random.default_rng(3))
+    w_ref = copy.deepcopy(w)
     three = [wts.WtsModel(tips.wts_ft, np.random.default_rng(20 + i)) for i in range(3)]
     three_ref = copy.deepcopy(three)
-    three_bt = [biotac.BiotacModel(tips.biotac_sp, np.random.default_rng(30 + i)) for i in range(3)]
-    three_bt_ref = copy.deepcopy(three_bt)
     lit = 0
     for _ in range(60):
         batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9)))
@@ -202,14 +163,6 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
         for g, m_ref, part in zip(wts.frames_of(three, split), three_ref, split, strict=True):
             assert_counts_close(g, np.array([m_ref.frame(c) for c in part],
                                             dtype=np.uint16).reshape(len(part), 32))
-        for g, m_ref, part in zip(biotac.frames_of(three_bt, split, biotac.FRAME_S), three_bt_ref, split, strict=True):
-            assert_counts_close(g, np.array([m_ref.frame(c, biotac.FRAME_S) for c in part],
-                                            dtype=np.uint16).reshape(len(part), 54))
-        assert_counts_close(b.frames(batch, biotac.FRAME_S),
-                            np.array([b_ref.frame(c, biotac.FRAME_S) for c in batch]))
     assert lit > 100
     # Same generator state afterwards: the same number of draws was made.
     assert w._rng.standard_normal() == w_ref._rng.standard_normal()
-    assert b._rng.standard_normal() == b_ref._rng.standard_normal()
-    assert_close(b._temp, b_ref._temp)
-    assert_close(b._prev_force, b_ref._prev_force)

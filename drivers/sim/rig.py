@@ -11,7 +11,7 @@ at the end of ``advance`` (nobody can poll in between; the batched models give
 the same values as frame by frame, see tests/test_sim_batched_frames.py); the
 BioTac's (at most one per tick) right away, all three fingers in one call
 straight from MuJoCo's arrays (``drivers.sim.biotac_direct``, the same values
-as the general path, see tests/test_sim_biotac_direct.py), queued at the end.
+as each model's ``frame``, see tests/test_sim_biotac_direct.py), queued at the end.
 The hand's Maestro ramps update every 10 ms; the arm's planned motion is
 written into the kinematic chain at every event. All
 randomness (placement, sensor and feedback noise) comes from generators
@@ -40,13 +40,13 @@ from drivers.clock import ManualClock
 from drivers.errors import DriverError
 from drivers.fingertips.registry import fingertip_type
 from drivers.registry import RigSpec
-from drivers.sim import biotac, wts
+from drivers.sim import wts
 from drivers.sim.arm import SimArm
 from drivers.sim.biotac_direct import BiotacDirect
 from drivers.sim.config import SimSpec
 from drivers.sim.config import SimWorld as SimWorldSpec
 from drivers.sim.hand import MAESTRO_UPDATE_S, SimHand
-from drivers.sim.skin import FrameQueue, SkinContacts, SkinLog, SkinReader
+from drivers.sim.skin import FrameQueue, SkinLog, SkinReader
 from drivers.sim.world import build_world
 
 log = logging.getLogger(__name__)
@@ -111,14 +111,12 @@ class SimWorld:
         self._hand_act, self._lock_act = _as_slice(self.h.hand_actuators), _as_slice(self.h.lock_actuators)
         self._hand_qpos, self._hand_dof = _as_slice(self.h.hand_qpos), _as_slice(self.h.hand_dof)
         self._pending_t: list[float] = []
-        self._pending: list[list[SkinContacts]] = []
         self._pending_values: list[np.ndarray] = []
         # The BioTac's frames straight from MuJoCo's arrays (elliptic cones: the slip speeds come from
-        # the friction rows); otherwise through SkinReader and the general batch.
+        # the friction rows); otherwise through SkinReader and each model's frame.
         self._direct = (BiotacDirect(self._models, self._skins, self.frame_s)
                         if self._with_slip and self._skins._elliptic else None)
-        self._hand_geom, self._object_geom = self._geom_lookups()
-        self._hand_geom_list, self._object_geom_list = self._hand_geom.tolist(), self._object_geom.tolist()
+        self._hand_geom, self._object_geom, self._table_geom = self._geom_lookups()
         self._next_pulse = -SETTLE_S
         self._closed = False
         self._start_state()
@@ -138,7 +136,7 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock: list[float] = angles.tolist()
+        self._lock = angles.copy()
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -188,8 +186,11 @@ class SimWorld:
         self._observe_hand()
 
     def _update_lock(self, pulse_angle: np.ndarray) -> None:
-        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open."""
-        self._lock = ratchet(self._lock, pulse_angle.tolist(), self.data.qpos[self._hand_qpos].tolist())
+        """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
+        pulse's angle where it opens by more than 1 mrad below the lock)."""
+        lock = self._lock
+        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
+                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
@@ -203,16 +204,17 @@ class SimWorld:
     def _read_skins(self) -> None:
         """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
         ``advance``, nobody can poll before, all frames of all fingers in one batch), or the frames
-        themselves (BioTac SP, direct)."""
+        themselves (BioTac SP: at most one frame per control tick)."""
         self._pending_t.append(self._next_frame)
         if self._direct is not None:
             # At most one frame per control tick: computed right away, in one pass from MuJoCo's arrays
             # (each finger's model only ever sees its own frames in order, so the values are the same).
             self._pending_values.append(self._direct.frames(self.data))
         elif self._with_slip:
-            # The BioTac's ≈ 81 frames/s give at most one frame per control tick: a direct read
-            # costs less than collecting and taking a batch of one.
-            self._pending.append(self._skins.read(self.data, with_slip=True))
+            # (Pyramidal cones, in no shipped task: the per-frame model, see docs/speed.md.)
+            skins = self._skins.read(self.data, with_slip=True)
+            frames = [self.tip.frame(m, c) for m, c in zip(self._models, skins, strict=True)]
+            self._pending_values.append(np.array(frames))
         else:
             self._log.capture(self.data)
 
@@ -222,18 +224,13 @@ class SimWorld:
             return
         times = self._pending_t
         self._pending_t = []
-        if self._direct is not None:
+        if self._with_slip:
             pending_values, self._pending_values = self._pending_values, []
             for v, t in zip(pending_values, times, strict=True):
                 for k, finger in enumerate(FINGERS):
                     self.fingertips[finger].push(v[k], t)
             return
-        if self._with_slip:
-            pending, self._pending = self._pending, []
-            values = biotac.frames_of(self._models, [[skins[k] for skins in pending] for k in range(len(FINGERS))],
-                                      self.frame_s)
-        else:
-            values = wts.frames_from(self._models, self._log.take())
+        values = wts.frames_from(self._models, self._log.take())
         for finger, v in zip(FINGERS, values, strict=True):
             self.fingertips[finger].push_many(v, times)
 
@@ -248,45 +245,29 @@ class SimWorld:
     def object_pos(self) -> np.ndarray:
         return self.data.xpos[self.h.object_body].copy()
 
-    def _geom_lookups(self) -> tuple[np.ndarray, np.ndarray]:
-        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's."""
+    def _geom_lookups(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Boolean lookups over the model's geoms: the hand's (fingers and palm), the object's, the table's."""
         palm = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "palm")
-        hand = np.zeros(self.model.ngeom, dtype=bool)
+        hand, obj, table = (np.zeros(self.model.ngeom, dtype=bool) for _ in range(3))
         hand[[g for gs in self.h.finger_geoms.values() for g in gs] + ([palm] if palm >= 0 else [])] = True
-        obj = np.zeros(self.model.ngeom, dtype=bool)
         obj[list(self.h.object_geoms)] = True
-        return hand, obj
+        table[[self.h.table_geom] if self.h.table_geom >= 0 else []] = True
+        return hand, obj, table
 
-    def hand_touches_object(self) -> bool:
-        """Whether any contact is between the hand (fingers, palm) and the object."""
-        d = self.data
-        if d.ncon == 0:
-            return False
-        # A few contacts: Python's booleans over the listed pairs beat the numpy calls.
-        hand, obj = self._hand_geom_list, self._object_geom_list
-        return any((hand[a] and obj[b]) or (hand[b] and obj[a]) for a, b in d.contact.geom[: d.ncon].tolist())
-
-    def object_on_table(self) -> bool:
+    def _in_contact(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether any contact is between a geom of lookup ``a`` and one of lookup ``b``."""
         d = self.data
         if d.ncon == 0:
             return False
         geom = np.asarray(d.contact.geom[: d.ncon]).reshape(d.ncon, 2)
-        obj = self._object_geom
-        t = self.h.table_geom
-        return bool(np.any((obj[geom[:, 0]] & (geom[:, 1] == t)) | (obj[geom[:, 1]] & (geom[:, 0] == t))))
+        return bool(np.any((a[geom[:, 0]] & b[geom[:, 1]]) | (a[geom[:, 1]] & b[geom[:, 0]])))
 
+    def hand_touches_object(self) -> bool:
+        """Whether any contact is between the hand (fingers, palm) and the object."""
+        return self._in_contact(self._hand_geom, self._object_geom)
 
-def ratchet(lock: list[float], pulse_angle: list[float], q: list[float]) -> list[float]:
-    """The brakes' new set points (rad) per joint: the pulse's angle where it opens by more than
-    1 mrad below the lock, else the larger of the lock and the joint's angle ``q``.
-
-    ``np.where(pulse < lock − 1e-3, pulse, np.maximum(lock, q))`` in Python floats, element for
-    element the same operations (six joints: numpy's per-call cost is most of the work);
-    np.maximum gives its second operand unless the first is larger (so max(0.0, −0.0) is −0.0), as
-    ``a if a > b else b``, and propagates a NaN from either side (``a != a``: a NaN lock stays NaN)
-    (tests/test_sim_ratchet.py compares the two bit for bit on random inputs)."""
-    return [p if p < lk - 1e-3 else (lk if lk > qk or lk != lk else qk)
-            for lk, p, qk in zip(lock, pulse_angle, q, strict=True)]
+    def object_on_table(self) -> bool:
+        return self._in_contact(self._object_geom, self._table_geom)
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:
