@@ -104,3 +104,23 @@ def test_fingers_stall_at_the_force_limit_against_the_object_and_keep_their_sque
     held = -w.data.qpos[w.h.skin_qpos]
     assert np.all(held > 0.2e-3)
     assert not rig.hand.is_moving()
+
+
+def test_the_potentiometer_reads_the_rod_not_the_joint_behind_the_compliance() -> None:
+    """A free joint reads its set point; a stalled one reads where its rod stopped: the joint plus
+    the structure's deflection at the stall, never more (drivers/sim/hand.py, Feedback)."""
+    from drivers.sim.hand import SimHand
+
+    slack = [0.005, 0.003] * 3  # rad: stall / structural stiffness
+    hand = SimHand(np.full(6, 1.6), -6.3, 8250.0, 0.0, np.random.default_rng(0), np.full(6, 6000.0), 0, 0,
+                   rod_slack_rad=slack)
+    set_point = hand.units_to_angle(hand.pulse)
+    hand.observe(set_point, np.zeros(6))
+    free = hand.positions()
+    hand.observe(set_point - 0.05, np.zeros(6))  # blocked 50 mrad short of its set point
+    stalled = hand.positions()
+    rod_units = hand.angle_to_units(set_point - 0.05 + np.array(slack))
+    one_step = 6.3  # a potentiometer count in Maestro units
+    assert np.all(np.abs(free - 6000.0) <= one_step / 2 + 1e-9)
+    assert np.all(np.abs(stalled - rod_units) <= one_step / 2 + 1e-9)
+    assert np.all(stalled > hand.angle_to_units(set_point - 0.05 + 2 * np.array(slack)))  # not past the stall
