@@ -45,7 +45,6 @@ class CurveResult:
     records: list[TrialRecord]
     grids: dict[tuple[str, str], list[float]]
     """(object, fingertip) → the masses tried."""
-    published: dict[tuple[str, str], float | None]
     partial: bool
 
 
@@ -82,11 +81,7 @@ def run_curve(config: CurveConfig, *, progress: bool = True) -> CurveResult:
     trials, grids = _plan(config)
     records, partial = run_all(trials, "app.experiments.perturbation:run_trial", workers=config.workers,
                                description="held-fraction curve", progress=progress)
-    published = {}
-    for obj, tip in grids:
-        study = report.published(tip)
-        published[(obj, tip)] = None if study is None else study.max_mass_g.get(obj)
-    return CurveResult(records, grids, published, partial)
+    return CurveResult(records, grids, partial)
 
 
 def curve_points(records: Sequence[TrialRecord], obj: str, tip: str) -> list[CurvePoint]:
@@ -104,7 +99,8 @@ def summarise(result: CurveResult) -> dict[str, Any]:
     for (obj, tip), grid in result.grids.items():
         points = curve_points(result.records, obj, tip)
         fit: LogisticFit = fit_logistic(points)
-        published = result.published[(obj, tip)]
+        study = report.published(tip)
+        published = None if study is None else study.max_mass_g.get(obj)
         rows.append({
             "object": obj, "fingertip": tip, "grid_g": grid,
             "points": [{"mass_g": p.mass_g, "held": p.held, "reps": p.reps, "not_registered": p.not_registered}
