@@ -111,11 +111,35 @@ class FingertipFrame:
     receive_time_s: float
 
 
+FrameListener = Callable[[FingertipFrame], None]
+"""Told of each new frame as its driver queues it, on the thread that received it."""
+
+
 class Fingertip(ABC):
     """One tactile fingertip on one finger."""
 
     finger: str
     kind: str
+    _listener: FrameListener | None = None
+
+    def listen(self, listener: FrameListener | None) -> None:
+        """Call ``listener`` with every new frame as soon as it is queued for ``poll``, on the driver's own
+        thread (a serial reader, a Zenoh callback); None stops. Only drivers that receive frames on a
+        thread of their own call it; a simulated or stubbed fingertip fills its queue in ``advance``
+        and never does. The listener must be quick: the reader waits for it."""
+        self._listener = listener
+
+    def _heard(self, frame: FingertipFrame) -> None:
+        """Drivers: a frame was just queued. A listener that raises is dropped (logged), never the reader."""
+        listener = self._listener
+        if listener is None:
+            return
+        try:
+            listener(frame)
+        except Exception:  # noqa: BLE001 - the device goes on; only the listener is broken
+            logging.getLogger(__name__).exception("frame listener of fingertip %s raised; it is dropped",
+                                                  frame.finger)
+            self._listener = None
 
     @abstractmethod
     def poll(self) -> list[FingertipFrame]:
@@ -331,6 +355,10 @@ class Rig:
     """A simulated rig's world, for observers that draw it: its MuJoCo ``model`` and ``data``,
     read only (the recorder's ``/tf``). None on hardware and stubs."""
     advance_fn: Callable[[float], None] | None = None
+    wake_fn: Callable[[], None] | None = None
+    """A paced rig's (hardware's) "tick now": callable from any thread, it makes the ``advance`` under
+    way return at once and restarts the tick schedule there. None where time is stepped (sim, stubs)
+    or the hardware config turns it off (``tick.wake_on_contact``)."""
     close_fn: Callable[[], None] | None = None
 
     def advance(self, dt_s: float) -> None:

@@ -99,17 +99,17 @@ class BioTacFingertip(Fingertip):
             return
         if len(self._frames) == self._frames.maxlen:
             self.dropped_frames += 1
-        self._frames.append(
-            FingertipFrame(
-                finger=self.finger,
-                kind=BIOTAC_SP.name,
-                values=self._last.copy(),
-                device_time_s=device_time_s,
-                receive_time_s=receive_time_s,
-            )
+        frame = FingertipFrame(
+            finger=self.finger,
+            kind=BIOTAC_SP.name,
+            values=self._last.copy(),
+            device_time_s=device_time_s,
+            receive_time_s=receive_time_s,
         )
+        self._frames.append(frame)
         self.frames_received += 1
         self._last_receive = receive_time_s
+        self._heard(frame)
 
     def poll(self) -> list[FingertipFrame]:
         out: list[FingertipFrame] = []

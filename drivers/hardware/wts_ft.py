@@ -236,11 +236,11 @@ class WtsFingertip(Fingertip):
                 log.debug("%s: %s", self._what, exc)
                 continue
             now = self._clock.now()
+            queued = FingertipFrame(self.finger, self.kind, frame.cells, frame.timestamp / 1000.0, now)
             with self._lock:
-                self._frames.append(
-                    FingertipFrame(self.finger, self.kind, frame.cells, frame.timestamp / 1000.0, now)
-                )
+                self._frames.append(queued)
                 self._last_rx = now
+            self._heard(queued)
             good += 1
         bad = self._parser.stats.bad_crc + self._parser.stats.oversize - bad_before
         self._bad_in_a_row = 0 if good else self._bad_in_a_row + bad

@@ -54,6 +54,7 @@ class ZenohFingertip(RemoteDevice, Fingertip):
             return
         self._frames.append(frame)
         self._last = now
+        self._heard(frame)
 
     def poll(self) -> list[FingertipFrame]:
         out: list[FingertipFrame] = []
