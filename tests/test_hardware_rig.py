@@ -109,6 +109,21 @@ def test_open_rig_builds_every_configured_device(
     assert wait_until(lambda: not any(em.streaming for em in devices["tips"].values()))
 
 
+def test_the_rig_wakes_its_pacer_on_contact_unless_the_config_says_not(
+    devices: dict[str, Any], fake_sawyer: type[FakeArm]
+) -> None:
+    rig = open_rig(_spec(_hardware(devices)))
+    try:
+        assert isinstance(rig.advance_fn, TickPacer) and rig.wake_fn == rig.advance_fn.wake
+    finally:
+        rig.close()
+    rig = open_rig(_spec(_hardware(devices, tick={"wake_on_contact": False})))
+    try:
+        assert isinstance(rig.advance_fn, TickPacer) and rig.wake_fn is None
+    finally:
+        rig.close()
+
+
 def test_the_registry_opens_the_hardware_backend(
     devices: dict[str, Any], fake_sawyer: type[FakeArm]
 ) -> None:
@@ -144,9 +159,10 @@ def test_tick_pacer_sleeps_until_the_next_tick_and_does_not_burst() -> None:
     clock = ManualClock()
     slept: list[float] = []
 
-    def sleep(s: float) -> None:
+    def sleep(s: float) -> bool:  # waits out the timeout: never woken
         slept.append(round(s, 9))
         clock.advance(s)
+        return False
 
     pace = TickPacer(clock, 0.01, sleep)
     pace(0.01)  # first tick: now

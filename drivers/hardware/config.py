@@ -184,8 +184,17 @@ class CameraHardware(Servable):
         return self
 
 
+class TickHardware(Strict):
+    """How the tree's ticks are paced on the robot (``robot.control.tick_hz`` sets their rate)."""
+
+    wake_on_contact: bool = Field(True, description=(
+        "tick at once when a fingertip frame changes a finger's contact state (by the task's contact "
+        "settings), instead of waiting out the tick period; the schedule restarts from that tick, so "
+        "the tick rate and the closing speed stay the same. false: a fixed schedule"))
+
+
 class HardwareSpec(Strict):
-    """Where every device of the rig is connected."""
+    """Where every device of the rig is connected, and how its ticks are paced."""
 
     wts_ft: WtsFtHardware | None = None
     ar10: Ar10Hardware | None = None
@@ -193,3 +202,4 @@ class HardwareSpec(Strict):
     sawyer: SawyerHardware | None = None
     imu: ImuHardware | None = None
     camera: CameraHardware | None = None
+    tick: TickHardware = TickHardware()

@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import logging
-import time
+import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -39,18 +39,33 @@ _Part = TypeVar("_Part")
 
 
 class TickPacer:
-    """``Rig.advance``: sleep until the next tick is due, ``dt`` after the previous one.
+    """``Rig.advance``: wait until the next tick is due, ``dt`` after the previous one, or until woken.
 
-    A tick that overran by more than a whole period restarts the schedule from
-    now instead of firing a burst of late ticks.
+    ``wake()`` (any thread; the contact watch calls it when a fingertip frame changes a finger's
+    contact state) ends the wait at once: that tick runs now and the schedule restarts from it, the
+    next tick one period later. Ticks stay one period apart, so the per-tick gains close the hand
+    as fast as before; only the phase moves. A wake that comes while a tick runs makes the next
+    ``advance`` return at once (its frame may have come after the tick read the fingertips).
+
+    A tick that overran by more than a whole period restarts the schedule from now instead of
+    firing a burst of late ticks.
+
+    ``wait(timeout_s) -> woken`` replaces the wait on the wake event (tests, with a fake clock).
     """
 
-    def __init__(self, clock: Clock, tick_s: float, sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(self, clock: Clock, tick_s: float, wait: Callable[[float], bool] | None = None) -> None:
         self._clock = clock
         self._tick_s = tick_s
-        self._sleep = sleep
+        self._woken = threading.Event()
+        self._wait = wait if wait is not None else self._woken.wait
         self._next: float | None = None
         self.overruns = 0
+        self.woken_ticks = 0
+        """Ticks that ran early, on a wake."""
+
+    def wake(self) -> None:
+        """Run the next tick now."""
+        self._woken.set()
 
     def __call__(self, dt_s: float) -> None:
         dt = dt_s if dt_s > 0 else self._tick_s
@@ -61,8 +76,12 @@ class TickPacer:
             self.overruns += 1
             log.debug("tick overran by %.1f ms", (now - self._next) * 1000)
             self._next = now
-        if self._next > now:
-            self._sleep(self._next - now)
+        if self._next > now and self._wait(self._next - now):
+            self.woken_ticks += 1
+            self._next = self._clock.now()  # the schedule restarts from this tick
+        # Cleared before the tick reads the fingertips: a frame queued before this point is seen by
+        # this tick; one queued later wakes the next advance.
+        self._woken.clear()
         self._next += dt
 
 
@@ -187,6 +206,7 @@ def open_rig(spec: RigSpec) -> Rig:
     except BaseException:
         _close_all(reversed(opened))
         raise
+    pacer = TickPacer(clock, spec.tick_s)
     return Rig(
         backend="hardware",
         clock=clock,
@@ -196,7 +216,8 @@ def open_rig(spec: RigSpec) -> Rig:
         camera=camera,
         imu=imu,
         tracker=None,
-        advance_fn=TickPacer(clock, spec.tick_s),
+        advance_fn=pacer,
+        wake_fn=pacer.wake if hw.tick.wake_on_contact else None,
     )
 
 

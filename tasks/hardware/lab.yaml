@@ -32,3 +32,8 @@ hardware:
   camera:
     kind: realsense             # or opencv with device: 0 (index) or a /dev/video path
     device: 0                   # RealSense: serial number, 0 = the first one found
+  tick:
+    # Tick at once when a fingertip frame changes a finger's contact state (the task's zeta and psi),
+    # instead of waiting out the 10 ms period; the schedule restarts there, so the tick rate, and
+    # the closing speed of Kp per tick, stay the same. false: a fixed schedule. See docs/devices.md.
+    wake_on_contact: true
