@@ -37,6 +37,7 @@ from typing import Any, Protocol
 import py_trees
 from py_trees.common import Status
 
+from app.contact_wake import task_contact_wake
 from app.task_loader import LoadedTask
 from drivers.base import GroundTruth, Rig
 from drivers.errors import describe
@@ -148,7 +149,8 @@ def run_task(
     own_rig = rig is None
     rig = rig if rig is not None else open_rig(spec)
     try:
-        return _run(loaded, rig, spec.tick_s, observers, options, stop if stop is not None else StopRequest())
+        with task_contact_wake(rig, loaded.document, spec.tick_s):
+            return _run(loaded, rig, spec.tick_s, observers, options, stop if stop is not None else StopRequest())
     finally:
         if own_rig:
             rig.close()

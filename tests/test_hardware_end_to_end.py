@@ -109,6 +109,9 @@ def test_the_grasp_task_runs_on_all_emulators(tmp_path: Path, emulators) -> None
     assert names == ["idle", "pick_up", "grasp", "lift", "shake", "drop_off", "release", "home"]
     touched = {e["finger"] for e in result.contact_events if e["made"]}
     assert touched == {"thumb", "index", "ring"}
+    # The contacts woke the pacer (tick: wake_on_contact is on by default), and the watch let go after.
+    assert rig.advance_fn.woken_ticks >= 1
+    assert all(tip._listener is None for tip in rig.fingertips.values())  # noqa: SLF001
     assert hand.maestro.errors == 0
     # The arm went home through rosbridge, and its commands were re-sent many times.
     assert np.allclose(ros.positions(), NEUTRAL, atol=0.0087 * 2)
