@@ -1,19 +1,22 @@
-"""Sensor-to-command latency through the emulators, and how it scales with the tick rate.
+"""Sensor-to-command latency through the emulators, with and without contact-event ticks.
 
-    python bench/bench_latency.py [--trials 30] [--tick-hz 1000]
+    python bench/bench_latency.py [--trials 30] [--tick-hz 100] [--frame-hz 200] [--zenoh]
 
 From the moment the WTS-FT emulator writes the first frame whose pressure
 crosses the contact threshold, to the moment the Maestro emulator receives
 the command that holds that finger (its target stops closing): the real
 serial drivers, the real leaves (fingertip sensing + closing with Kp1), over
-pseudo-terminals. Prints p50 and p99 (goal: p99 ≤ 5 ms) at the requested
-tick rate and, as the baseline measured in the same run, at the default
-100 Hz — latency is bounded by the tick period plus the frame period.
+pseudo-terminals, paced by the hardware rig's ``TickPacer``. Prints p50 and
+p99 (goal: p99 <= 5 ms) with the rig's contact watch waking the pacer
+(``tick: {wake_on_contact: true}``, the shipped default) and, as the baseline
+measured in the same run, without it (a fixed tick schedule: latency is then
+bounded by the tick period). The defaults are the shipped hardware
+configuration's: a 100 Hz tick and WTS-FT frames at 200 Hz.
 
-The Zenoh path (``--zenoh``, at the default 100 Hz tick and at ``--tick-hz``): the same, with the
-fingertips served over Zenoh on loopback (``graspapp serve`` in another process) and
-the tree reading them through ``transport: zenoh`` drivers; p50 and p99 as a ratio to the local
-path measured in the same run (goal ≤ 1.2x).
+With ``--zenoh`` also the Zenoh path: the same, with the fingertips served over
+Zenoh on loopback (``graspapp serve`` in another process) and the tree reading
+them through ``transport: zenoh`` drivers; p50 and p99 as a ratio to the local
+path measured in the same run (goal <= 1.2x), with the wake and without.
 """
 
 from __future__ import annotations
@@ -35,12 +38,14 @@ from py_trees.common import ParallelPolicy, Status
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from app.contact_wake import ContactWake  # noqa: E402
 from drivers.base import AR10_JOINT_IDS, FINGERS  # noqa: E402
 from drivers.clock import WallClock  # noqa: E402
 from drivers.emulators.bench_rig import start_emulated_hand  # noqa: E402
 from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.hardware.ar10 import Ar10Hand  # noqa: E402
 from drivers.hardware.ar10_calibration import read_calibration  # noqa: E402
+from drivers.hardware.config import WTS_RATE_HZ  # noqa: E402
 from drivers.hardware.rig import TickPacer  # noqa: E402
 from drivers.hardware.wts_ft import WtsFingertip  # noqa: E402
 from drivers.zenoh.fingertip import open_zenoh_fingertips  # noqa: E402
@@ -113,14 +118,14 @@ def _free_port() -> int:
 
 
 @contextlib.contextmanager
-def served_fingertips(tmp: str, clock: WallClock):  # noqa: ANN201
+def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN201
     """The WTS-FT emulators served over Zenoh on loopback by ``graspapp serve`` in another process,
     as on a rig (the emulators stay here, where the crossings are timed), and the workstation's
     drivers for them."""
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     config = Path(tmp) / "served.yaml"
     config.write_text(json.dumps({"hardware": {"wts_ft": {
-        "ports": {f: str(Path(tmp) / f"wts_{f}") for f in FINGERS}, "rate_hz": 400,
+        "ports": {f: str(Path(tmp) / f"wts_{f}") for f in FINGERS}, "rate_hz": frame_hz,
         "transport": "zenoh", "endpoints": [endpoint]}}}))
     server = subprocess.Popen([sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())",
                                "serve", str(config), "--host-name", "bench"], stdout=subprocess.PIPE, text=True,
@@ -141,7 +146,8 @@ def served_fingertips(tmp: str, clock: WallClock):  # noqa: ANN201
         server.wait(10)
 
 
-def measure(tick_hz: float, trials: int, kp_per_s: float = 1000.0, zenoh: bool = False) -> list[float]:
+def measure(tick_hz: float, trials: int, *, wake: bool, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
+            kp_per_s: float = 1000.0) -> list[float]:
     recorder = Recorder()
     with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
         hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
@@ -151,14 +157,14 @@ def measure(tick_hz: float, trials: int, kp_per_s: float = 1000.0, zenoh: bool =
             hand_emu.maestro._set_target = recorder.wrap_set_target(hand_emu.maestro._set_target)  # noqa: SLF001
             clock = WallClock()
             if zenoh:
-                tips = stack.enter_context(served_fingertips(tmp, clock))
+                tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz))
             else:
-                tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=400) for f in FINGERS}
+                tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=frame_hz) for f in FINGERS}
                 stack.callback(lambda: [tip.close() for tip in tips.values()])
             hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
                             speed=0, acceleration=0)
             try:
-                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
+                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, wake)
             finally:
                 hand.close()
                 stack.close()
@@ -166,7 +172,11 @@ def measure(tick_hz: float, trials: int, kp_per_s: float = 1000.0, zenoh: bool =
             hand_emu.close()
 
 
-def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> list[float]:  # noqa: ANN001
+def _detector() -> ContactDetector:
+    return ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
+
+
+def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, wake) -> list[float]:  # noqa: ANN001
     pacer = TickPacer(clock, 1.0 / tick_hz)
     limits = GraspLimits(np.full(6, PRE_SHAPE), np.full(6, 4300.0), np.full(6, OPEN))
     out: list[float] = []
@@ -177,16 +187,23 @@ def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> list[floa
             tip.poll()
         recorder.reset()
         state = GraspState(targets=np.full(6, PRE_SHAPE))
-        detector = ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
-        sense = SenseFingertips("sense", fingertips=tips, detector=detector, clock=clock, state=state,
+        sense = SenseFingertips("sense", fingertips=tips, detector=_detector(), clock=clock, state=state,
                                 stale_after_s=0.5)
         close = CloseGrasp("close", hand=hand, limits=lambda: limits, kp=np.full(6, kp_per_s / tick_hz),
                            timeout_s=10.0, clock=clock, state=state)
         root = py_trees.composites.Parallel("bench", policy=ParallelPolicy.SuccessOnSelected([close]),
                                             children=[sense, close])
-        while root.status in (Status.INVALID, Status.RUNNING):
-            pacer(1.0 / tick_hz)
-            root.tick_once()
+        if wake:  # what the runner does on a hardware rig (app.contact_wake), with the same rule as the tree
+            watch = ContactWake(_detector(), pacer.wake, 1.0 / tick_hz)
+            for tip in tips.values():
+                tip.listen(watch.on_frame)
+        try:
+            while root.status in (Status.INVALID, Status.RUNNING):
+                pacer(1.0 / tick_hz)
+                root.tick_once()
+        finally:
+            for tip in tips.values():
+                tip.listen(None)
         time.sleep(0.02)
         out += recorder.latencies()
     return out
@@ -199,36 +216,40 @@ def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     return float(p50), float(p99)
 
 
-def report(label: str, samples: list[float]) -> float:
-    return percentiles(label, samples)[1]
-
-
-def compare_zenoh(tick_hz: float, trials: int) -> None:
-    """Local and Zenoh paths at one tick rate, alternated so that machine noise falls on both."""
-    local = percentiles(f"tick {tick_hz:g} Hz, local serial ports (baseline)", measure(tick_hz, trials))
-    served = percentiles(f"tick {tick_hz:g} Hz, served over Zenoh on loopback",
-                         measure(tick_hz, trials, zenoh=True))
-    r50, r99 = served[0] / local[0], served[1] / local[1]
-    print(f"zenoh / local at {tick_hz:g} Hz: p50 {r50:.2f}x, p99 {r99:.2f}x "
-          f"(goal <= 1.2x: {'met' if max(r50, r99) <= 1.2 else 'NOT met'}); "
-          f"zenoh p99 {served[1]:.2f} ms (goal <= 5 ms: {'met' if served[1] <= 5 else 'NOT met'})")
+def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool) -> None:
+    """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run."""
+    paths = [False, True] if zenoh else [False]
+    results: dict[tuple[bool, bool], tuple[float, float]] = {}
+    for wake in (False, True):
+        for served in paths:
+            where = "served over Zenoh on loopback" if served else "local serial ports"
+            how = "contact wake" if wake else "fixed schedule (baseline)"
+            results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {where}, {how}",
+                                                measure(tick_hz, trials, wake=wake, zenoh=served,
+                                                        frame_hz=frame_hz))
+    for served in paths:
+        old, new = results[False, served], results[True, served]
+        print(f"{'zenoh' if served else 'local'}: contact wake / fixed schedule: p50 {new[0] / old[0]:.2f}x, "
+              f"p99 {new[1] / old[1]:.2f}x; p99 {new[1]:.2f} ms (goal <= 5 ms: "
+              f"{'met' if new[1] <= 5 else 'NOT met'})")
+    if zenoh:
+        for wake in (False, True):
+            local, served = results[wake, False], results[wake, True]
+            r50, r99 = served[0] / local[0], served[1] / local[1]
+            print(f"zenoh / local, {'contact wake' if wake else 'fixed schedule'}: p50 {r50:.2f}x, p99 {r99:.2f}x "
+                  f"(goal <= 1.2x: {'met' if max(r50, r99) <= 1.2 else 'NOT met'})")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=30)
-    parser.add_argument("--tick-hz", type=float, default=1000.0)
+    parser.add_argument("--trials", type=int, default=30, help="grasps per path (three contacts each)")
+    parser.add_argument("--tick-hz", type=float, default=100.0, help="the tree's tick rate (default: the shipped 100)")
+    parser.add_argument("--frame-hz", type=float, default=WTS_RATE_HZ,
+                        help=f"WTS-FT frames per second (default: the shipped {WTS_RATE_HZ:g})")
     parser.add_argument("--zenoh", action="store_true",
                         help="also the fingertips served over Zenoh, as a ratio to the local path")
     args = parser.parse_args()
-    if args.zenoh:
-        compare_zenoh(100.0, max(5, args.trials // 3))
-        compare_zenoh(args.tick_hz, args.trials)
-        return
-    fast = report(f"tick {args.tick_hz:g} Hz", measure(args.tick_hz, args.trials))
-    base = report("tick 100 Hz (baseline, the default tick)", measure(100.0, max(5, args.trials // 3)))
-    print(f"p99 at {args.tick_hz:g} Hz is {fast / base:.2f}x the 100 Hz baseline; "
-          f"goal p99 <= 5 ms: {'met' if fast <= 5 else 'NOT met'}")
+    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh)
 
 
 if __name__ == "__main__":
