@@ -9,9 +9,9 @@ serial drivers, the real leaves (fingertip sensing + closing with Kp1), over
 pseudo-terminals, paced by the hardware rig's ``TickPacer``. Prints p50 and
 p99 (goal: p99 <= 5 ms) with the rig's contact watch waking the pacer
 (``tick: {wake_on_contact: true}``, the shipped default) and, as the baseline
-measured in the same run, without it (a fixed tick schedule: latency is then
-bounded by the tick period). The defaults are the shipped hardware
-configuration's: a 100 Hz tick and WTS-FT frames at 200 Hz.
+measured in the same run (trial by trial in turn), without it: a fixed tick
+schedule, whose latency is bounded by the tick period. The defaults are the
+shipped hardware configuration's: a 100 Hz tick and WTS-FT frames at 200 Hz.
 
 With ``--zenoh`` also the Zenoh path: the same, with the fingertips served over
 Zenoh on loopback (``graspapp serve`` in another process) and the tree reading
@@ -146,8 +146,10 @@ def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN
         server.wait(10)
 
 
-def measure(tick_hz: float, trials: int, *, wake: bool, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
-            kp_per_s: float = 1000.0) -> list[float]:
+def measure(tick_hz: float, trials: int, *, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
+            kp_per_s: float = 1000.0) -> dict[bool, list[float]]:
+    """Latencies (s) of ``trials`` grasps with the contact wake (True) and as many without (False),
+    alternated on the same emulators and drivers so that the machine's noise falls on both."""
     recorder = Recorder()
     with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
         hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
@@ -164,7 +166,7 @@ def measure(tick_hz: float, trials: int, *, wake: bool, zenoh: bool = False, fra
             hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
                             speed=0, acceleration=0)
             try:
-                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, wake)
+                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
             finally:
                 hand.close()
                 stack.close()
@@ -176,11 +178,12 @@ def _detector() -> ContactDetector:
     return ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
 
 
-def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, wake) -> list[float]:  # noqa: ANN001
+def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> dict[bool, list[float]]:  # noqa: ANN001
     pacer = TickPacer(clock, 1.0 / tick_hz)
     limits = GraspLimits(np.full(6, PRE_SHAPE), np.full(6, 4300.0), np.full(6, OPEN))
-    out: list[float] = []
-    for _ in range(trials):
+    out: dict[bool, list[float]] = {False: [], True: []}
+    for trial in range(2 * trials):
+        wake = trial % 2 == 1
         hand.set_targets(np.full(6, PRE_SHAPE))
         time.sleep(0.05)
         for tip in tips.values():
@@ -205,7 +208,7 @@ def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, wake) -> lis
             for tip in tips.values():
                 tip.listen(None)
         time.sleep(0.02)
-        out += recorder.latencies()
+        out[wake] += recorder.latencies()
     return out
 
 
@@ -216,17 +219,21 @@ def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     return float(p50), float(p99)
 
 
-def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool) -> None:
-    """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run."""
+def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, rounds: int = 5) -> None:
+    """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run:
+    ``rounds`` rounds of each path in turn, each alternating the wake off and on trial by trial."""
     paths = [False, True] if zenoh else [False]
-    results: dict[tuple[bool, bool], tuple[float, float]] = {}
-    for wake in (False, True):
+    samples: dict[tuple[bool, bool], list[float]] = {(w, z): [] for w in (False, True) for z in paths}
+    per_round = max(1, round(trials / rounds))
+    for _ in range(rounds):
         for served in paths:
-            where = "served over Zenoh on loopback" if served else "local serial ports"
-            how = "contact wake" if wake else "fixed schedule (baseline)"
-            results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {where}, {how}",
-                                                measure(tick_hz, trials, wake=wake, zenoh=served,
-                                                        frame_hz=frame_hz))
+            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz).items():
+                samples[wake, served] += got
+    results: dict[tuple[bool, bool], tuple[float, float]] = {}
+    for (wake, served), got in samples.items():
+        where = "served over Zenoh on loopback" if served else "local serial ports"
+        how = "contact wake" if wake else "fixed schedule (baseline)"
+        results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {where}, {how}", got)
     for served in paths:
         old, new = results[False, served], results[True, served]
         print(f"{'zenoh' if served else 'local'}: contact wake / fixed schedule: p50 {new[0] / old[0]:.2f}x, "
@@ -242,7 +249,8 @@ def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=30, help="grasps per path (three contacts each)")
+    parser.add_argument("--trials", type=int, default=30,
+                        help="grasps per path and setting (three contacts each), in 5 rounds")
     parser.add_argument("--tick-hz", type=float, default=100.0, help="the tree's tick rate (default: the shipped 100)")
     parser.add_argument("--frame-hz", type=float, default=WTS_RATE_HZ,
                         help=f"WTS-FT frames per second (default: the shipped {WTS_RATE_HZ:g})")
