@@ -7,7 +7,8 @@ commands in, positions and motion answered to queries. When its command stream s
 
 Every fingertip section of the hardware file with ``transport: zenoh`` is opened here with its
 local driver, and each of its frames is published on the finger's topic key as the recordings'
-``graspapp_msgs/msg/FingertipFrame`` (CDR, ``app.recording``), with rmw_zenoh's attachment; a
+``graspapp_msgs/msg/FingertipFrame`` (CDR, ``app.recording``), with rmw_zenoh's attachment, by the
+driver's reader thread as it queues the frame (``Fingertip.listen``: no poll period in between); a
 liveliness token per fingertip says it is served. A fingertip whose driver reports a fault
 (port gone, reader thread dead) loses its token, so the workstation stops the task naming it.
 The session listens on the section's ``endpoints``; the workstation connects to them.
@@ -50,8 +51,9 @@ log = logging.getLogger(__name__)
 COMMAND_TIMEOUT_S = 0.5
 """A command stream silent this long has stopped (the workstation repeats its targets at 20 Hz)."""
 POLL_S = 0.0005
-"""How often the drivers' queues are emptied onto the network: well under a WTS-FT frame period
-(2.5 ms at 400 Hz), so serving adds little to a frame's latency."""
+"""How often the loop looks at the drivers: faults, and the queues of drivers that do not tell of each
+frame as it comes (``Fingertip.hears_frames``; the others' frames are published by their readers at
+once), well under a WTS-FT frame period (2.5 ms at 400 Hz), so serving adds little to a frame's latency."""
 
 
 @dataclass
@@ -61,6 +63,7 @@ class ServedFingertip:
     driver: Fingertip
     key: str
     publisher: Any = None
+    publish: Callable[[FingertipFrame], None] | None = None
     token: Any = None
     sequence: int = 0
     fault: str | None = None
@@ -241,10 +244,15 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
             on_ready(served)
         gid = os.urandom(16)
         origin_ns = time.time_ns() - round(clock.now() * 1e9)
+        for tip in served.fingertips:
+            tip.publish = _publisher(tip, encode, gid, origin_ns)
+            if tip.driver.hears_frames:  # published by its reader as it queues them, not a poll later
+                tip.driver.listen(tip.publish)
+                stack.callback(tip.driver.listen, None)
         while not stop.is_set():
             for tip in served.fingertips:
                 if tip.token is not None:
-                    _publish(tip, encode, gid, origin_ns)
+                    _publish(tip)
             if served.hand is not None:
                 served.hand.watch()
             if served.imu is not None:
@@ -253,9 +261,14 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
     return served
 
 
-def _publish(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], gid: bytes, origin_ns: int) -> None:
-    frames: list[FingertipFrame] = tip.driver.poll()
-    for frame in frames:
+def _publisher(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], gid: bytes,
+               origin_ns: int) -> Callable[[FingertipFrame], None]:
+    """Publishes one frame of ``tip`` (from its reader's thread, or the loop's for a driver that
+    does not hear its frames): the recordings' message, rmw_zenoh's attachment."""
+
+    def publish(frame: FingertipFrame) -> None:
+        if tip.token is None:  # no longer served (a fault)
+            return
         stamp = origin_ns + round(frame.receive_time_s * 1e9)
         payload = encode({
             "header": {"stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
@@ -264,6 +277,17 @@ def _publish(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], gi
             "device_time_s": float(frame.device_time_s), "receive_time_s": float(frame.receive_time_s)})
         tip.sequence += 1
         tip.publisher.put(payload, attachment=pack_attachment(tip.sequence, stamp, gid))
+
+    return publish
+
+
+def _publish(tip: ServedFingertip) -> None:
+    """The loop's turn for ``tip``: publish what its driver queued (already published as they came,
+    for a driver that hears its frames: then only emptied), and notice a fault."""
+    frames: list[FingertipFrame] = tip.driver.poll()
+    if not tip.driver.hears_frames and tip.publish is not None:
+        for frame in frames:
+            tip.publish(frame)
     fault = tip.driver.fault()
     if fault:
         # Its token goes: the workstation's guard stops the task naming this fingertip.

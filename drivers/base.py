@@ -120,13 +120,15 @@ class Fingertip(ABC):
 
     finger: str
     kind: str
+    hears_frames = False
+    """True for a driver that tells its listener (``listen``) of every frame it queues."""
     _listener: FrameListener | None = None
 
     def listen(self, listener: FrameListener | None) -> None:
         """Call ``listener`` with every new frame as soon as it is queued for ``poll``, on the driver's own
         thread (a serial reader, a Zenoh callback); None stops. Only drivers that receive frames on a
-        thread of their own call it; a simulated or stubbed fingertip fills its queue in ``advance``
-        and never does. The listener must be quick: the reader waits for it."""
+        thread of their own call it (``hears_frames``); a simulated or stubbed fingertip fills its
+        queue in ``advance`` and never does. The listener must be quick: the reader waits for it."""
         self._listener = listener
 
     def _heard(self, frame: FingertipFrame) -> None:

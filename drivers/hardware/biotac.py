@@ -58,6 +58,7 @@ class BioTacFingertip(Fingertip):
     """One BioTac SP on the shared Cheetah bus; frames are raw counts in ``BIOTAC_FRAME_CHANNELS`` order."""
 
     kind = BIOTAC_SP.name
+    hears_frames = True
 
     def __init__(self, bus: _CheetahBioTacBus, finger: str, select: int, queue_frames: int) -> None:
         self.finger = finger

@@ -47,6 +47,7 @@ class WtsFingertip(Fingertip):
     """
 
     kind = WTS_FT.name
+    hears_frames = True
 
     def __init__(
         self,

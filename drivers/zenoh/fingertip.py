@@ -29,6 +29,8 @@ MAX_QUEUED = 4096
 
 
 class ZenohFingertip(RemoteDevice, Fingertip):
+    hears_frames = True
+
     def __init__(self, finger: str, kind: str, link: ZenohLink, clock: Clock,
                  connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         self.finger, self.kind = finger, kind

@@ -1,0 +1,127 @@
+"""``graspapp serve`` publishes a frame from its driver's reader as the driver queues it (no poll period),
+and still publishes the queue of a driver that does not tell of its frames.
+
+In-process, on loopback: ``app.serving.serve`` in a thread with fake fingertip drivers in place of
+the serial ones, and the workstation's real ``transport: zenoh`` drivers receiving.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+from app.serving import serve
+from drivers.base import FINGERS, Fingertip, FingertipFrame
+from drivers.clock import WallClock
+from drivers.hardware.config import HardwareSpec
+from tests.waiting import wait_for
+
+pytest.importorskip("zenoh")
+
+
+class _Hearing(Fingertip):
+    """Tells its listener of each frame and never hands one to ``poll``: only the listener can publish it."""
+
+    kind = "wts_ft"
+    hears_frames = True
+
+    def __init__(self, finger: str) -> None:
+        self.finger = finger
+
+    def poll(self) -> list[FingertipFrame]:
+        return []
+
+    def last_receive_time(self) -> float | None:
+        return None
+
+    def receive(self, frame: FingertipFrame) -> None:
+        self._heard(frame)
+
+
+class _Queueing(Fingertip):
+    """Only queues its frames for ``poll`` (like a plug-in driver written before listeners)."""
+
+    kind = "wts_ft"
+
+    def __init__(self, finger: str) -> None:
+        self.finger = finger
+        self.queue: list[FingertipFrame] = []
+        self.lock = threading.Lock()
+
+    def poll(self) -> list[FingertipFrame]:
+        with self.lock:
+            out, self.queue = self.queue, []
+        return out
+
+    def last_receive_time(self) -> float | None:
+        return None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingertip], str]]:
+    drivers: dict[str, Fingertip] = {"thumb": _Hearing("thumb"), "index": _Queueing("index"),
+                                     "ring": _Hearing("ring")}
+    monkeypatch.setattr("drivers.hardware.rig.open_wts_fingertips", lambda section, clock: drivers)
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    spec = HardwareSpec.model_validate({"wts_ft": {
+        "ports": {f: f"/dev/fake-{f}" for f in FINGERS}, "transport": "zenoh", "endpoints": [endpoint]}})
+    stop, ready = threading.Event(), threading.Event()
+    failed: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            serve(spec, "test-host", stop, on_ready=lambda _served: ready.set())
+        except BaseException as exc:  # noqa: BLE001 - reported by the test
+            failed.append(exc)
+            ready.set()
+
+    server = threading.Thread(target=run, daemon=True)
+    server.start()
+    try:
+        wait_for(ready.is_set, what="the server ready")
+        assert not failed, failed
+        yield drivers, endpoint
+    finally:
+        stop.set()
+        server.join(10.0)
+    assert not server.is_alive()
+    assert all(tip._listener is None for tip in drivers.values())  # noqa: SLF001 - let go on exit
+
+
+def _frame(finger: str, level: int) -> FingertipFrame:
+    return FingertipFrame(finger, "wts_ft", np.full(32, level, dtype=np.uint16), 0.5, 1.0)
+
+
+def test_a_heard_frame_is_published_by_the_reader_and_a_queued_one_by_the_loop(served: Any) -> None:
+    from drivers.zenoh.fingertip import open_zenoh_fingertips
+
+    drivers, endpoint = served
+    tips = open_zenoh_fingertips("wts_ft", [endpoint], WallClock())
+    got: dict[str, list[FingertipFrame]] = {f: [] for f in FINGERS}
+    try:
+        def arrived(finger: str) -> bool:
+            got[finger] += tips[finger].poll()
+            return bool(got[finger])
+
+        drivers["thumb"].receive(_frame("thumb", 1234))
+        wait_for(lambda: arrived("thumb"), what="the thumb's frame, published by its listener")
+        with drivers["index"].lock:
+            drivers["index"].queue.append(_frame("index", 777))
+        wait_for(lambda: arrived("index"), what="the index's frame, published by the serving loop")
+        assert [int(f.values[0]) for f in got["thumb"]] == [1234]
+        assert [int(f.values[0]) for f in got["index"]] == [777]
+        assert got["ring"] == [] and tips["ring"].poll() == []
+    finally:
+        for tip in tips.values():
+            tip.close()
