@@ -67,6 +67,9 @@ class ServedFingertip:
     token: Any = None
     sequence: int = 0
     fault: str | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    """A frame is published (by the driver's reader) under it, and the token goes under it: once the
+    token is gone no publication is under way, and the publisher and session may close."""
 
 
 class ServedHand:
@@ -267,16 +270,17 @@ def _publisher(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], 
     does not hear its frames): the recordings' message, rmw_zenoh's attachment."""
 
     def publish(frame: FingertipFrame) -> None:
-        if tip.token is None:  # no longer served (a fault)
-            return
         stamp = origin_ns + round(frame.receive_time_s * 1e9)
         payload = encode({
             "header": {"stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
                        "frame_id": tip.finger},
             "finger": tip.finger, "sensor_type": frame.kind, "tick": 0, "values": frame.values,
             "device_time_s": float(frame.device_time_s), "receive_time_s": float(frame.receive_time_s)})
-        tip.sequence += 1
-        tip.publisher.put(payload, attachment=pack_attachment(tip.sequence, stamp, gid))
+        with tip.lock:
+            if tip.token is None:  # no longer served: a fault, or the server is stopping
+                return
+            tip.sequence += 1
+            tip.publisher.put(payload, attachment=pack_attachment(tip.sequence, stamp, gid))
 
     return publish
 
@@ -297,7 +301,8 @@ def _publish(tip: ServedFingertip) -> None:
 
 
 def _undeclare(tip: ServedFingertip) -> None:
-    token, tip.token = tip.token, None
+    with tip.lock:
+        token, tip.token = tip.token, None
     undeclare(token)
 
 
