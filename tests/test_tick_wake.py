@@ -15,10 +15,11 @@ from pydantic import ValidationError
 
 from app.contact_wake import ContactWake, contact_wake, task_contact_wake
 from app.task_loader import load_task
-from drivers.base import FINGERS, Fingertip, FingertipFrame, Rig
+from drivers.base import FINGERS, FingertipFrame, Rig
 from drivers.clock import ManualClock, WallClock
 from drivers.hardware.config import HardwareSpec
 from drivers.hardware.rig import TickPacer
+from tests.fake_fingertip import HearingFingertip
 from trees.numerics.detector import ContactDetector
 
 PERIOD_S = 0.01
@@ -140,23 +141,8 @@ def test_a_flickering_finger_wakes_at_most_once_a_period() -> None:
     assert 1 <= len(wakes) <= 11  # at most one a 10 ms period, never one a frame (40)
 
 
-class _Tip(Fingertip):
-    def __init__(self, finger: str) -> None:
-        self.finger, self.kind = finger, "wts_ft"
-
-    def poll(self) -> list[FingertipFrame]:
-        return []
-
-    def last_receive_time(self) -> float | None:
-        return None
-
-    def receive(self, frame: FingertipFrame) -> None:
-        """What a driver's reader thread does with a frame."""
-        self._heard(frame)
-
-
 def _rig(wake) -> Rig:  # noqa: ANN001
-    return Rig(backend="hardware", clock=WallClock(), fingertips={f: _Tip(f) for f in FINGERS},
+    return Rig(backend="hardware", clock=WallClock(), fingertips={f: HearingFingertip(f) for f in FINGERS},
                hand=None, arm=None, wake_fn=wake)  # type: ignore[arg-type]
 
 
@@ -180,7 +166,7 @@ def test_a_rig_that_cannot_be_woken_gets_no_watch() -> None:
 
 
 def test_a_listener_that_raises_is_dropped_and_the_driver_goes_on(caplog: pytest.LogCaptureFixture) -> None:
-    tip = _Tip("ring")
+    tip = HearingFingertip("ring")
     calls: list[int] = []
 
     def broken(frame: FingertipFrame) -> None:

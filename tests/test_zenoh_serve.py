@@ -14,7 +14,6 @@ import os
 import queue
 import re
 import signal
-import socket
 import sys
 import time
 from collections.abc import Iterator
@@ -35,6 +34,7 @@ from drivers.zenoh.hand import ZenohHand, open_zenoh_hand
 from drivers.zenoh.keys import parse_token, publishers_of, topic_key, type_hash, unpack_attachment
 from drivers.zenoh.session import peer_config
 from tests.child_process import Child
+from tests.loopback import free_port
 from tests.test_hardware_end_to_end import NEUTRAL, OBJECT_AT, _run, _task
 from tests.waiting import holds_for, wait_for
 
@@ -48,12 +48,6 @@ on a machine that may be starved, so it is looser than the one-process rig's; a 
 found by its liveliness token, not by this limit."""
 START_DEADLINE_S = 60.0
 """Generous: two Python processes importing MuJoCo, numpy and zenoh on a busy 2-core machine."""
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -84,7 +78,7 @@ def served_hand(tmp_path: Path) -> Iterator[ServedRig]:
 def _serving(tmp_path: Path, hand: bool) -> Iterator[ServedRig]:
     if sys.platform != "linux":
         pytest.skip("the emulators use Linux pseudo-terminals")
-    emu, port = tmp_path / "emu", _free_port()
+    emu, port = tmp_path / "emu", free_port()
     emulators = Child("emulate", "all", "--dir", str(emu), "--object-at", str(OBJECT_AT))
     server = None
     ros = RosbridgeEmulator(initial_positions=NEUTRAL).start()
@@ -240,7 +234,7 @@ IMU_HOST = "rig-imu"
 def test_kill_9_of_the_imu_server_mid_task_ends_in_the_safe_stop_naming_the_imu(tmp_path: Path, served) -> None:
     """The IMU served by a second computer (reading it over the Sawyer's rosbridge): the task runs
     with it, and when that server is killed in the shake the device check stops the robot safely."""
-    port = _free_port()
+    port = free_port()
     config = tmp_path / "imu_served.yaml"
     config.write_text(f"""\
 hardware:

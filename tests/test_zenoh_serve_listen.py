@@ -7,7 +7,6 @@ the serial ones, and the workstation's real ``transport: zenoh`` drivers receivi
 
 from __future__ import annotations
 
-import socket
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -19,28 +18,11 @@ from app.serving import serve
 from drivers.base import FINGERS, Fingertip, FingertipFrame
 from drivers.clock import WallClock
 from drivers.hardware.config import HardwareSpec
+from tests.fake_fingertip import HearingFingertip
+from tests.loopback import free_port
 from tests.waiting import wait_for
 
 pytest.importorskip("zenoh")
-
-
-class _Hearing(Fingertip):
-    """Tells its listener of each frame and never hands one to ``poll``: only the listener can publish it."""
-
-    kind = "wts_ft"
-    hears_frames = True
-
-    def __init__(self, finger: str) -> None:
-        self.finger = finger
-
-    def poll(self) -> list[FingertipFrame]:
-        return []
-
-    def last_receive_time(self) -> float | None:
-        return None
-
-    def receive(self, frame: FingertipFrame) -> None:
-        self._heard(frame)
 
 
 class _Queueing(Fingertip):
@@ -62,18 +44,12 @@ class _Queueing(Fingertip):
         return None
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingertip], str]]:
-    drivers: dict[str, Fingertip] = {"thumb": _Hearing("thumb"), "index": _Queueing("index"),
-                                     "ring": _Hearing("ring")}
+    drivers: dict[str, Fingertip] = {"thumb": HearingFingertip("thumb"), "index": _Queueing("index"),
+                                     "ring": HearingFingertip("ring")}
     monkeypatch.setattr("drivers.hardware.rig.open_wts_fingertips", lambda section, clock: drivers)
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     spec = HardwareSpec.model_validate({"wts_ft": {
         "ports": {f: f"/dev/fake-{f}" for f in FINGERS}, "transport": "zenoh", "endpoints": [endpoint]}})
     stop, ready = threading.Event(), threading.Event()

@@ -30,8 +30,9 @@ from drivers.zenoh.camera import CAPTURE_SELECTOR, ZenohCamera
 from drivers.zenoh.imu import IMU_TOPIC, ZenohImu
 from drivers.zenoh.keys import parse_token, topic_key, unpack_attachment
 from drivers.zenoh.session import peer_config
+from tests.loopback import free_port
 from tests.test_zenoh_keys import IMU_RIHS01
-from tests.test_zenoh_serve import HOST, START_DEADLINE_S, Child, _free_port, listen
+from tests.test_zenoh_serve import HOST, START_DEADLINE_S, Child, listen
 from tests.waiting import wait_for
 
 zenoh = pytest.importorskip("zenoh")
@@ -60,7 +61,7 @@ def sensors(tmp_path: Path) -> Iterator[ServedSensors]:
     for i, frame in enumerate(frames):
         assert cv2.imwrite(str(tmp_path / f"frame_{i:03d}.png"), frame)
     ros = RosbridgeEmulator(imu_orientation=lambda t: quaternion_from_yaw_pitch(YAW, PITCH)).start()
-    port, server = _free_port(), None
+    port, server = free_port(), None
     config = tmp_path / "sensors.yaml"
     config.write_text(f"""\
 hardware:
@@ -201,7 +202,7 @@ class _Healthy:
 def test_a_camera_nobody_serves_is_a_device_error_and_a_capture_never_hangs() -> None:
     from drivers.zenoh.session import ZenohLink
 
-    endpoint = [f"tcp/127.0.0.1:{_free_port()}"]
+    endpoint = [f"tcp/127.0.0.1:{free_port()}"]
     link = ZenohLink(endpoint)
     link.hold()
     t0 = time.monotonic()
@@ -222,7 +223,7 @@ def test_a_capture_the_server_does_not_answer_ends_at_its_timeout_naming_the_hos
     from drivers.zenoh.keys import node_token, publisher_token
     from drivers.zenoh.session import ZenohLink
 
-    endpoint = [f"tcp/127.0.0.1:{_free_port()}"]
+    endpoint = [f"tcp/127.0.0.1:{free_port()}"]
     held: list = []
     with zenoh.open(peer_config(listen=endpoint)) as server:
         zid = str(server.info.zid())

@@ -35,5 +35,5 @@ hardware:
   tick:
     # Tick at once when a fingertip frame changes a finger's contact state (the task's zeta and psi),
     # instead of waiting out the 10 ms period; the schedule restarts there, so the tick rate, and
-    # the closing speed of Kp per tick, stay the same. false: a fixed schedule. See docs/devices.md.
+    # the closing speed of Kp per tick, stay the same. false: a fixed schedule. See docs/distributed.md.
     wake_on_contact: true
