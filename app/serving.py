@@ -67,6 +67,8 @@ class ServedFingertip:
     token: Any = None
     sequence: int = 0
     fault: str | None = None
+    publish_failed: str | None = None
+    """Why a publication raised (on whichever thread published): the loop then stops serving the tip."""
     lock: threading.Lock = field(default_factory=threading.Lock)
     """A frame is published (by the driver's reader) under it, and the token goes under it: once the
     token is gone no publication is under way, and the publisher and session may close."""
@@ -277,10 +279,13 @@ def _publisher(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], 
             "finger": tip.finger, "sensor_type": frame.kind, "tick": 0, "values": frame.values,
             "device_time_s": float(frame.device_time_s), "receive_time_s": float(frame.receive_time_s)})
         with tip.lock:
-            if tip.token is None:  # no longer served: a fault, or the server is stopping
+            if tip.token is None or tip.publish_failed is not None:  # no longer served, or stopping
                 return
             tip.sequence += 1
-            tip.publisher.put(payload, attachment=pack_attachment(tip.sequence, stamp, gid))
+            try:
+                tip.publisher.put(payload, attachment=pack_attachment(tip.sequence, stamp, gid))
+            except Exception as exc:  # noqa: BLE001 - the loop withdraws the token, naming the reason
+                tip.publish_failed = f"publishing its frames failed ({type(exc).__name__}: {exc})"
 
     return publish
 
@@ -292,7 +297,7 @@ def _publish(tip: ServedFingertip) -> None:
     if not tip.driver.hears_frames and tip.publish is not None:
         for frame in frames:
             tip.publish(frame)
-    fault = tip.driver.fault()
+    fault = tip.publish_failed or tip.driver.fault()
     if fault:
         # Its token goes: the workstation's guard stops the task naming this fingertip.
         log.error("fingertip %s (%s): %s - no longer served", tip.finger, tip.kind, fault)

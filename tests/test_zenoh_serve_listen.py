@@ -45,7 +45,7 @@ class _Queueing(Fingertip):
 
 
 @pytest.fixture
-def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingertip], str]]:
+def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingertip], str, Any]]:
     drivers: dict[str, Fingertip] = {"thumb": HearingFingertip("thumb"), "index": _Queueing("index"),
                                      "ring": HearingFingertip("ring")}
     monkeypatch.setattr("drivers.hardware.rig.open_wts_fingertips", lambda section, clock: drivers)
@@ -54,10 +54,15 @@ def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingerti
         "ports": {f: f"/dev/fake-{f}" for f in FINGERS}, "transport": "zenoh", "endpoints": [endpoint]}})
     stop, ready = threading.Event(), threading.Event()
     failed: list[BaseException] = []
+    serving: list[Any] = []
+
+    def on_ready(what: Any) -> None:
+        serving.append(what)
+        ready.set()
 
     def run() -> None:
         try:
-            serve(spec, "test-host", stop, on_ready=lambda _served: ready.set())
+            serve(spec, "test-host", stop, on_ready=on_ready)
         except BaseException as exc:  # noqa: BLE001 - reported by the test
             failed.append(exc)
             ready.set()
@@ -67,7 +72,7 @@ def served(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[dict[str, Fingerti
     try:
         wait_for(ready.is_set, what="the server ready")
         assert not failed, failed
-        yield drivers, endpoint
+        yield drivers, endpoint, serving[0]
     finally:
         stop.set()
         server.join(10.0)
@@ -82,7 +87,7 @@ def _frame(finger: str, level: int) -> FingertipFrame:
 def test_a_heard_frame_is_published_by_the_reader_and_a_queued_one_by_the_loop(served: Any) -> None:
     from drivers.zenoh.fingertip import open_zenoh_fingertips
 
-    drivers, endpoint = served
+    drivers, endpoint, _ = served
     tips = open_zenoh_fingertips("wts_ft", [endpoint], WallClock())
     got: dict[str, list[FingertipFrame]] = {f: [] for f in FINGERS}
     try:
@@ -98,6 +103,31 @@ def test_a_heard_frame_is_published_by_the_reader_and_a_queued_one_by_the_loop(s
         assert [int(f.values[0]) for f in got["thumb"]] == [1234]
         assert [int(f.values[0]) for f in got["index"]] == [777]
         assert got["ring"] == [] and tips["ring"].poll() == []
+    finally:
+        for tip in tips.values():
+            tip.close()
+
+
+class _BrokenPublisher:
+    def put(self, payload: bytes, attachment: bytes) -> None:
+        raise RuntimeError("the network is gone")
+
+
+def test_a_publication_that_fails_withdraws_the_fingertip_naming_why(served: Any,
+                                                                     caplog: pytest.LogCaptureFixture) -> None:
+    from drivers.zenoh.fingertip import open_zenoh_fingertips
+
+    drivers, endpoint, serving = served
+    tips = open_zenoh_fingertips("wts_ft", [endpoint], WallClock())
+    try:
+        (thumb,) = [t for t in serving.fingertips if t.finger == "thumb"]
+        thumb.publisher = _BrokenPublisher()
+        drivers["thumb"].receive(_frame("thumb", 1))
+        wait_for(lambda: tips["thumb"].fault() is not None, what="the thumb withdrawn")
+        assert "served by test" in tips["thumb"].fault() and "liveliness token is gone" in tips["thumb"].fault()
+        assert thumb.fault == "publishing its frames failed (RuntimeError: the network is gone)"
+        assert "fingertip thumb (wts_ft): publishing its frames failed" in caplog.text
+        assert tips["ring"].fault() is None  # the others are still served
     finally:
         for tip in tips.values():
             tip.close()
