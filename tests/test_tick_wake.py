@@ -187,3 +187,27 @@ def test_the_hardware_config_turns_the_wake_on_by_default_and_refuses_a_bad_valu
         HardwareSpec.model_validate({"tick": {"wake_on_contact": "sometimes"}})
     with pytest.raises(ValidationError, match="tick.wake_on_frame"):
         HardwareSpec.model_validate({"tick": {"wake_on_frame": True}})
+
+
+def test_the_watch_runs_the_tasks_filtered_rule_and_agrees_with_the_trees_detector() -> None:
+    """The BioTac SP of can_850g: eq. 1's filter, frame by frame in the watch and in batches in the tree."""
+    from drivers.fingertips.biotac_sp import BIOTAC_SP
+    from trees.builder import detector_for
+
+    document = load_task(Path(__file__).resolve().parents[1] / "tasks" / "can_850g.yaml").document
+    assert document.task.fingertip == "biotac_sp"
+    wakes: list[float] = []
+    watch = ContactWake(detector_for(document), lambda: wakes.append(1.0), PERIOD_S)
+    tree = detector_for(document)
+    pressed = [False] * 60 + [True] * 60 + [False] * 60  # rest, a press held, released; 81.5 frames/s
+    frames = [FingertipFrame("index", "biotac_sp", BIOTAC_SP.stub_frame(p), i / 81.5, i / 81.5)
+              for i, p in enumerate(pressed)]
+    states: list[tuple[bool, bool]] = []
+    for start in range(0, len(frames), 2):  # the tree sees two frames a tick
+        batch = frames[start:start + 2]
+        for frame in batch:
+            watch.on_frame(frame)
+        tree_contact = bool(tree.update({"index": batch})[1])
+        states.append((watch._contact[1], tree_contact))  # noqa: SLF001
+    assert [w for w, _ in states] == [t for _, t in states]  # the same contact, tick by tick
+    assert len(wakes) == 2  # made once (held: the reference is frozen), lost once
