@@ -10,6 +10,7 @@ the run takes a few seconds of wall time.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ from app.task_loader import load_task
 from drivers.emulators.bench_rig import EmulatedHand, start_emulated_hand
 from drivers.emulators.rosbridge_server import RosbridgeEmulator
 from drivers.hardware.ar10 import Ar10Hand
-from drivers.hardware.rig import open_rig
+from drivers.hardware.rig import TickPacer, open_rig
 from tests.conftest import LIBRARY
 
 pytest.importorskip("roslibpy")
@@ -100,8 +101,16 @@ def _run(task: Path, hand: EmulatedHand, during=None) -> tuple[RunResult, object
         rig.close()
 
 
-def test_the_grasp_task_runs_on_all_emulators(tmp_path: Path, emulators) -> None:
+def test_the_grasp_task_runs_on_all_emulators(tmp_path: Path, emulators, monkeypatch: pytest.MonkeyPatch) -> None:
     hand, ros = emulators
+    wakes: list[float] = []
+    plain_wake = TickPacer.wake
+
+    def wake(pacer: TickPacer) -> None:
+        wakes.append(time.monotonic())
+        plain_wake(pacer)
+
+    monkeypatch.setattr(TickPacer, "wake", wake)
     result, rig = _run(_task(tmp_path, tmp_path / "emu", ros.port), hand)
     assert result.outcome is Outcome.HELD, result.reason
     assert result.backend == "hardware"
@@ -109,8 +118,9 @@ def test_the_grasp_task_runs_on_all_emulators(tmp_path: Path, emulators) -> None
     assert names == ["idle", "pick_up", "grasp", "lift", "shake", "drop_off", "release", "home"]
     touched = {e["finger"] for e in result.contact_events if e["made"]}
     assert touched == {"thumb", "index", "ring"}
-    # The contacts woke the pacer (tick: wake_on_contact is on by default), and the watch let go after.
-    assert rig.advance_fn.woken_ticks >= 1
+    # Each finger's contact woke the pacer (tick: wake_on_contact is on by default; whether a wake
+    # ended a wait or found the tick already due depends on the machine), and the watch let go after.
+    assert len(wakes) >= len(touched)
     assert all(tip._listener is None for tip in rig.fingertips.values())  # noqa: SLF001
     assert hand.maestro.errors == 0
     # The arm went home through rosbridge, and its commands were re-sent many times.
