@@ -114,3 +114,54 @@ def test_pac_bursts_while_the_surface_slides_under_the_skin(doc: SimSpec) -> Non
     assert bench.contacts().slip_m_s.max() > 0.01
     assert np.std(sliding) > 4 * np.std(still)
     assert np.max(np.abs(sliding - 2048)) > 60  # enough to count as an activated PAC channel
+
+
+def _wts_model(doc: SimSpec):  # noqa: ANN202
+    from drivers.sim.wts import WtsModel
+
+    return WtsModel(doc.fingertips.wts_ft, np.random.default_rng(0))
+
+
+def _contacts(pos_mm: list[tuple[float, float, float]], normal: tuple[float, float, float], force_n: float):  # noqa: ANN202
+    from drivers.sim.skin import SkinContacts
+
+    n = len(pos_mm)
+    return SkinContacts(np.array(pos_mm) / 1000.0, np.tile(np.asarray(normal) / np.linalg.norm(normal), (n, 1)),
+                        np.full(n, force_n), np.zeros(n), np.zeros(n, dtype=int))
+
+
+def test_wts_feels_a_soft_wall_its_edge_sinks_into_where_the_wall_overlaps_the_face(doc: SimSpec) -> None:
+    """The empty plastic cup (issue 12): the pad's long edge sinks into the tapered wall, 15° off the
+    face, and MuJoCo puts the two contacts of that line beyond the face's outline and below it
+    (y 10.1 mm, z 7.7 mm: the face is 16 mm wide at z 10 mm). The wall's plane still covers the
+    face's outer strip, and the cells there feel it (the study's ψ = 3 cells over 30 %)."""
+    model = _wts_model(doc)
+    tilt = np.deg2rad(15.0)
+    wall = _contacts([(0.0, 10.1, 7.7), (11.0, 10.1, 7.7)], (0.0, np.sin(tilt), np.cos(tilt)), 2.0)
+    cells = model.frame(wall).reshape(WTS_ROWS, WTS_COLS).astype(float)
+    over = cells >= 0.3 * 4095
+    assert over.sum() >= 3
+    assert over[:, :2].sum() == 0  # on the +y half of the face only: the columns at y < 0 feel nothing
+    mask, where = model.face_points(wall.pos, wall.normal)
+    assert mask.all() and np.all((where[:, 1] > 0.0034) & (where[:, 1] <= 0.008))
+
+
+def test_wts_still_feels_nothing_where_a_surface_meets_only_its_edge(doc: SimSpec) -> None:
+    """A surface whose plane does not reach the face (a rounded corner met from the side) and a
+    contact on the pad's side give nothing: the real sensor has no edge sensitivity."""
+    model = _wts_model(doc)
+    tilt = np.deg2rad(30.0)
+    corner = _contacts([(5.0, 11.0, 10.0), (15.0, 11.0, 10.0)], (0.0, np.sin(tilt), np.cos(tilt)), 5.0)
+    side = _contacts([(5.0, 8.0, 6.0), (15.0, 8.0, 6.0)], (0.0, 1.0, 0.1), 5.0)
+    for contacts in (corner, side):
+        assert not model.face_mask(contacts).any()
+        assert np.all(model.frame(contacts) == 0)
+
+
+def test_wts_loads_on_the_face_stay_where_they_are(doc: SimSpec) -> None:
+    """Contacts on the face itself are not moved (the sponge and the objects' flat faces)."""
+    model = _wts_model(doc)
+    on_face = _contacts([(2.0, -3.0, 9.8), (20.0, 4.0, 9.9), (11.0, 7.9, 9.0)], (0.05, 0.0, 1.0), 1.0)
+    mask, where = model.face_points(on_face.pos, on_face.normal)
+    assert mask.all()
+    assert np.array_equal(where, on_face.pos[:, :2])  # the same values, passed through

@@ -56,17 +56,7 @@ def _outcomes(task: str, fingertip: str, mass_g: float | None, seeds: range) -> 
     return out
 
 
-EMPTY_GRASP_GAPS: dict[tuple[str, str], str] = {
-    ("plastic_cup", "wts_ft"): "issue 12: the WTS-FT's flat pad meets the cup's tapered wall at its long edge, "
-                               "15-18° off the face; 2-3 cells light, ψ is 3: registered in 1 of seeds 1-3",
-}
-"""Study objects a fingertip does not yet hold empty in all of seeds 1-3 (docs/calibration.md)."""
-
-
-@pytest.mark.parametrize(("name", "fingertip"), [
-    pytest.param(name, tip, marks=[pytest.mark.xfail(strict=True, reason=EMPTY_GRASP_GAPS[(name, tip)])]
-                 if (name, tip) in EMPTY_GRASP_GAPS else [])
-    for name in STUDY_TASKS for tip in ("biotac_sp", "wts_ft")])
+@pytest.mark.parametrize(("name", "fingertip"), [(n, tip) for n in STUDY_TASKS for tip in ("biotac_sp", "wts_ft")])
 def test_each_fingertip_grasps_lifts_and_shakes_each_empty_study_object(name: str, fingertip: str) -> None:
     """The study grasped, lifted and shook every object with both fingertips, empty and heavier."""
     assert _outcomes(name, fingertip, None, range(1, 4)) == ["held"] * 3

@@ -6,10 +6,12 @@ cells (pitch ``cell_pitch_mm``) are centred on that face, ``WTS_COLS`` across
 the finger (device x) and ``WTS_ROWS`` along it (device y, row 0 at the
 finger's base), row-major with x fastest as the device sends them.
 
-Only contacts on the face count: a contact whose point lies outside the
-cell area, or whose normal is more than ``face_angle_deg`` off the face
-normal (the pad's edges and sides), produces nothing — the real sensor has
-no edge sensitivity. A flat surface pressed on the face reaches MuJoCo as
+Only the face feels: a contact whose normal is more than ``face_angle_deg``
+off the face normal (the pad's edges and sides) produces nothing — the real
+sensor has no edge sensitivity. A facing contact beyond the face's outline or
+sunk below it (the pad's edge pressed into a soft wall) loads the face where
+the touching surface overlaps it, or nowhere if it does not reach the face
+(``WtsModel.face_points``). A flat surface pressed on the face reaches MuJoCo as
 the corners of the touching patch, a cylinder lying across it as the two
 ends of the touching line: three or more face contacts from one geom spread
 their force uniformly over the rectangle they span, two spread it evenly
@@ -76,22 +78,53 @@ class WtsModel:
                          self._face_half.tobytes(), self._gain, self._threshold, self._noise)
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
-        """Which contacts press the flat face (the rest touch edges or sides)."""
-        if contacts.force_n.size == 0:
-            return np.zeros(0, dtype=bool)
-        p = contacts.pos
-        on_face = ((np.abs(p[:, 0] - self._centre_x) <= self._face_half[0] + 0.5e-3)
-                   & (np.abs(p[:, 1]) <= self._face_half[1] + 0.5e-3))
-        on_face &= contacts.normal[:, 2] >= self._cos_max  # facing
-        on_face &= p[:, 2] >= self._face_z - 2e-3  # near the face
-        return on_face
+        """Which contacts press the flat face (the rest touch edges or sides only)."""
+        return self.face_points(contacts.pos, contacts.normal)[0]
+
+    def face_points(self, pos: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Which contacts press the flat face, and where on it (n, 2) each one's load sits.
+
+        A contact on the face loads the face where it is. A facing contact just off it (past the
+        face's outline, or sunk below it into a soft wall: the plastic cup, the bottle) loads the
+        face where the object's surface overlaps it: the surface is taken as the plane through the
+        contact point with the contact's normal, which crosses the face at the outline with depth
+        ``δ`` and reaches ``δ / sin θ`` inward (θ the normal's tilt off the face normal). Under an
+        elastic cover the pressure there falls linearly from the outline to 0 (Winkler), so the
+        load sits at a third of that strip from the outline. A contact whose plane does not reach
+        the face (a side or a rounded corner) gives nothing: the real sensor has no edge
+        sensitivity.
+        """
+        if pos.shape[0] == 0:
+            return np.zeros(0, dtype=bool), np.zeros((0, 2))
+        hx, hy = self._face_half
+        cx, face_z = self._centre_x, self._face_z
+        facing = normal[:, 2] >= self._cos_max
+        inside = (np.abs(pos[:, 0] - cx) <= hx + 0.5e-3) & (np.abs(pos[:, 1]) <= hy + 0.5e-3)
+        on_face = facing & inside & (pos[:, 2] >= face_z - 2e-3)
+        pts = pos[:, :2]
+        edge = facing & ~on_face
+        if not edge.any():
+            return on_face, pts
+        pts = pts.copy()
+        e = np.flatnonzero(edge)
+        p, n = pos[e], normal[e]
+        outline = np.column_stack([np.clip(p[:, 0], cx - hx, cx + hx), np.clip(p[:, 1], -hy, hy)])
+        depth = (outline[:, 0] - p[:, 0]) * n[:, 0] + (outline[:, 1] - p[:, 1]) * n[:, 1] + (face_z - p[:, 2]) * n[:, 2]
+        tilt = np.hypot(n[:, 0], n[:, 1])
+        reach = np.minimum(depth / np.maximum(tilt, 1e-9), 2.0 * max(hx, hy))
+        inward = -n[:, :2] / np.maximum(tilt, 1e-9)[:, None]
+        load = outline + inward * (reach / 3.0)[:, None]
+        pts[e, 0] = np.clip(load[:, 0], cx - hx, cx + hx)
+        pts[e, 1] = np.clip(load[:, 1], -hy, hy)
+        on_face[e] = depth > 0.0
+        return on_face, pts
 
     def pressures_kpa(self, contacts: SkinContacts) -> np.ndarray:
         """Pressure (kPa) on each of the 32 cells."""
-        mask = self.face_mask(contacts)
+        mask, pts = self.face_points(contacts.pos, contacts.normal)
         if not mask.any():
             return np.zeros(len(self._cells))
-        return self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
+        return self._pressures(pts[mask], contacts.force_n[mask], contacts.other[mask])
 
     def _pressures(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray) -> np.ndarray:
         pressure = np.zeros(len(self._cells))
@@ -107,10 +140,10 @@ class WtsModel:
     def frame(self, contacts: SkinContacts) -> np.ndarray:
         if contacts.force_n.size == 0:
             return np.zeros(len(self._cells), dtype=np.uint16)  # below threshold everywhere: no noise
-        mask = self.face_mask(contacts)
+        mask, pts = self.face_points(contacts.pos, contacts.normal)
         if not mask.any():
             return np.zeros(len(self._cells), dtype=np.uint16)  # only edges touched: nothing to feel
-        p = self._pressures(contacts.pos[mask, :2], contacts.force_n[mask], contacts.other[mask])
+        p = self._pressures(pts[mask], contacts.force_n[mask], contacts.other[mask])
         counts = self._gain * np.maximum(p - self._threshold, 0.0)
         lit = counts > 0
         n_lit = int(np.count_nonzero(lit))
@@ -184,14 +217,14 @@ def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContact
         return [np.zeros((n, len(head._cells)), dtype=np.uint16) for n in sizes_k]
     if len(live) == 1:
         c = flat[live[0]]
-        pos, nz, force, other = c.pos, c.normal[:, 2], c.force_n, c.other
+        pos, normal, force, other = c.pos, c.normal, c.force_n, c.other
     else:
         pos = np.concatenate([flat[i].pos for i in live])
-        nz = np.concatenate([flat[i].normal[:, 2] for i in live])
+        normal = np.concatenate([flat[i].normal for i in live])
         force = np.concatenate([flat[i].force_n for i in live])
         other = np.concatenate([flat[i].other for i in live])
     row = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])
-    return _frames_flat(models, sizes_k, row, pos, nz, force, other)
+    return _frames_flat(models, sizes_k, row, pos, normal, force, other)
 
 
 def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.ndarray]:
@@ -202,29 +235,25 @@ def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.n
     n = contacts.n_frames
     if contacts.row.size == 0:
         return [np.zeros((n, len(head._cells)), dtype=np.uint16) for _ in models]
-    return _frames_flat(models, [n] * len(models), contacts.row, contacts.pos, contacts.normal[:, 2],
+    return _frames_flat(models, [n] * len(models), contacts.row, contacts.pos, contacts.normal,
                         contacts.force_n, contacts.other)
 
 
 def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray, pos: np.ndarray,
-                 nz: np.ndarray, force: np.ndarray, other: np.ndarray) -> list[np.ndarray]:
+                 normal: np.ndarray, force: np.ndarray, other: np.ndarray) -> list[np.ndarray]:
     """The work of ``frames_of`` on flat contacts: ``row`` (ascending) numbers each contact's
     frame across all models' frames (model j's frames follow model j − 1's)."""
     head = models[0]
     ncell = len(head._cells)
     k = sum(sizes_k)
-    # face_mask, element-wise over everything.
-    mask = ((np.abs(pos[:, 0] - head._centre_x) <= head._face_half[0] + 0.5e-3)
-            & (np.abs(pos[:, 1]) <= head._face_half[1] + 0.5e-3))
-    mask &= nz >= head._cos_max
-    mask &= pos[:, 2] >= head._face_z - 2e-3
+    mask, face_pts = head.face_points(pos, normal)  # element-wise over everything
     if not mask.any():
         return [np.zeros((n, ncell), dtype=np.uint16) for n in sizes_k]
     pressure = np.zeros((k, ncell))
     by_size: dict[int, tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]] = {}
     # Face contacts per frame (the masked contacts stay grouped by frame, in order).
     frame_of = row[mask]
-    pts, fm, om = pos[mask, :2], force[mask], other[mask]
+    pts, fm, om = face_pts[mask], force[mask], other[mask]
     counts = np.bincount(frame_of, minlength=k)
     felt = np.flatnonzero(counts)
     starts = np.zeros(k + 1, dtype=np.int64)
