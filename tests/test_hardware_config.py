@@ -35,7 +35,12 @@ def test_emulated_file_points_at_the_emulator_links() -> None:
     spec = HardwareSpec.model_validate(_section("emulated.yaml"))
     assert spec.wts_ft is not None and spec.wts_ft.ports.thumb == "/tmp/graspapp-emu/wts_thumb"
     assert spec.ar10 is not None and spec.ar10.port == "/tmp/graspapp-emu/maestro"
-    assert spec.sawyer is None and spec.biotac is None
+    # The Sawyer and the IMU: `graspapp emulate all`'s rosbridge emulator, at its default port.
+    from app.commands.emulate import ROSBRIDGE_PORT
+
+    assert spec.sawyer is not None and (spec.sawyer.rosbridge_host, spec.sawyer.rosbridge_port) == ("127.0.0.1",
+                                                                                                    ROSBRIDGE_PORT)
+    assert spec.imu is not None and spec.imu.topic == "/imu" and spec.biotac is None
 
 
 def test_defaults_are_the_drivers_defaults() -> None:

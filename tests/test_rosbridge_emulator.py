@@ -75,3 +75,33 @@ def test_protocol_mistakes_are_recorded(emu: RosbridgeEmulator) -> None:
     text = " | ".join(emu.errors)
     assert "before advertise" in text and "expected intera_core_msgs/JointCommand" in text
     assert "mode-1" in text and "call_service" in text and "not a rosbridge message" in text
+
+
+def test_the_imu_can_follow_the_arm_as_it_turns_the_hand() -> None:
+    """`graspapp emulate all`'s IMU: zero at the start; turning right_j0 (about the base's vertical)
+    turns the hand by as much in yaw, and pitch stays 0."""
+    from drivers.hardware.ros_imu import yaw_pitch_from_quaternion
+
+    def imu_yaw_pitch(ws, after_s: float = 0.0) -> tuple[float, float]:  # noqa: ANN001
+        """From the first IMU sample stamped at or after ``after_s`` (emulator time)."""
+        while True:
+            msg = json.loads(ws.recv(timeout=2))
+            stamp = msg["msg"]["header"]["stamp"]
+            if msg["topic"] == "/imu" and stamp["secs"] + stamp["nsecs"] * 1e-9 >= after_s:
+                q = msg["msg"]["orientation"]
+                return yaw_pitch_from_quaternion(q["x"], q["y"], q["z"], q["w"])
+
+    with RosbridgeEmulator(imu_follows_arm=True) as emu, connect(f"ws://127.0.0.1:{emu.port}") as ws:
+        _send(ws, op="subscribe", topic="/imu", type="sensor_msgs/Imu", id="s1")
+        assert imu_yaw_pitch(ws) == pytest.approx((0.0, 0.0), abs=1e-9)
+        _send(ws, op="advertise", topic=ENABLE_TOPIC, type="std_msgs/Bool", id="a1")
+        _send(ws, op="advertise", topic=JOINT_COMMAND_TOPIC, type="intera_core_msgs/JointCommand", id="a2")
+        _send(ws, op="publish", topic=ENABLE_TOPIC, msg={"data": True})
+        wait_for(lambda: emu.enabled)
+        goal = list(SAWYER_NEUTRAL)
+        goal[0] += 0.2
+        wait_for(lambda: (_command(ws, goal), emu.positions()[0] > SAWYER_NEUTRAL[0] + 0.19)[1], what="the turn")
+        turned = np.array(settled(lambda: tuple(emu.positions()), quiet_s=0.3))
+        yaw, pitch = imu_yaw_pitch(ws, after_s=emu.now())  # a sample taken after the arm settled
+    assert yaw == pytest.approx(turned[0] - SAWYER_NEUTRAL[0], abs=1e-6)
+    assert pitch == pytest.approx(0.0, abs=1e-6)

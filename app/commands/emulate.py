@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from drivers.emulators.bench_rig import DEFAULT_DIR, start_emulated_hand
@@ -13,6 +15,8 @@ from drivers.emulators.pty_device import PtyDevice
 from drivers.emulators.wts_emulator import PATTERN_NAMES, WtsEmulator, named_pattern
 
 EXIT_BAD_INPUT = 2
+ROSBRIDGE_PORT = 9090
+"""rosbridge_server's own default port, and tasks/hardware/emulated.yaml's."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "emulate", help="run a WTS-FT or Maestro emulator on a pseudo-terminal",
         description="Start a byte-exact device emulator on a pty and print its device path; a driver (or "
         "`graspapp devices check`) opens that path as it would the real port. Runs until Ctrl-C. "
-        "`all` starts three fingertips and the hand's Maestro at the paths of tasks/hardware/emulated.yaml.",
+        "`all` starts three fingertips and the hand's Maestro at the paths of tasks/hardware/emulated.yaml, "
+        "and the Sawyer with the hand's IMU behind a rosbridge emulator on 127.0.0.1:9090, so that "
+        "`graspapp run tasks/emulated_rig.yaml` runs the whole task on the hardware backend without devices.",
     )
     p.add_argument("device", choices=["wts", "maestro", "all"], help="which device to emulate")
     p.add_argument("--rate-hz", type=float,
@@ -37,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "fingertips feel it as the hand squeezes")
     p.add_argument("--dead-feedback", type=int, action="append", default=[], metavar="JOINT",
                    help="maestro: this AR10 joint's potentiometer reads a constant (repeatable)")
+    p.add_argument("--rosbridge-port", type=int, default=ROSBRIDGE_PORT, metavar="PORT",
+                   help=f"all: the emulated Sawyer's rosbridge port on 127.0.0.1 (default {ROSBRIDGE_PORT}, "
+                   "as tasks/hardware/emulated.yaml; 0: any free port, printed)")
+    p.add_argument("--no-sawyer", action="store_true", help="all: the fingertips and the hand only")
     p.add_argument("--seed", type=int, default=0, help="seed of the emulated noise and calibration")
     p.add_argument("--duration-s", type=float, help="stop after this many seconds instead of at Ctrl-C")
     p.set_defaults(func=run)
@@ -51,7 +61,11 @@ def run(args: argparse.Namespace) -> int:
     if args.rate_hz is not None and not 0 < args.rate_hz <= 400:
         print(f"graspapp emulate: --rate-hz {args.rate_hz} is outside (0, 400]", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if not 0 <= args.rosbridge_port <= 65535:
+        print(f"graspapp emulate: --rosbridge-port {args.rosbridge_port} is outside 0..65535", file=sys.stderr)
+        return EXIT_BAD_INPUT
     devices: list[PtyDevice] = []
+    stops: list[Callable[[], None]] = []
     try:
         if args.device == "all":
             hand = start_emulated_hand(args.dir, pattern=pattern, object_at=args.object_at,
@@ -61,6 +75,11 @@ def run(args: argparse.Namespace) -> int:
                 print(f"WTS-FT {finger}: {em.device_path} -> {em.path}")
             print(f"Maestro: {hand.maestro.device_path} -> {hand.maestro.path}")
             print(f"calibration: {hand.calibration_file}")
+            if not args.no_sawyer:
+                failure = _start_sawyer(args.rosbridge_port, stops)
+                if failure:
+                    print(f"graspapp emulate: {failure}", file=sys.stderr)
+                    return EXIT_BAD_INPUT
         elif args.device == "wts":
             em = WtsEmulator(pattern=pattern, streaming_rate_hz=args.rate_hz, tag=args.finger, seed=args.seed,
                              link=args.link or args.dir / f"wts_{args.finger}")
@@ -72,11 +91,36 @@ def run(args: argparse.Namespace) -> int:
             devices = [maestro]
             print(f"Maestro: {maestro.device_path} -> {maestro.path}")
         sys.stdout.flush()
+        signal.signal(signal.SIGTERM, _interrupt)  # `kill` closes the ptys and links as Ctrl-C does
         print("running; Ctrl-C stops", file=sys.stderr)
         threading.Event().wait(args.duration_s)
     except KeyboardInterrupt:
         pass
     finally:
+        for stop in stops:
+            stop()
         for device in devices:
             device.close()
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _start_sawyer(port: int, stops: list[Callable[[], None]]) -> str | None:
+    """Start the Sawyer's rosbridge emulator (its IMU following the arm) and print where it listens;
+    the reason it could not, or None."""
+    try:
+        from drivers.emulators.rosbridge_server import RosbridgeEmulator
+    except ImportError as exc:
+        return (f"the Sawyer's rosbridge emulator needs the websockets package ({exc}): "
+                "pip install -e '.[emulate]', or run with --no-sawyer")
+    try:
+        ros = RosbridgeEmulator(imu_follows_arm=True, max_lifetime_s=None, port=port).start()
+    except OSError as exc:
+        return (f"the Sawyer's rosbridge port 127.0.0.1:{port}: {exc.strerror or exc} "
+                "(another emulator running? try --rosbridge-port 0)")
+    stops.append(ros.stop)
+    print(f"Sawyer + IMU (rosbridge): ws://127.0.0.1:{ros.port} (/robot/joint_states, joint commands, {ros.imu_topic})")
+    return None

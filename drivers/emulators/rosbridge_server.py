@@ -1,4 +1,4 @@
-"""A minimal rosbridge v2 server standing in for a Sawyer's ROS machine, for tests.
+"""A minimal rosbridge v2 server standing in for a Sawyer's ROS machine (tests, ``graspapp emulate all``).
 
 It speaks the rosbridge JSON protocol over WebSocket (RFC 6455, served by the
 ``websockets`` library) on 127.0.0.1 at a free port, so the real ``roslibpy``
@@ -15,10 +15,13 @@ client (autobahn/twisted) talks to it exactly as to ``rosbridge_server``:
 - the arm moves toward its target at up to each joint's max speed and
   ``/robot/joint_states`` (sensor_msgs/JointState, with ``head_pan`` as on
   the real robot) is published at ``rate_hz``; ``sensor_msgs/Imu`` goes out
-  on ``imu_topic`` with an orientation from ``imu_orientation(t)``.
+  on ``imu_topic`` with an orientation from ``imu_orientation(t)``, or, with
+  ``imu_follows_arm``, as the hand turns with the arm (the Sawyer's forward
+  kinematics), zeroed at the starting pose.
 
 Threads are bounded: everything stops on ``stop()``, on leaving the context
-manager, or by itself after ``max_lifetime_s``.
+manager, or by itself after ``max_lifetime_s`` (``None``: until stopped, as
+``graspapp emulate all`` runs it).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.server import Server, ServerConnection, serve
 
 from drivers.base import ARM_JOINTS, SAWYER_MAX_SPEED_RAD_S
+from drivers.sim.sawyer import forward, matrix_quat
 
 LOG = logging.getLogger(__name__)
 
@@ -65,6 +69,18 @@ def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> Quaternion:
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     return (-sy * sp, cy * sp, sy * cp, cy * cp)
+
+
+class _HandTurn:
+    """The hand IMU's orientation as the arm turns it: the flange's rotation since ``start``, in the
+    arm's base frame (an IMU zeroed when the emulator started)."""
+
+    def __init__(self, start: Sequence[float]) -> None:
+        self._start = forward(start)[1]
+
+    def orientation(self, positions: Sequence[float]) -> Quaternion:
+        w, x, y, z = matrix_quat(forward(positions)[1] @ self._start.T)
+        return (float(x), float(y), float(z), float(w))
 
 
 @dataclass
@@ -95,7 +111,10 @@ class RosbridgeEmulator:
         command_timeout_s: float = 0.2,
         imu_topic: str = "/imu",
         imu_orientation: Callable[[float], Quaternion] | None = None,
-        max_lifetime_s: float = 60.0,
+        imu_follows_arm: bool = False,
+        max_lifetime_s: float | None = 60.0,
+        host: str = "127.0.0.1",
+        port: int = 0,
     ) -> None:
         self._positions = np.array(initial_positions, dtype=float)
         self._max_speed = np.array(max_speed_rad_s, dtype=float)
@@ -103,7 +122,9 @@ class RosbridgeEmulator:
         self._command_timeout_s = command_timeout_s
         self.imu_topic = imu_topic
         self._imu_orientation = imu_orientation or (lambda t: quaternion_from_yaw_pitch(0.0, 0.0))
-        self._max_lifetime_s = max_lifetime_s
+        self._imu_from_arm = _HandTurn(initial_positions) if imu_follows_arm else None
+        self._max_lifetime_s = math.inf if max_lifetime_s is None else max_lifetime_s
+        self._host, self._requested_port = host, port
         self._lock = threading.Lock()
         self._clients: list[_Client] = []
         self._stop = threading.Event()
@@ -128,7 +149,7 @@ class RosbridgeEmulator:
     def start(self) -> RosbridgeEmulator:
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind(("127.0.0.1", 0))
+        sock.bind((self._host, self._requested_port))
         sock.listen(8)
         self.port = sock.getsockname()[1]
         self._server = serve(self._handle, sock=sock, ping_interval=None, close_timeout=1, compression=None)
@@ -278,7 +299,8 @@ class RosbridgeEmulator:
                     "effort": [0.0] * 8,
                 }
                 self._publish(clients, JOINT_STATES_TOPIC, js)
-            x, y, z, w = self._imu_orientation(t)
+            x, y, z, w = (self._imu_orientation(t) if self._imu_from_arm is None
+                          else self._imu_from_arm.orientation(positions))
             imu = {
                 "header": header,
                 "orientation": {"x": x, "y": y, "z": z, "w": w},

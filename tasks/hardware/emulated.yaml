@@ -7,9 +7,10 @@
 # It also writes the emulated hand's exact feedback calibration to
 # /tmp/graspapp-emu/ar10_calibration.txt (or run the real procedure:
 #   graspapp calibrate ar10 --port /tmp/graspapp-emu/maestro --out /tmp/graspapp-emu/ar10_calibration.txt).
-# There is no emulated Sawyer, BioTac, camera or IMU: `graspapp devices check
-# tasks/hardware/emulated.yaml` checks the fingertips and the hand; a full
-# hardware run also needs a `sawyer:` section (see lab.yaml).
+# The Sawyer and the hand's IMU are a rosbridge emulator on 127.0.0.1:9090 (not with
+# --no-sawyer). There is no emulated BioTac or camera: `graspapp devices check
+# tasks/hardware/emulated.yaml` checks the fingertips, the hand, the arm and the IMU, and
+# `graspapp run tasks/emulated_rig.yaml` runs the whole task on them.
 hardware:
   wts_ft:
     ports:
@@ -24,3 +25,8 @@ hardware:
     speed: 20
     acceleration: 10
     error_poll_s: 0.2
+  sawyer:
+    rosbridge_host: 127.0.0.1
+    rosbridge_port: 9090
+  imu:
+    topic: /imu

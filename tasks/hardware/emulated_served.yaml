@@ -6,8 +6,10 @@
 #   graspapp devices check tasks/hardware/emulated_served.yaml   (or a run whose task includes this file,
 #                                                           with a sawyer: section as in lab.yaml)
 # On two computers, write the serving computer's address in endpoints, on both.
-# The emulated rig has no camera or IMU; on a real rig `camera:` and `imu:` take the same
-# transport: zenoh and endpoints (the served IMU is read over the sawyer: section's rosbridge).
+# The IMU is served too: the serving computer reads it over the sawyer: section's rosbridge (the
+# emulated Sawyer of `graspapp emulate all`); the workstation drives the arm over the same
+# rosbridge itself. The emulated rig has no camera; on a real rig `camera:` takes the same
+# transport: zenoh and endpoints.
 hardware:
   wts_ft:
     transport: zenoh
@@ -26,3 +28,10 @@ hardware:
     speed: 20
     acceleration: 10
     error_poll_s: 0.2
+  sawyer:
+    rosbridge_host: 127.0.0.1
+    rosbridge_port: 9090
+  imu:
+    topic: /imu
+    transport: zenoh
+    endpoints: [tcp/127.0.0.1:7447]
