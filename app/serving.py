@@ -230,7 +230,7 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
                 served.hand_endpoints = endpoints
                 stack.callback(served.hand.close)
             if camera_section is not None and endpoints == tuple(camera_section.endpoints):
-                served.camera = ServedCamera(camera, session, host, zid, entity=next(entities))
+                served.camera = ServedCamera(camera, session, host, zid, entities)
                 served.camera_endpoints = endpoints
                 stack.callback(served.camera.close)
             if imu_section is not None and endpoints == tuple(imu_section.endpoints):

@@ -4,6 +4,8 @@
   from the local driver, on a thread of its own (a capture may wait seconds for the device,
   and must not hold up the Zenoh threads that carry the hand's commands), and replies with the
   colour and depth images and the intrinsics. A capture that fails is answered with its error.
+  Each capture is also published on its three topics, each with its publisher's liveliness
+  token, so a ROS 2 node on rmw_zenoh sees the frames the tree took.
 - The IMU is read where it is (over the Sawyer's rosbridge, ``drivers.hardware.ros_imu``) and
   every new sample is published on ``/imu`` as a ``sensor_msgs/Imu``, roll 0, as the recordings
   write it. When the local driver reports a fault (rosbridge lost, no sample for 0.5 s) its
@@ -19,6 +21,7 @@ import logging
 import os
 import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -27,7 +30,7 @@ from app.recording import messages as m
 from app.recording.cdr import compile_encoder
 from app.recording.recorder import quaternion_from_yaw_pitch
 from drivers.base import Camera, Imu, ImuSample
-from drivers.zenoh.camera import CAPTURE_SELECTOR, COLOR_TOPIC, image_messages
+from drivers.zenoh.camera import CAPTURE_SELECTOR, COLOR_TOPIC, DEPTH_TOPIC, INFO_TOPIC, image_messages
 from drivers.zenoh.imu import IMU_TOPIC
 from drivers.zenoh.keys import pack_attachment, publisher_token, topic_key
 from drivers.zenoh.session import undeclare
@@ -38,6 +41,8 @@ log = logging.getLogger(__name__)
 _NO_COVARIANCE = np.array([-1.0] + [0.0] * 8)
 """ROS's "not measured" covariance: the IMU's rates and accelerations are not served."""
 _ZERO3 = {"x": 0.0, "y": 0.0, "z": 0.0}
+CAPTURE_TOPICS = {COLOR_TOPIC: m.IMAGE, DEPTH_TOPIC: m.IMAGE, INFO_TOPIC: CAMERA_INFO_TYPE}
+"""The topics a served capture is published on, and their ROS 2 types (colour first: its token is the camera's)."""
 
 
 class _Stamped:
@@ -55,7 +60,7 @@ class _Stamped:
 
 
 class ServedCamera:
-    def __init__(self, driver: Camera, session: Any, host: str, zid: str, entity: int) -> None:
+    def __init__(self, driver: Camera, session: Any, host: str, zid: str, entities: Iterator[int]) -> None:
         self.driver = driver
         self.key = CAPTURE_SELECTOR
         self.captures = 0
@@ -64,8 +69,13 @@ class ServedCamera:
                           CAMERA_INFO_TYPE: compile_encoder(CAMERA_INFO_TYPE, SCHEMAS[CAMERA_INFO_TYPE])}
         self._stamped = _Stamped()
         self._queryable = session.declare_queryable(CAPTURE_SELECTOR)
-        self.token = session.liveliness().declare_token(
-            publisher_token(zid, 0, entity, host, COLOR_TOPIC, m.IMAGE))
+        self._publishers = {topic: session.declare_publisher(topic_key(topic, ros_type))
+                            for topic, ros_type in CAPTURE_TOPICS.items()}
+        liveliness = session.liveliness()
+        # The colour image's token is the camera's freshness (drivers.zenoh.camera waits for it).
+        self.token, *self._topic_tokens = (
+            liveliness.declare_token(publisher_token(zid, 0, next(entities), host, topic, ros_type))
+            for topic, ros_type in CAPTURE_TOPICS.items())
         self._thread = threading.Thread(target=self._answer, name="served camera", daemon=True)
         self._thread.start()
 
@@ -84,12 +94,16 @@ class ServedCamera:
             return
         time_ns = time.time_ns()
         for topic, (ros_type, msg) in image_messages(image, time_ns).items():
-            query.reply(topic_key(topic, ros_type), bytes(self._encoders[ros_type](msg)),
-                        attachment=self._stamped.attachment(time_ns))
+            payload, attachment = bytes(self._encoders[ros_type](msg)), self._stamped.attachment(time_ns)
+            query.reply(topic_key(topic, ros_type), payload, attachment=attachment)
+            try:
+                self._publishers[topic].put(payload, attachment=attachment)
+            except Exception as exc:  # noqa: BLE001 - the tree has its reply; an onlooker's copy is not worth a fault
+                log.warning("camera: publishing %s failed: %s", topic, exc)
         self.captures += 1
 
     def close(self) -> None:
-        undeclare(self.token, self._queryable)
+        undeclare(self.token, *self._topic_tokens, self._queryable, *self._publishers.values())
         self.token = None
         if self._thread is not threading.current_thread():
             self._thread.join(2.0)

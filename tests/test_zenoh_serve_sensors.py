@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import signal
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -30,6 +32,8 @@ from drivers.zenoh.camera import CAPTURE_SELECTOR, ZenohCamera
 from drivers.zenoh.imu import IMU_TOPIC, ZenohImu
 from drivers.zenoh.keys import parse_token, topic_key, unpack_attachment
 from drivers.zenoh.session import peer_config
+from drivers.zenoh.wire import CAMERA_INFO_TYPE as CAMERA_INFO
+from drivers.zenoh.wire import SCHEMAS
 from tests.test_zenoh_keys import IMU_RIHS01
 from tests.test_zenoh_serve import HOST, START_DEADLINE_S, Child, _free_port, listen
 from tests.waiting import wait_for
@@ -91,14 +95,29 @@ def test_a_served_capture_equals_the_same_source_read_here(sensors: ServedSensor
     camera = open_camera(sensors.spec.camera)
     local = open_local_camera(CameraHardware.model_validate(
         sensors.spec.camera.model_dump(exclude={"transport", "endpoints"})))
+    published: queue.Queue = queue.Queue()
     try:
         assert isinstance(camera, ZenohCamera) and camera.hosts == [NODE_HOST]
-        # As the tree takes it: a device action on a thread.
-        served = [camera.start_capture().result(timeout=START_DEADLINE_S) for _ in range(2)]
+        # A ROS 2 node on the same network, subscribed to the camera's topics.
+        with zenoh.open(peer_config(connect=sensors.spec.camera.endpoints)) as onlooker:
+            sub = onlooker.declare_subscriber(CAPTURE_SELECTOR, lambda sample: published.put(
+                (str(sample.key_expr), bytes(sample.payload.to_bytes()))))
+            # As the tree takes it: a device action on a thread.
+            served = [camera.start_capture().result(timeout=START_DEADLINE_S) for _ in range(2)]
+            seen = [published.get(timeout=START_DEADLINE_S) for _ in range(6)]
+            sub.undeclare()
         here = [local.capture() for _ in range(2)]
     finally:
         camera.close()
         local.close()
+    # Each capture went out on its three topics too, decoding with the ROS 2 types.
+    colour_key = topic_key("/camera/color/image_raw", m.IMAGE)
+    assert sorted(key for key, _ in seen) == sorted([colour_key, topic_key("/camera/depth/image_raw", m.IMAGE),
+                                                    topic_key("/camera/color/camera_info", CAMERA_INFO)] * 2)
+    colours = [_decode(m.IMAGE, payload) for key, payload in seen if key == colour_key]
+    for k, msg in enumerate(colours):
+        assert (msg.height, msg.width, msg.encoding) == (60, 80, "bgr8")
+        assert np.array_equal(np.frombuffer(bytes(msg.data), np.uint8).reshape(60, 80, 3), sensors.frames[k])
     for k, (a, b) in enumerate(zip(served, here, strict=True)):
         assert a.color_bgr.dtype == np.uint8 and a.color_bgr.shape == (60, 80, 3)
         assert np.array_equal(a.color_bgr, b.color_bgr), k  # the same file's bytes, through the network
@@ -109,19 +128,23 @@ def test_a_served_capture_equals_the_same_source_read_here(sensors: ServedSensor
     assert np.allclose(served[0].intrinsics, (fx, fx, 39.5, 29.5))
 
 
-def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors) -> None:
+def _decode(ros_type: str, payload: bytes) -> Any:
     from mcap.records import Schema
     from mcap_ros2.decoder import DecoderFactory
 
-    decode = DecoderFactory().decoder_for("cdr", Schema(id=1, name=m.IMU, encoding="ros2msg",
-                                                        data=m.SCHEMAS[m.IMU].encode()))
+    schema = SCHEMAS[ros_type] if ros_type == CAMERA_INFO else m.SCHEMAS[ros_type]
+    return DecoderFactory().decoder_for("cdr", Schema(id=1, name=ros_type, encoding="ros2msg",
+                                                      data=schema.encode()))(payload)
+
+
+def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors) -> None:
     key = topic_key(IMU_TOPIC, m.IMU)
     assert key == "0/imu/sensor_msgs::msg::dds_::Imu_/" + IMU_RIHS01
     got, tokens = listen(sensors.spec.imu.endpoints[0], key, 5)
     sequences = []
     for sample_key, payload, attachment, arrived_ns in got:
         assert sample_key == key
-        msg = decode(payload)
+        msg = _decode(m.IMU, payload)
         q = msg.orientation
         assert np.allclose(yaw_pitch_from_quaternion(q.x, q.y, q.z, q.w), (YAW, PITCH), atol=1e-9)
         assert msg.header.frame_id == "imu" and msg.angular_velocity_covariance[0] == -1.0
@@ -131,7 +154,7 @@ def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors
         assert 0 <= arrived_ns - stamp_ns < 5e9
     assert sequences == sorted(sequences) and len(set(sequences)) == len(sequences)
     parsed = {parse_token(k).topic: parse_token(k) for k in tokens if parse_token(k).kind == "MP"}
-    assert set(parsed) == {IMU_TOPIC, "/camera/color/image_raw"}
+    assert set(parsed) == {IMU_TOPIC, "/camera/color/image_raw", "/camera/depth/image_raw", "/camera/color/camera_info"}
     assert {t.host for t in parsed.values()} == {NODE_HOST}
     # The workstation's driver: the same orientation, as yaw and pitch.
     imu = open_imu(sensors.spec.imu, None, WallClock())
