@@ -20,6 +20,8 @@ from app.yaml_marks import Problem, TaskFileError, dotted, load_marked
 from drivers.base import FINGERS, HAND_JOINTS, Fingertip, FingertipFrame
 from drivers.clock import WallClock
 from drivers.errors import DriverError
+from drivers.fingertips.biotac_sp import BIOTAC_SP
+from drivers.fingertips.wts_ft import WTS_FT
 from drivers.hardware import rig
 from drivers.hardware import wts_protocol as wp
 from drivers.hardware.ar10_calibration import read_calibration
@@ -255,7 +257,7 @@ def run_check(args: argparse.Namespace) -> int:
     statuses: list[Status] = []
     clock = WallClock()
     if spec.wts_ft is not None and spec.wts_ft.transport == "zenoh":
-        statuses += check_served_fingertips("wts_ft", spec.wts_ft.endpoints)
+        statuses += check_served_fingertips(WTS_FT.name, spec.wts_ft.endpoints)
     elif spec.wts_ft is not None:
         statuses += [check_wts(f, spec.wts_ft) for f in FINGERS]
     if spec.ar10 is not None and spec.ar10.transport == "zenoh":
@@ -263,7 +265,7 @@ def run_check(args: argparse.Namespace) -> int:
     elif spec.ar10 is not None:
         statuses.append(check_ar10(spec.ar10))
     if (biotac := spec.biotac) is not None and biotac.transport == "zenoh":
-        statuses += check_served_fingertips("biotac_sp", biotac.endpoints)
+        statuses += check_served_fingertips(BIOTAC_SP.name, biotac.endpoints)
     elif biotac is not None:
         statuses.append(_attempt("biotac", lambda: _check_biotac(biotac, clock)))
     if (sawyer := spec.sawyer) is not None:

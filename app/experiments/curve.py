@@ -24,12 +24,13 @@ from app.experiments.held_curve import CurvePoint, LogisticFit, fit_logistic, he
 from app.experiments.perturbation import NOT_HELD
 from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
+from drivers.fingertips.registry import study_fingertips
 
 
 @dataclass(frozen=True)
 class CurveConfig:
     tasks: Sequence[Path]
-    fingertips: Sequence[str] = ("biotac_sp", "wts_ft")
+    fingertips: Sequence[str] = field(default_factory=study_fingertips)
     masses_g: Sequence[float] | None = None
     """The grid for every object; None: ``points`` masses from the empty to the full object."""
     points: int = 6
