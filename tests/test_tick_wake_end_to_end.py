@@ -31,10 +31,13 @@ from trees.leaves.sensing import SenseFingertips
 from trees.numerics.detector import ContactDetector
 from trees.state import GraspState
 
-OBJECT_AT, PRE_SHAPE, OPEN, S_MIN = 6000.0, 6600.0, 7950.0, 4300.0
+OBJECT_AT, PRE_SHAPE, OPEN, S_MIN = 6000.0, 5900.0, 7950.0, 4300.0
+"""The pre-shape already presses the object a little (800 counts, under ζ): one step makes contact."""
 ZETA, PSI, FULL_SCALE = 0.30, 3, 4095.0
-KP = 800.0
-"""One step from the pre-shape goes 200 units past the object: 1600 counts, over ζ, in one tick."""
+KP = 100.0
+"""One step from the pre-shape goes 200 units past the object: 1600 counts, over ζ, in one tick. A
+finger whose crossing a tick woken by another finger's has not seen yet closes a step or two more
+before it holds, far from S_MIN."""
 PERIOD_S = 5.0
 """The tick period: the scheduled second tick is this far away, so only a wake can hold sooner."""
 
@@ -132,6 +135,7 @@ def test_the_hold_follows_the_crossing_frame_not_the_tick_schedule(rig) -> None:
     assert root.status is Status.SUCCESS, state.fault
     assert pacer.woken_ticks >= 1 and watch.wakes >= len(FINGERS)
     assert first_tick is not None
+    assert state.command is not None and np.isfinite(state.command.hold).all()  # every finger holds on contact
     with lock:
         assert set(crossed) == set(FINGERS)
         for k, finger in enumerate(FINGERS):
