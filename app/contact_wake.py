@@ -30,7 +30,9 @@ class ContactWake:
 
     A finger wakes at most once per ``period_s`` (by its frames' receive times): a reading that
     flickers around the threshold must not turn the tick rate, and so the closing speed, into the
-    frame rate. A change inside that window is seen by the tree on its next scheduled tick.
+    frame rate. A change inside that window is seen by the tree on its next scheduled tick. The
+    fingers wake independently (so that each contact is seen at once): three touching within one
+    period bring up to three ticks into it.
     Frames of several fingertips may arrive on several threads at once: one lock keeps the detector.
     """
 
