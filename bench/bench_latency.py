@@ -1,6 +1,6 @@
 """Sensor-to-command latency through the emulators, with and without contact-event ticks.
 
-    python bench/bench_latency.py [--trials 30] [--tick-hz 100] [--frame-hz 200] [--zenoh]
+    python bench/bench_latency.py [--trials 30] [--tick-hz 100] [--frame-hz 200] [--zenoh] [--emulators-apart]
 
 From the moment the WTS-FT emulator writes the first frame whose pressure
 crosses the contact threshold, to the moment the Maestro emulator receives
@@ -17,6 +17,10 @@ With ``--zenoh`` also the Zenoh path: the same, with the fingertips served over
 Zenoh on loopback (``graspapp serve`` in another process) and the tree reading
 them through ``transport: zenoh`` drivers; p50 and p99 as a ratio to the local
 path measured in the same run (goal <= 1.2x), with the wake and without.
+
+The emulators run as threads of the bench's process by default; ``--emulators-apart`` runs them
+in a process of their own, as real devices are not threads of the tree's process (their times are
+``time.monotonic``, one clock for the whole machine).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from app.contact_wake import ContactWake  # noqa: E402
 from drivers.base import AR10_JOINT_IDS, FINGERS  # noqa: E402
 from drivers.clock import WallClock  # noqa: E402
-from drivers.emulators.bench_rig import start_emulated_hand  # noqa: E402
+from drivers.emulators.bench_rig import EmulatedHand, start_emulated_hand  # noqa: E402
 from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.hardware.ar10 import Ar10Hand  # noqa: E402
 from drivers.hardware.ar10_calibration import read_calibration  # noqa: E402
@@ -78,7 +82,7 @@ class Recorder:
             cells = pattern(t)
             if np.count_nonzero(cells >= ZETA * FULL_SCALE) >= PSI:
                 with self.lock:
-                    self.crossed.setdefault(finger, time.perf_counter())
+                    self.crossed.setdefault(finger, time.monotonic())
             return cells
 
         return recorded
@@ -86,29 +90,107 @@ class Recorder:
     def wrap_set_target(self, set_target):  # noqa: ANN001, ANN201
         def recorded(channel: int, target: int) -> None:
             with self.lock:
-                self.targets.append((time.perf_counter(), channel, target))
+                self.targets.append((time.monotonic(), channel, target))
             set_target(channel, target)
 
         return recorded
 
     def latencies(self) -> list[float]:
-        """Per finger: the first command after the crossing from which its proximal target stays put.
-
-        The controller latches the hold, so every later command repeats it.
-        """
-        out = []
         with self.lock:
-            for finger, t_cross in self.crossed.items():
-                channel = PROXIMAL_CHANNEL[finger]
-                after = [(t, v) for t, ch, v in self.targets if ch == channel and t >= t_cross]
-                if not after:
-                    continue
-                held = after[-1][1]
-                start = len(after) - 1
-                while start > 0 and after[start - 1][1] == held:
-                    start -= 1
-                out.append(after[start][0] - t_cross)
-        return out
+            return latencies(self.crossed, self.targets)
+
+    def install(self, hand_emu: EmulatedHand) -> None:
+        """Time the emulators' crossing frames and received targets (bench instrumentation)."""
+        for finger, emu in hand_emu.fingertips.items():
+            emu.set_pattern(self.wrap_pattern(finger, emu._pattern))  # noqa: SLF001
+        hand_emu.maestro._set_target = self.wrap_set_target(hand_emu.maestro._set_target)  # noqa: SLF001
+
+
+def latencies(crossed: dict[str, float], targets: list[tuple[float, int, int]]) -> list[float]:
+    """Per finger: the first command after the crossing from which its proximal target stays put.
+
+    The controller latches the hold, so every later command repeats it. Times are ``time.monotonic``
+    (CLOCK_MONOTONIC: the same clock in every process of the machine).
+    """
+    out = []
+    for finger, t_cross in crossed.items():
+        channel = PROXIMAL_CHANNEL[finger]
+        after = [(t, v) for t, ch, v in targets if ch == channel and t >= t_cross]
+        if not after:
+            continue
+        held = after[-1][1]
+        start = len(after) - 1
+        while start > 0 and after[start - 1][1] == held:
+            start -= 1
+        out.append(after[start][0] - t_cross)
+    return out
+
+
+class RemoteRecorder:
+    """The Recorder of emulators running in another process (``--emulate-in``), over its stdin/stdout."""
+
+    def __init__(self, child: subprocess.Popen) -> None:
+        self._child = child
+
+    def _ask(self, line: str) -> str:
+        assert self._child.stdin is not None and self._child.stdout is not None
+        self._child.stdin.write(line + "\n")
+        self._child.stdin.flush()
+        answer = self._child.stdout.readline()
+        if not answer:
+            raise RuntimeError(f"the emulator process ended (exit code {self._child.poll()})")
+        return answer
+
+    def reset(self) -> None:
+        self._ask("reset")
+
+    def latencies(self) -> list[float]:
+        got = json.loads(self._ask("report"))
+        return latencies(got["crossed"], [tuple(t) for t in got["targets"]])
+
+
+@contextlib.contextmanager
+def emulators(tmp: str, apart: bool):  # noqa: ANN201
+    """The emulated hand with its object under ``tmp``, timed: here (threads of this process) or, with
+    ``apart``, in a process of its own, as real devices are not threads of the tree's process."""
+    if not apart:
+        recorder = Recorder()
+        hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
+        try:
+            recorder.install(hand_emu)
+            yield recorder
+        finally:
+            hand_emu.close()
+        return
+    child = subprocess.Popen([sys.executable, __file__, "--emulate-in", tmp], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None
+        if child.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"the emulator process did not start (exit code {child.poll()})")
+        yield RemoteRecorder(child)
+    finally:
+        if child.stdin is not None:
+            child.stdin.close()  # end of input: it closes its emulators and exits
+        child.wait(10)
+
+
+def emulate_in(tmp: str) -> None:
+    """``--emulate-in DIR``: the emulators and their Recorder, answering ``reset`` and ``report`` lines."""
+    recorder = Recorder()
+    hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
+    try:
+        recorder.install(hand_emu)
+        print("ready", flush=True)
+        for line in sys.stdin:
+            if line.strip() == "reset":
+                recorder.reset()
+                print("ok", flush=True)
+            elif line.strip() == "report":
+                with recorder.lock:
+                    print(json.dumps({"crossed": recorder.crossed, "targets": recorder.targets}), flush=True)
+    finally:
+        hand_emu.close()
 
 
 def _free_port() -> int:
@@ -147,31 +229,21 @@ def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN
 
 
 def measure(tick_hz: float, trials: int, *, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
-            kp_per_s: float = 1000.0) -> dict[bool, list[float]]:
+            kp_per_s: float = 1000.0, apart: bool = False) -> dict[bool, list[float]]:
     """Latencies (s) of ``trials`` grasps with the contact wake (True) and as many without (False),
     alternated on the same emulators and drivers so that the machine's noise falls on both."""
-    recorder = Recorder()
-    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
-        hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
-        try:
-            for finger, emu in hand_emu.fingertips.items():
-                emu.set_pattern(recorder.wrap_pattern(finger, emu._pattern))  # noqa: SLF001 - bench instrumentation
-            hand_emu.maestro._set_target = recorder.wrap_set_target(hand_emu.maestro._set_target)  # noqa: SLF001
-            clock = WallClock()
-            if zenoh:
-                tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz))
-            else:
-                tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=frame_hz) for f in FINGERS}
-                stack.callback(lambda: [tip.close() for tip in tips.values()])
-            hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
-                            speed=0, acceleration=0)
-            try:
-                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
-            finally:
-                hand.close()
-                stack.close()
-        finally:
-            hand_emu.close()
+    with tempfile.TemporaryDirectory() as tmp, emulators(tmp, apart) as recorder, \
+            contextlib.ExitStack() as stack:
+        clock = WallClock()
+        if zenoh:
+            tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz))
+        else:
+            tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=frame_hz) for f in FINGERS}
+            stack.callback(lambda: [tip.close() for tip in tips.values()])
+        hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
+                        speed=0, acceleration=0)
+        stack.callback(hand.close)
+        return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
 
 
 def _detector() -> ContactDetector:
@@ -219,7 +291,7 @@ def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     return float(p50), float(p99)
 
 
-def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, rounds: int = 5) -> None:
+def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, apart: bool = False, rounds: int = 5) -> None:
     """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run:
     ``rounds`` rounds of each path in turn, each alternating the wake off and on trial by trial."""
     paths = [False, True] if zenoh else [False]
@@ -227,13 +299,15 @@ def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, rounds: i
     per_round = max(1, round(trials / rounds))
     for _ in range(rounds):
         for served in paths:
-            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz).items():
+            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz, apart=apart).items():
                 samples[wake, served] += got
     results: dict[tuple[bool, bool], tuple[float, float]] = {}
     for (wake, served), got in samples.items():
         where = "served over Zenoh on loopback" if served else "local serial ports"
         how = "contact wake" if wake else "fixed schedule (baseline)"
-        results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {where}, {how}", got)
+        emus = "emulators in their own process" if apart else "emulators in this process"
+        results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {emus}, {where}, {how}",
+                                            got)
     for served in paths:
         old, new = results[False, served], results[True, served]
         print(f"{'zenoh' if served else 'local'}: contact wake / fixed schedule: p50 {new[0] / old[0]:.2f}x, "
@@ -256,8 +330,15 @@ def main() -> None:
                         help=f"WTS-FT frames per second (default: the shipped {WTS_RATE_HZ:g})")
     parser.add_argument("--zenoh", action="store_true",
                         help="also the fingertips served over Zenoh, as a ratio to the local path")
+    parser.add_argument("--emulators-apart", action="store_true",
+                        help="run the emulators in a process of their own (real devices are not threads "
+                             "of the tree's process)")
+    parser.add_argument("--emulate-in", metavar="DIR", help=argparse.SUPPRESS)  # the child of --emulators-apart
     args = parser.parse_args()
-    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh)
+    if args.emulate_in:
+        emulate_in(args.emulate_in)
+        return
+    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh, args.emulators_apart)
 
 
 if __name__ == "__main__":
