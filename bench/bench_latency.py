@@ -286,8 +286,9 @@ def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> dict[bool
 
 def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     ms = np.array(samples) * 1000
-    p50, p99 = np.percentile(ms, 50), np.percentile(ms, 99)
-    print(f"{label}: {len(ms)} contacts, p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {ms.max():.2f} ms")
+    p50, p90, p99 = np.percentile(ms, 50), np.percentile(ms, 90), np.percentile(ms, 99)
+    print(f"{label}: {len(ms)} contacts, p50 {p50:.2f} ms, p90 {p90:.2f} ms, p99 {p99:.2f} ms, "
+          f"max {ms.max():.2f} ms, {np.count_nonzero(ms > 5.0)} over 5 ms")
     return float(p50), float(p99)
 
 
