@@ -1,19 +1,26 @@
-"""Sensor-to-command latency through the emulators, and how it scales with the tick rate.
+"""Sensor-to-command latency through the emulators, with and without contact-event ticks.
 
-    python bench/bench_latency.py [--trials 30] [--tick-hz 1000]
+    python bench/bench_latency.py [--trials 30] [--tick-hz 100] [--frame-hz 200] [--zenoh] [--emulators-apart]
 
 From the moment the WTS-FT emulator writes the first frame whose pressure
 crosses the contact threshold, to the moment the Maestro emulator receives
 the command that holds that finger (its target stops closing): the real
 serial drivers, the real leaves (fingertip sensing + closing with Kp1), over
-pseudo-terminals. Prints p50 and p99 (goal: p99 ≤ 5 ms) at the requested
-tick rate and, as the baseline measured in the same run, at the default
-100 Hz — latency is bounded by the tick period plus the frame period.
+pseudo-terminals, paced by the hardware rig's ``TickPacer``. Prints p50 and
+p99 (goal: p99 <= 5 ms) with the rig's contact watch waking the pacer
+(``tick: {wake_on_contact: true}``, the shipped default) and, as the baseline
+measured in the same run (trial by trial in turn), without it: a fixed tick
+schedule, whose latency is bounded by the tick period. The defaults are the
+shipped hardware configuration's: a 100 Hz tick and WTS-FT frames at 200 Hz.
 
-The Zenoh path (``--zenoh``, at the default 100 Hz tick and at ``--tick-hz``): the same, with the
-fingertips served over Zenoh on loopback (``graspapp serve`` in another process) and
-the tree reading them through ``transport: zenoh`` drivers; p50 and p99 as a ratio to the local
-path measured in the same run (goal ≤ 1.2x).
+With ``--zenoh`` also the Zenoh path: the same, with the fingertips served over
+Zenoh on loopback (``graspapp serve`` in another process) and the tree reading
+them through ``transport: zenoh`` drivers; p50 and p99 as a ratio to the local
+path measured in the same run (goal <= 1.2x), with the wake and without.
+
+The emulators run as threads of the bench's process by default; ``--emulators-apart`` runs them
+in a process of their own, as real devices are not threads of the tree's process (their times are
+``time.monotonic``, one clock for the whole machine).
 """
 
 from __future__ import annotations
@@ -35,12 +42,14 @@ from py_trees.common import ParallelPolicy, Status
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from app.contact_wake import ContactWake  # noqa: E402
 from drivers.base import AR10_JOINT_IDS, FINGERS  # noqa: E402
 from drivers.clock import WallClock  # noqa: E402
-from drivers.emulators.bench_rig import start_emulated_hand  # noqa: E402
+from drivers.emulators.bench_rig import EmulatedHand, start_emulated_hand  # noqa: E402
 from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.hardware.ar10 import Ar10Hand  # noqa: E402
 from drivers.hardware.ar10_calibration import read_calibration  # noqa: E402
+from drivers.hardware.config import WTS_RATE_HZ  # noqa: E402
 from drivers.hardware.rig import TickPacer  # noqa: E402
 from drivers.hardware.wts_ft import WtsFingertip  # noqa: E402
 from drivers.zenoh.fingertip import open_zenoh_fingertips  # noqa: E402
@@ -73,7 +82,7 @@ class Recorder:
             cells = pattern(t)
             if np.count_nonzero(cells >= ZETA * FULL_SCALE) >= PSI:
                 with self.lock:
-                    self.crossed.setdefault(finger, time.perf_counter())
+                    self.crossed.setdefault(finger, time.monotonic())
             return cells
 
         return recorded
@@ -81,29 +90,107 @@ class Recorder:
     def wrap_set_target(self, set_target):  # noqa: ANN001, ANN201
         def recorded(channel: int, target: int) -> None:
             with self.lock:
-                self.targets.append((time.perf_counter(), channel, target))
+                self.targets.append((time.monotonic(), channel, target))
             set_target(channel, target)
 
         return recorded
 
     def latencies(self) -> list[float]:
-        """Per finger: the first command after the crossing from which its proximal target stays put.
-
-        The controller latches the hold, so every later command repeats it.
-        """
-        out = []
         with self.lock:
-            for finger, t_cross in self.crossed.items():
-                channel = PROXIMAL_CHANNEL[finger]
-                after = [(t, v) for t, ch, v in self.targets if ch == channel and t >= t_cross]
-                if not after:
-                    continue
-                held = after[-1][1]
-                start = len(after) - 1
-                while start > 0 and after[start - 1][1] == held:
-                    start -= 1
-                out.append(after[start][0] - t_cross)
-        return out
+            return latencies(self.crossed, self.targets)
+
+    def install(self, hand_emu: EmulatedHand) -> None:
+        """Time the emulators' crossing frames and received targets (bench instrumentation)."""
+        for finger, emu in hand_emu.fingertips.items():
+            emu.set_pattern(self.wrap_pattern(finger, emu._pattern))  # noqa: SLF001
+        hand_emu.maestro._set_target = self.wrap_set_target(hand_emu.maestro._set_target)  # noqa: SLF001
+
+
+def latencies(crossed: dict[str, float], targets: list[tuple[float, int, int]]) -> list[float]:
+    """Per finger: the first command after the crossing from which its proximal target stays put.
+
+    The controller latches the hold, so every later command repeats it. Times are ``time.monotonic``
+    (CLOCK_MONOTONIC: the same clock in every process of the machine).
+    """
+    out = []
+    for finger, t_cross in crossed.items():
+        channel = PROXIMAL_CHANNEL[finger]
+        after = [(t, v) for t, ch, v in targets if ch == channel and t >= t_cross]
+        if not after:
+            continue
+        held = after[-1][1]
+        start = len(after) - 1
+        while start > 0 and after[start - 1][1] == held:
+            start -= 1
+        out.append(after[start][0] - t_cross)
+    return out
+
+
+class RemoteRecorder:
+    """The Recorder of emulators running in another process (``--emulate-in``), over its stdin/stdout."""
+
+    def __init__(self, child: subprocess.Popen) -> None:
+        self._child = child
+
+    def _ask(self, line: str) -> str:
+        assert self._child.stdin is not None and self._child.stdout is not None
+        self._child.stdin.write(line + "\n")
+        self._child.stdin.flush()
+        answer = self._child.stdout.readline()
+        if not answer:
+            raise RuntimeError(f"the emulator process ended (exit code {self._child.poll()})")
+        return answer
+
+    def reset(self) -> None:
+        self._ask("reset")
+
+    def latencies(self) -> list[float]:
+        got = json.loads(self._ask("report"))
+        return latencies(got["crossed"], [tuple(t) for t in got["targets"]])
+
+
+@contextlib.contextmanager
+def emulators(tmp: str, apart: bool):  # noqa: ANN201
+    """The emulated hand with its object under ``tmp``, timed: here (threads of this process) or, with
+    ``apart``, in a process of its own, as real devices are not threads of the tree's process."""
+    if not apart:
+        recorder = Recorder()
+        hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
+        try:
+            recorder.install(hand_emu)
+            yield recorder
+        finally:
+            hand_emu.close()
+        return
+    child = subprocess.Popen([sys.executable, __file__, "--emulate-in", tmp], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None
+        if child.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"the emulator process did not start (exit code {child.poll()})")
+        yield RemoteRecorder(child)
+    finally:
+        if child.stdin is not None:
+            child.stdin.close()  # end of input: it closes its emulators and exits
+        child.wait(10)
+
+
+def emulate_in(tmp: str) -> None:
+    """``--emulate-in DIR``: the emulators and their Recorder, answering ``reset`` and ``report`` lines."""
+    recorder = Recorder()
+    hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
+    try:
+        recorder.install(hand_emu)
+        print("ready", flush=True)
+        for line in sys.stdin:
+            if line.strip() == "reset":
+                recorder.reset()
+                print("ok", flush=True)
+            elif line.strip() == "report":
+                with recorder.lock:
+                    print(json.dumps({"crossed": recorder.crossed, "targets": recorder.targets}), flush=True)
+    finally:
+        hand_emu.close()
 
 
 def _free_port() -> int:
@@ -113,14 +200,14 @@ def _free_port() -> int:
 
 
 @contextlib.contextmanager
-def served_fingertips(tmp: str, clock: WallClock):  # noqa: ANN201
+def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN201
     """The WTS-FT emulators served over Zenoh on loopback by ``graspapp serve`` in another process,
     as on a rig (the emulators stay here, where the crossings are timed), and the workstation's
     drivers for them."""
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     config = Path(tmp) / "served.yaml"
     config.write_text(json.dumps({"hardware": {"wts_ft": {
-        "ports": {f: str(Path(tmp) / f"wts_{f}") for f in FINGERS}, "rate_hz": 400,
+        "ports": {f: str(Path(tmp) / f"wts_{f}") for f in FINGERS}, "rate_hz": frame_hz,
         "transport": "zenoh", "endpoints": [endpoint]}}}))
     server = subprocess.Popen([sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())",
                                "serve", str(config), "--host-name", "bench"], stdout=subprocess.PIPE, text=True,
@@ -141,94 +228,118 @@ def served_fingertips(tmp: str, clock: WallClock):  # noqa: ANN201
         server.wait(10)
 
 
-def measure(tick_hz: float, trials: int, kp_per_s: float = 1000.0, zenoh: bool = False) -> list[float]:
-    recorder = Recorder()
-    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
-        hand_emu = start_emulated_hand(Path(tmp), object_at=OBJECT_AT)
-        try:
-            for finger, emu in hand_emu.fingertips.items():
-                emu.set_pattern(recorder.wrap_pattern(finger, emu._pattern))  # noqa: SLF001 - bench instrumentation
-            hand_emu.maestro._set_target = recorder.wrap_set_target(hand_emu.maestro._set_target)  # noqa: SLF001
-            clock = WallClock()
-            if zenoh:
-                tips = stack.enter_context(served_fingertips(tmp, clock))
-            else:
-                tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=400) for f in FINGERS}
-                stack.callback(lambda: [tip.close() for tip in tips.values()])
-            hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
-                            speed=0, acceleration=0)
-            try:
-                return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
-            finally:
-                hand.close()
-                stack.close()
-        finally:
-            hand_emu.close()
+def measure(tick_hz: float, trials: int, *, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
+            kp_per_s: float = 1000.0, apart: bool = False) -> dict[bool, list[float]]:
+    """Latencies (s) of ``trials`` grasps with the contact wake (True) and as many without (False),
+    alternated on the same emulators and drivers so that the machine's noise falls on both."""
+    with tempfile.TemporaryDirectory() as tmp, emulators(tmp, apart) as recorder, \
+            contextlib.ExitStack() as stack:
+        clock = WallClock()
+        if zenoh:
+            tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz))
+        else:
+            tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=frame_hz) for f in FINGERS}
+            stack.callback(lambda: [tip.close() for tip in tips.values()])
+        hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
+                        speed=0, acceleration=0)
+        stack.callback(hand.close)
+        return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
 
 
-def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> list[float]:  # noqa: ANN001
+def _detector() -> ContactDetector:
+    return ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
+
+
+def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> dict[bool, list[float]]:  # noqa: ANN001
     pacer = TickPacer(clock, 1.0 / tick_hz)
     limits = GraspLimits(np.full(6, PRE_SHAPE), np.full(6, 4300.0), np.full(6, OPEN))
-    out: list[float] = []
-    for _ in range(trials):
+    out: dict[bool, list[float]] = {False: [], True: []}
+    for trial in range(2 * trials):
+        wake = trial % 2 == 1
         hand.set_targets(np.full(6, PRE_SHAPE))
         time.sleep(0.05)
         for tip in tips.values():
             tip.poll()
         recorder.reset()
         state = GraspState(targets=np.full(6, PRE_SHAPE))
-        detector = ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
-        sense = SenseFingertips("sense", fingertips=tips, detector=detector, clock=clock, state=state,
+        sense = SenseFingertips("sense", fingertips=tips, detector=_detector(), clock=clock, state=state,
                                 stale_after_s=0.5)
         close = CloseGrasp("close", hand=hand, limits=lambda: limits, kp=np.full(6, kp_per_s / tick_hz),
                            timeout_s=10.0, clock=clock, state=state)
         root = py_trees.composites.Parallel("bench", policy=ParallelPolicy.SuccessOnSelected([close]),
                                             children=[sense, close])
-        while root.status in (Status.INVALID, Status.RUNNING):
-            pacer(1.0 / tick_hz)
-            root.tick_once()
+        if wake:  # what the runner does on a hardware rig (app.contact_wake), with the same rule as the tree
+            watch = ContactWake(_detector(), pacer.wake, 1.0 / tick_hz)
+            for tip in tips.values():
+                tip.listen(watch.on_frame)
+        try:
+            while root.status in (Status.INVALID, Status.RUNNING):
+                pacer(1.0 / tick_hz)
+                root.tick_once()
+        finally:
+            for tip in tips.values():
+                tip.listen(None)
         time.sleep(0.02)
-        out += recorder.latencies()
+        out[wake] += recorder.latencies()
     return out
 
 
 def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     ms = np.array(samples) * 1000
-    p50, p99 = np.percentile(ms, 50), np.percentile(ms, 99)
-    print(f"{label}: {len(ms)} contacts, p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {ms.max():.2f} ms")
+    p50, p90, p99 = np.percentile(ms, 50), np.percentile(ms, 90), np.percentile(ms, 99)
+    print(f"{label}: {len(ms)} contacts, p50 {p50:.2f} ms, p90 {p90:.2f} ms, p99 {p99:.2f} ms, "
+          f"max {ms.max():.2f} ms, {np.count_nonzero(ms > 5.0)} over 5 ms")
     return float(p50), float(p99)
 
 
-def report(label: str, samples: list[float]) -> float:
-    return percentiles(label, samples)[1]
-
-
-def compare_zenoh(tick_hz: float, trials: int) -> None:
-    """Local and Zenoh paths at one tick rate, alternated so that machine noise falls on both."""
-    local = percentiles(f"tick {tick_hz:g} Hz, local serial ports (baseline)", measure(tick_hz, trials))
-    served = percentiles(f"tick {tick_hz:g} Hz, served over Zenoh on loopback",
-                         measure(tick_hz, trials, zenoh=True))
-    r50, r99 = served[0] / local[0], served[1] / local[1]
-    print(f"zenoh / local at {tick_hz:g} Hz: p50 {r50:.2f}x, p99 {r99:.2f}x "
-          f"(goal <= 1.2x: {'met' if max(r50, r99) <= 1.2 else 'NOT met'}); "
-          f"zenoh p99 {served[1]:.2f} ms (goal <= 5 ms: {'met' if served[1] <= 5 else 'NOT met'})")
+def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, apart: bool = False, rounds: int = 5) -> None:
+    """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run:
+    ``rounds`` rounds of each path in turn, each alternating the wake off and on trial by trial."""
+    paths = [False, True] if zenoh else [False]
+    samples: dict[tuple[bool, bool], list[float]] = {(w, z): [] for w in (False, True) for z in paths}
+    per_round = max(1, round(trials / rounds))
+    for _ in range(rounds):
+        for served in paths:
+            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz, apart=apart).items():
+                samples[wake, served] += got
+    results: dict[tuple[bool, bool], tuple[float, float]] = {}
+    for (wake, served), got in samples.items():
+        where = "served over Zenoh on loopback" if served else "local serial ports"
+        how = "contact wake" if wake else "fixed schedule (baseline)"
+        emus = "emulators in their own process" if apart else "emulators in this process"
+        results[wake, served] = percentiles(f"tick {tick_hz:g} Hz, frames {frame_hz:g} Hz, {emus}, {where}, {how}",
+                                            got)
+    for served in paths:
+        old, new = results[False, served], results[True, served]
+        print(f"{'zenoh' if served else 'local'}: contact wake / fixed schedule: p50 {new[0] / old[0]:.2f}x, "
+              f"p99 {new[1] / old[1]:.2f}x; p99 {new[1]:.2f} ms (goal <= 5 ms: "
+              f"{'met' if new[1] <= 5 else 'NOT met'})")
+    if zenoh:
+        for wake in (False, True):
+            local, served = results[wake, False], results[wake, True]
+            r50, r99 = served[0] / local[0], served[1] / local[1]
+            print(f"zenoh / local, {'contact wake' if wake else 'fixed schedule'}: p50 {r50:.2f}x, p99 {r99:.2f}x "
+                  f"(goal <= 1.2x: {'met' if max(r50, r99) <= 1.2 else 'NOT met'})")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=30)
-    parser.add_argument("--tick-hz", type=float, default=1000.0)
+    parser.add_argument("--trials", type=int, default=30,
+                        help="grasps per path and setting (three contacts each), in 5 rounds")
+    parser.add_argument("--tick-hz", type=float, default=100.0, help="the tree's tick rate (default: the shipped 100)")
+    parser.add_argument("--frame-hz", type=float, default=WTS_RATE_HZ,
+                        help=f"WTS-FT frames per second (default: the shipped {WTS_RATE_HZ:g})")
     parser.add_argument("--zenoh", action="store_true",
                         help="also the fingertips served over Zenoh, as a ratio to the local path")
+    parser.add_argument("--emulators-apart", action="store_true",
+                        help="run the emulators in a process of their own (real devices are not threads "
+                             "of the tree's process)")
+    parser.add_argument("--emulate-in", metavar="DIR", help=argparse.SUPPRESS)  # the child of --emulators-apart
     args = parser.parse_args()
-    if args.zenoh:
-        compare_zenoh(100.0, max(5, args.trials // 3))
-        compare_zenoh(args.tick_hz, args.trials)
+    if args.emulate_in:
+        emulate_in(args.emulate_in)
         return
-    fast = report(f"tick {args.tick_hz:g} Hz", measure(args.tick_hz, args.trials))
-    base = report("tick 100 Hz (baseline, the default tick)", measure(100.0, max(5, args.trials // 3)))
-    print(f"p99 at {args.tick_hz:g} Hz is {fast / base:.2f}x the 100 Hz baseline; "
-          f"goal p99 <= 5 ms: {'met' if fast <= 5 else 'NOT met'}")
+    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh, args.emulators_apart)
 
 
 if __name__ == "__main__":
