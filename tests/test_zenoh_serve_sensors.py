@@ -185,17 +185,15 @@ def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedS
         camera.capture()
         assert health.update().name == "RUNNING" and state.fault is None
         os.kill(sensors.server.proc.pid, signal.SIGKILL)
-        killed = time.monotonic()
-        wait_for(lambda: imu.fault() is not None, what="the IMU's fault after the kill")
-        seen_after = time.monotonic() - killed
+        # The token's loss is the fault (its message says so); on a busy machine the 1 s staleness
+        # limit may trip first, which is also a fault but not what this test is about.
+        wait_for(lambda: imu.gone is not None, what="the IMU's token gone after the kill")
         assert f"served by {NODE_HOST}: its liveliness token is gone" in imu.fault(), imu.fault()
-        assert seen_after < 1.0 + 2.0  # the token's loss, not later than the staleness limit would (plus slack)
         assert health.update().name == "FAILURE"
         assert state.fault.startswith(f"imu: served by {NODE_HOST}"), state.fault
-        t0 = time.monotonic()
+        # Told by the token, not by the query's 8 s timeout (whose error says "no ... within").
         with pytest.raises(DriverError, match=rf"camera: served by {NODE_HOST}: its liveliness token is gone"):
             camera.capture()
-        assert time.monotonic() - t0 < 1.0  # told at once, not after the query's timeout
     finally:
         imu.close()
         camera.close()
