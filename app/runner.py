@@ -246,7 +246,7 @@ def _run(
                     ended_early = True
                     _halt(root, rig)
                     break
-            if options.realtime and rig.backend != "hardware":
+            if options.realtime and not rig.paced:
                 lag = (rig.clock.now() - clock0) - (time.perf_counter() - wall0)
                 if lag > 0:
                     time.sleep(lag)

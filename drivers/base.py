@@ -357,6 +357,9 @@ class Rig:
     """A simulated rig's world, for observers that draw it: its MuJoCo ``model`` and ``data``,
     read only (the recorder's ``/tf``). None on hardware and stubs."""
     advance_fn: Callable[[float], None] | None = None
+    paced: bool = False
+    """Whether ``advance`` already keeps to the wall clock (hardware): the runner's ``--realtime``
+    pacing is then not added on top."""
     wake_fn: Callable[[], None] | None = None
     """A paced rig's (hardware's) "tick now": callable from any thread, it makes the ``advance`` under
     way return at once and restarts the tick schedule there. None where time is stepped (sim, stubs)

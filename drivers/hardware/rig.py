@@ -217,6 +217,7 @@ def open_rig(spec: RigSpec) -> Rig:
         imu=imu,
         tracker=None,
         advance_fn=pacer,
+        paced=True,
         wake_fn=pacer.wake if hw.tick.wake_on_contact else None,
     )
 
