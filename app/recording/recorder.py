@@ -58,7 +58,7 @@ from app.recording.batch_writer import Batch, add_messages
 from app.recording.cdr import compile_encoder
 from app.recording.filelock import hold_lock
 from app.recording.scene import PoseBatcher, model_xml, scene_update
-from app.recording.tick_encoder import TickEncoder, quaternion_from_yaw_pitch
+from app.recording.tick_encoder import TickColumns, TickEncoder, quaternion_from_yaw_pitch
 from app.recording.tree_xml import BT_STATUS, tree_xml
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
@@ -161,7 +161,7 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._ticks: list[tuple] = []
+        self._columns = TickColumns()
         self._encoder: TickEncoder | None = None
         self._poses: PoseBatcher | None = None  # a simulated run's /tf (set in _scene_start)
         self._bt_changes: list[tuple[int, list, list]] = []
@@ -348,36 +348,54 @@ class Recorder:
         if statuses != self._statuses:  # compared by identity first: cheap when nothing changed
             self._bt_changes.append((self._ns(now_s), self._statuses, statuses))
             self._statuses = statuses
-        last = self._last_frames
-        f0, f1, f2 = map(state.frames.__getitem__, FINGERS)
-        new0, new1, new2 = None if f0 is last[0] else f0, None if f1 is last[1] else f1, None if f2 is last[2] else f2
-        last[0], last[1], last[2] = f0, f1, f2
-        contact = a0 = a1 = a2 = None
+        columns = self._columns  # TickColumns: a list per topic, appended in place
+        row = len(columns.ticks)
+        columns.ticks.append(tick)
+        columns.times.append(now_s)
+        frames, last = state.frames, self._last_frames
+        for k, finger in enumerate(FINGERS):  # the tree assigns a new list when frames arrived
+            got = frames[finger]
+            if got is last[k]:
+                columns.frame_counts[k].append(0)
+            else:
+                last[k] = got
+                columns.frames[k].extend(got)
+                columns.frame_counts[k].append(len(got))
         if state.contact is not self._last_contact:
-            contact = self._last_contact = state.contact
+            columns.contact_rows.append(row)
+            columns.contacts.append(state.contact)
+            self._last_contact = state.contact
+            activation = state.activation
             # Copied now: a detector may update its arrays in place (counted and converted in _drain).
-            a0, a1, a2 = [a.copy() for a in map(state.activation.__getitem__, FINGERS)]
+            for k, finger in enumerate(FINGERS):
+                columns.activations[k].append(activation[finger].copy())
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
-        reads = record.hand_positions or None
-        command = state.command
+        reads = record.hand_positions
+        if reads:
+            columns.reads.extend(reads)
+            columns.read_rows.extend([row] * len(reads))
         # Every change of the commanded targets, the controller's too: the whole run on /hand/targets.
         targets = state.targets
         if targets is not None and targets is not self._last_targets:
             self._last_targets = targets
-            targets = np.array(targets, dtype=np.float64)
-        else:
-            targets = None
+            columns.target_rows.append(row)
+            columns.targets.append(np.array(targets, dtype=np.float64))
+        command = state.command
         if command is not None and command is not self._last_command:
             self._last_command = command
-        else:
-            command = None
-        arm = record.arm_joints
-        # One flat tuple (its layout: tick_encoder.TICK ...): each object held until the batch is
-        # written counts towards the garbage collector's threshold.
-        self._ticks.append((tick, now_s, new0, new1, new2, contact, a0, a1, a2, reads, targets, command,
-                            state.phase or "", None if arm is None else np.asarray(arm, dtype=np.float64),
-                            record.imu, record.truth))
+            columns.command_rows.append(row)
+            columns.commands.append(command)
+            columns.phases.append(state.phase or "")
+        if record.arm_joints is not None:
+            columns.arm_rows.append(row)
+            columns.arms.append(np.asarray(record.arm_joints, dtype=np.float64))
+        if record.imu is not None:
+            columns.imu_rows.append(row)
+            columns.imus.append(record.imu)
+        if record.truth is not None:
+            columns.truth_rows.append(row)
+            columns.truths.append(record.truth)
         self._last_now = now_s
         for image in record.images:
             self._image(now_s, image)
@@ -403,9 +421,9 @@ class Recorder:
     def _drain(self, final: bool = False) -> None:
         """Turn the captured ticks into messages, encode and write them (``final``: all of them,
         the poses too, which otherwise wait for a larger batch: ``pose_batch_ticks``)."""
-        ticks, self._ticks = self._ticks, []
+        columns = self._columns
         assert self._encoder is not None and self._writer is not None
-        ns = self._encoder.stamps([c[1] for c in ticks])
+        ns = self._encoder.stamps(columns.times)
         batch = Batch()
         if self._poses is not None:  # one qpos per captured tick (both are taken in _tick_record)
             poses = self._poses.records(ns.tolist(), self._channels["/tf"], final)
@@ -416,7 +434,8 @@ class Recorder:
             encode, channel = self._encoders[m.BT_LOG], self._channels["/behavior_tree_log"]
             for t, before, after in changes:
                 batch.add(channel, t, encode(self._bt_log(t, before, after)))
-        self._encoder.encode(ticks, ns, batch)
+        self._encoder.encode(columns, ns, batch)
+        columns.clear()
         add_messages(self._writer, self.chunk_size, batch)
         if self._live is not None:
             self._live.publish(list(batch))
@@ -470,7 +489,8 @@ class Recorder:
         if self.error is None:
             self.error = f"{type(exc).__name__}: {exc}"
             log.error("recording to %s stopped: %s", self.out_dir, self.error)
-        self._ticks, self._bt_changes, self._poses = [], [], None
+        self._bt_changes, self._poses = [], None
+        self._columns.clear()
         writer, self._writer = self._writer, None
         if writer is not None:
             with contextlib.suppress(Exception):  # the file keeps its complete chunks either way

@@ -35,10 +35,15 @@ from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
 from drivers.replay.format import fingertip_topic
 
 
-def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
-    """Orientation q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
+def _quaternion(yaw: float, pitch: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
     cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
-    return {"x": -sy * sp, "y": cy * sp, "z": sy * cp, "w": cy * cp}
+    return -sy * sp, cy * sp, sy * cp, cy * cp
+
+
+def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
+    """Orientation q = Rz(yaw)·Ry(pitch), roll 0, as a message's ``orientation``."""
+    return dict(zip("xyzw", _quaternion(yaw, pitch), strict=True))
 
 
 def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
@@ -57,15 +62,69 @@ _TRUTH_VARS: list[Path] = [*_STAMP, ("tick",), ("slip_mm",), ("dropped",)]
 _IMU_VARS: list[Path] = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"),
                          ("orientation", "w")]
 
-# Where the recorder's captured tick (a plain tuple, ``Recorder._tick_record``) keeps each thing:
-# the tick, its time, each finger's new frames (or None), the contact vector (None: no detection
-# this tick) and each finger's activations, the hand positions read, new targets, a new command
-# and the phase, the arm joints, the IMU sample and the ground truth (None when not read).
-TICK, NOW, FRAMES, CONTACT, ACTIVATION, READS, TARGETS, COMMAND, PHASE, ARM, IMU, TRUTH = \
-    0, 1, 2, 5, 6, 9, 10, 11, 12, 13, 14, 15
+class TickColumns:
+    """A batch's captured ticks, a list per topic: the recorder appends to them each tick
+    (``Recorder._tick_record``, no per-tick tuple), ``TickEncoder.encode`` reads them, ``clear``
+    empties them for the next batch. A ``*_rows`` list holds each value's tick as its row in the
+    batch (its place in ``ticks``); only the objects a topic needs are held until the batch is
+    written (each counts towards the garbage collector's threshold)."""
+
+    __slots__ = ("ticks", "times", "frames", "frame_counts", "contact_rows", "contacts", "activations",
+                 "read_rows", "reads", "target_rows", "targets", "command_rows", "commands", "phases",
+                 "arm_rows", "arms", "imu_rows", "imus", "truth_rows", "truths")
+
+    def __init__(self) -> None:
+        self.ticks: list[int] = []
+        self.times: list[float] = []
+        """The rig time (s) of each tick."""
+        self.frames: tuple[list, ...] = tuple([] for _ in FINGERS)
+        """Per finger, its new frames in order; ``frame_counts``: per finger, how many each tick."""
+        self.frame_counts: tuple[list[int], ...] = tuple([] for _ in FINGERS)
+        self.contact_rows: list[int] = []
+        self.contacts: list[np.ndarray] = []
+        """The contact vectors of the ticks with a detection; ``activations``: per finger, copies."""
+        self.activations: tuple[list[np.ndarray], ...] = tuple([] for _ in FINGERS)
+        self.read_rows: list[int] = []
+        self.reads: list[np.ndarray] = []
+        """Every hand position the controller read, in order (several on one tick: one row each)."""
+        self.target_rows: list[int] = []
+        self.targets: list[np.ndarray] = []
+        """New commanded targets (float64 copies)."""
+        self.command_rows: list[int] = []
+        self.commands: list[Any] = []
+        """New controller commands (``GraspCommand``) and the phase of each (``phases``)."""
+        self.phases: list[str] = []
+        self.arm_rows: list[int] = []
+        self.arms: list[np.ndarray] = []
+        self.imu_rows: list[int] = []
+        self.imus: list[Any] = []
+        self.truth_rows: list[int] = []
+        self.truths: list[Any] = []
+
+    def __len__(self) -> int:
+        return len(self.ticks)
+
+    def clear(self) -> None:
+        for name in self.__slots__:
+            value = getattr(self, name)
+            for column in value if isinstance(value, tuple) else (value,):
+                column.clear()
+
 
 _KIND, _VALUES, _DTYPE = attrgetter("kind"), attrgetter("values"), attrgetter("dtype")
 _DEVICE_TIME, _RECEIVE_TIME = attrgetter("device_time_s"), attrgetter("receive_time_s")
+_TARGETS, _HOLD, _MIN_DETECTOR = attrgetter("targets"), attrgetter("hold"), attrgetter("min_detector")
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _stacked(arrays: list, dtype: np.dtype) -> np.ndarray:
+    """Equal-length 1-D arrays as one (n, length) array of ``dtype``: concatenated when they are all
+    ndarrays of it (a third faster than ``np.array``, the same values), else ``np.array``'s conversion."""
+    if set(map(type, arrays)) == {np.ndarray} and set(map(_DTYPE, arrays)) == {dtype}:
+        flat = np.concatenate(arrays)
+        if flat.ndim == 1:
+            return flat.reshape(len(arrays), -1)
+    return np.array(arrays, dtype=dtype)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -148,31 +207,31 @@ class TickEncoder:
             raise ValueError(f"recorder: a time that is not a finite number of seconds ({t[~np.isfinite(t)][0]})")
         return self._origin_ns + np.rint(t).astype(np.int64)
 
-    def encode(self, ticks: list[tuple], ns: np.ndarray, batch: Batch) -> None:
-        """Add the messages of ``ticks`` (their log times ``ns``) to ``batch``, a topic at a time."""
-        if not ticks:
+    def encode(self, columns: TickColumns, ns: np.ndarray, batch: Batch) -> None:
+        """Add the messages of the captured ticks (``columns``, their log times ``ns``) to ``batch``,
+        a topic at a time."""
+        if not len(columns):
             return
-        updated = self._frames(ticks, batch)
-        at = _Stamps.of(ns, np.array([c[TICK] for c in ticks], dtype=np.int64))
-        self._contact(ticks, at, updated, batch)
-        self._hand(ticks, at, batch)
-        self._joints(ticks, TARGETS, "targets", "/hand/targets", at, batch)
-        self._command(ticks, at, batch)
-        self._joints(ticks, ARM, "arm", "/arm/joint_states", at, batch)
-        self._imu(ticks, at, batch)
-        self._truth(ticks, at, batch)
+        tick = np.array(columns.ticks, dtype=np.int64)
+        updated = self._frames(columns, tick, batch)
+        at = _Stamps.of(ns, tick)
+        self._contact(columns, at, updated, batch)
+        self._hand(columns, at, batch)
+        self._joints(columns.target_rows, columns.targets, "targets", "/hand/targets", at, batch)
+        self._command(columns, at, batch)
+        self._joints(columns.arm_rows, columns.arms, "arm", "/arm/joint_states", at, batch)
+        self._imu(columns, at, batch)
+        self._truth(columns, at, batch)
 
     # -- topics ------------------------------------------------------------------------------
-    def _frames(self, ticks: list[tuple], batch: Batch) -> np.ndarray:
+    def _frames(self, columns: TickColumns, tick: np.ndarray, batch: Batch) -> np.ndarray:
         """Each finger's new frames, stamped with their receive times (all fingers' at once).
         Returns (ticks, 3): whether the finger had new frames on that tick."""
-        got = [[c[FRAMES + k] or () for c in ticks] for k in range(len(FINGERS))]  # per finger, per tick
-        counts = np.array([list(map(len, lists)) for lists in got]).reshape(len(FINGERS), len(ticks))
-        per_finger = [list(chain.from_iterable(lists)) for lists in got]
+        counts = np.array(columns.frame_counts, dtype=np.int64)  # (3, ticks)
+        per_finger = columns.frames
         everything = list(chain.from_iterable(per_finger))
         if not everything:
             return (counts > 0).T
-        tick = np.array([c[TICK] for c in ticks], dtype=np.int64)
         owners = np.repeat(np.broadcast_to(tick, counts.shape).reshape(-1), counts.reshape(-1))
         recv = np.array(list(map(_RECEIVE_TIME, everything)), dtype=np.float64)
         device = np.array(list(map(_DEVICE_TIME, everything)), dtype=np.float64)
@@ -194,62 +253,53 @@ class TickEncoder:
             start += len(frames)
         return (counts > 0).T
 
-    def _contact(self, ticks: list[tuple], at: _Stamps, updated: np.ndarray, batch: Batch) -> None:
+    def _contact(self, columns: TickColumns, at: _Stamps, updated: np.ndarray, batch: Batch) -> None:
         """``updated``: (ticks, 3) whether a finger had new frames on that tick."""
-        rows = [i for i, c in enumerate(ticks) if c[CONTACT] is not None]
+        rows, contacts, columns_of = columns.contact_rows, columns.contacts, columns.activations
         if not rows:
             return
-        detections = [ticks[i][CONTACT:ACTIVATION + 3] for i in rows]  # the contact vector, 3 activations
-        columns_of = [[d[1 + f] for d in detections] for f in range(3)]  # per finger, its activations
         same = all(len(set(map(len, arrays))) == 1 and len(set(map(_DTYPE, arrays))) == 1 for arrays in columns_of)
-        keys = [(len(detections[0][1]), len(detections[0][2]), len(detections[0][3]))] * len(rows) if same else \
-            [(len(d[1]), len(d[2]), len(d[3]), d[1].dtype, d[2].dtype, d[3].dtype) for d in detections]
+        keys = [tuple(len(arrays[0]) for arrays in columns_of)] * len(rows) if same else \
+            [(*map(len, acts), *map(_DTYPE, acts)) for acts in zip(*columns_of, strict=True)]
         for key, a, b in _runs(keys):
             sel, n = rows[a:b], b - a
-            contact = np.concatenate([d[0] for d in detections[a:b]])
+            contact = np.concatenate(contacts[a:b])
             if contact.shape != (3 * n,):
                 raise ValueError(f"recorder: contact vectors of {contact.size} values for {n} ticks, expected 3 each")
             contact = contact.reshape(n, 3)
-            columns: list[Any] = [*at.stamp(sel), at.tick[sel], contact[:, 0], contact[:, 1], contact[:, 2]]
+            values: list[Any] = [*at.stamp(sel), at.tick[sel], contact[:, 0], contact[:, 1], contact[:, 2]]
             for f in range(3):
                 activation = np.concatenate(columns_of[f][a:b]).reshape(n, key[f])
                 # Counted and converted as one array: the same elementwise operations as per message.
                 active = np.count_nonzero(activation >= self._zeta, axis=1)  # at most the sensors counted
-                columns += [updated[sel, f], activation.astype(np.float32),
-                            active.astype(np.uint16) if key[f] <= 0xFFFF else active]
+                values += [updated[sel, f], activation.astype(np.float32),
+                           active.astype(np.uint16) if key[f] <= 0xFFFF else active]
             self._add(batch, ("contact", key[:3]), "/graspapp/contact", m.CONTACT, self._contact_msg,
-                      _CONTACT_VARS, at.ns[sel], columns)
+                      _CONTACT_VARS, at.ns[sel], values)
 
-    def _hand(self, ticks: list[tuple], at: _Stamps, batch: Batch) -> None:
+    def _hand(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
         """What the controller read, in order: several reads in a tick are several messages."""
-        rows: list[int] = []
-        positions: list = []
-        for i, c in enumerate(ticks):
-            if c[READS]:
-                positions += c[READS]
-                rows += [i] * len(c[READS])
+        rows, positions = columns.read_rows, columns.reads
         for n, a, b in _runs(list(map(len, positions))):
             sel = rows[a:b]
             self._add(batch, ("hand", n), "/hand/joint_states", m.JOINT_STATE, self._joint_state, _JOINT_VARS,
-                      at.ns[sel], [*at.stamp(sel), np.array(positions[a:b], dtype=np.float64)])
+                      at.ns[sel], [*at.stamp(sel), _stacked(positions[a:b], _FLOAT64)])
 
-    def _joints(self, ticks: list[tuple], field: int, name: str, topic: str, at: _Stamps, batch: Batch) -> None:
+    def _joints(self, rows: list[int], arrays: list[np.ndarray], name: str, topic: str, at: _Stamps,
+                batch: Batch) -> None:
         """``/hand/targets`` or ``/arm/joint_states``: one float64 array a tick when there is one."""
-        rows = [i for i, c in enumerate(ticks) if c[field] is not None]
-        arrays = [ticks[i][field] for i in rows]
         frame = "arm" if name == "arm" else "hand"
         for n, a, b in _runs(list(map(len, arrays))):
             sel = rows[a:b]
             self._add(batch, (name, n), topic, m.JOINT_STATE, lambda v, frame=frame: self._joint_state(v, frame),
-                      _JOINT_VARS, at.ns[sel], [*at.stamp(sel), np.array(arrays[a:b], dtype=np.float64)])
+                      _JOINT_VARS, at.ns[sel], [*at.stamp(sel), _stacked(arrays[a:b], _FLOAT64)])
 
-    def _command(self, ticks: list[tuple], at: _Stamps, batch: Batch) -> None:
-        rows = [i for i, c in enumerate(ticks) if c[COMMAND] is not None]
-        for phase, a, b in _runs([ticks[i][PHASE] for i in rows]):
-            sel = rows[a:b]
-            commands = [ticks[i][COMMAND] for i in sel]
-            hold = np.array([c.hold for c in commands])
-            min_detector = np.array([c.min_detector for c in commands])
+    def _command(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
+        rows = columns.command_rows
+        for phase, a, b in _runs(columns.phases):
+            sel, commands = rows[a:b], columns.commands[a:b]
+            hold = np.array(list(map(_HOLD, commands)))
+            min_detector = np.array(list(map(_MIN_DETECTOR, commands)))
             # GraspCommand.complete: each finger holds with both joints (not NaN: x == x) or is at its limit.
             holding = (hold[:, 0::2] == hold[:, 0::2]) & (hold[:, 1::2] == hold[:, 1::2])
             complete = np.all(holding | min_detector.astype(bool), axis=1)
@@ -259,24 +309,22 @@ class TickEncoder:
                           "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
                           "complete": v[6]},
                       _COMMAND_VARS, at.ns[sel],
-                      [*at.stamp(sel), at.tick[sel], np.array([c.targets for c in commands]), hold, min_detector,
+                      [*at.stamp(sel), at.tick[sel], np.array(list(map(_TARGETS, commands))), hold, min_detector,
                        complete])
 
-    def _imu(self, ticks: list[tuple], at: _Stamps, batch: Batch) -> None:
-        rows = [i for i, c in enumerate(ticks) if c[IMU] is not None]
+    def _imu(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
+        rows = columns.imu_rows
         if not rows:
             return
-        q = np.array([tuple(quaternion_from_yaw_pitch(float(ticks[i][IMU].yaw_rad),
-                                                     float(ticks[i][IMU].pitch_rad)).values()) for i in rows],
+        q = np.array([_quaternion(float(s.yaw_rad), float(s.pitch_rad)) for s in columns.imus],
                      dtype=np.float64)  # columns x y z w
         self._add(batch, "imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, at.ns[rows],
                   [*at.stamp(rows), q[:, 0], q[:, 1], q[:, 2], q[:, 3]])
 
-    def _truth(self, ticks: list[tuple], at: _Stamps, batch: Batch) -> None:
-        rows = [i for i, c in enumerate(ticks) if c[TRUTH] is not None]
+    def _truth(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
+        rows, truths = columns.truth_rows, columns.truths
         if not rows:
             return
-        truths = [ticks[i][TRUTH] for i in rows]
         self._add(batch, "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
             "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
             _TRUTH_VARS, at.ns[rows], [*at.stamp(rows), at.tick[rows],
