@@ -142,7 +142,7 @@ class Recorder:
         strict: bool = False,
         tree_status_hz: float = 1.0,
         flush_every_s: float = 1.0,
-        batch_ticks: int = 64,
+        batch_ticks: int = 128,
         chunk_size: int = 256 * 1024,
         compression: CompressionType = CompressionType.LZ4,
         live: LiveSink | None = None,
@@ -335,10 +335,11 @@ class Recorder:
         every ``batch_ticks``: between two ticks the simulation runs its physics, and the same
         Python work done in one go for many ticks ran several times faster than spread out
         (the interpreter's caches stay warm), and a topic's messages of a batch are encoded
-        together (``TickEncoder``): 64 ticks pay for its fixed numpy cost, while what they hold
-        stays under the garbage collector's threshold (700 new objects: at 128 ticks a collection
-        ran every batch, some of them full ones of 50 ms). A killed run loses at most that batch,
-        as it loses the chunk that ``flush_every_s`` had not yet written.
+        together (``TickEncoder``): 128 ticks pay for its fixed numpy cost, while what they hold
+        stays under the garbage collector's threshold of 700 new objects (the columns hold about
+        four a tick: frames, commands, IMU samples; with a tuple a tick it was 11, and at 128 ticks
+        a collection ran every batch). A killed run loses at most that batch (1.28 s of a paced
+        run), as it loses the chunk that ``flush_every_s`` had not yet written.
         """
         tick = self._tick
         self._tick += 1
