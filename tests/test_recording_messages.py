@@ -18,6 +18,7 @@ from app.recording import messages as m
 from app.recording.batch_writer import Batch, Block, add_messages
 from app.recording.cdr import MessageValidationError, Template, compile_encoder
 from app.recording.reader import yaw_pitch
+from app.recording.record_table import RecordTable
 from app.recording.recorder import quaternion_from_yaw_pitch
 
 
@@ -171,9 +172,20 @@ def test_template_encoding_equals_full_encoding(name: str) -> None:
         numeric += [("transforms", 1, "transform", "rotation", "z"), ("transforms", 2, "header", "stamp", "sec")]
     if name == m.CONTACT:  # values inside an array of nested messages
         numeric += [("fingers", 1, "activation"), ("fingers", 2, "updated"), ("fingers", 0, "active")]
-    template = Template(name, m.SCHEMAS[name], sample, numeric)
     values = tuple(_get(sample, p) for p in numeric)
-    assert template.encode(values) == compile_encoder(name, m.SCHEMAS[name])(sample)
+    assert _record_of(name, sample, numeric, values) == compile_encoder(name, m.SCHEMAS[name])(sample)
+
+
+def _record_of(name: str, prototype: dict, variable: list, values: tuple) -> bytes | None:
+    """The message a ``RecordTable`` of ``prototype``'s template writes with ``values`` in the
+    ``variable`` fields (a block of one record), or None when a value is off its fast path."""
+    table = RecordTable(1, Template(name, m.SCHEMAS[name], prototype, variable), variable)
+    block = table.block(np.array([7], dtype=np.int64), [[v] for v in values])
+    if block is None:
+        return None
+    [(_, t, data)] = block.messages()
+    assert t == 7
+    return data
 
 
 def _get(msg, path):
@@ -183,12 +195,13 @@ def _get(msg, path):
 
 
 def test_template_falls_back_instead_of_writing_a_wrong_value() -> None:
-    sample = SAMPLES[m.FINGERTIP_FRAME]
-    t = Template(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME], sample, [("tick",), ("values",)])
-    assert t.encode((7, sample["values"].astype(np.int64))) is None  # other dtype: the full encoder decides
-    assert t.encode((-1, sample["values"])) is None  # out of uint32 range
-    assert t.encode((7, sample["values"][:10])) is None  # another length
-    assert t.encode((8, sample["values"])) is not None
+    sample, name, fields = SAMPLES[m.FINGERTIP_FRAME], m.FINGERTIP_FRAME, [("tick",), ("values",)]
+    other = _record_of(name, sample, fields, (7, sample["values"].astype(np.int64)))
+    assert other is None  # other dtype: the full encoder decides
+    assert _record_of(name, sample, fields, (-1, sample["values"])) is None  # out of uint32 range
+    assert _record_of(name, sample, fields, (7, sample["values"][:10])) is None  # another length
+    assert _record_of(name, sample, fields, (8, sample["values"])) == \
+        compile_encoder(name, m.SCHEMAS[name])({**sample, "tick": 8})
 
 
 def _broken(name: str, path: tuple, value) -> dict:
@@ -230,8 +243,8 @@ def test_invalid_messages_are_refused_naming_the_field(name, path, value, expect
 
 def test_a_template_without_variable_fields_repeats_its_prototype() -> None:
     sample = SAMPLES[m.PHASE_CHANGE]
-    template = Template(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE], sample, [])
-    assert template.encode(()) == compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)
+    expected = compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)
+    assert _record_of(m.PHASE_CHANGE, sample, [], ()) == expected
 
 
 def _write_file(parts: list, batched: bool, chunk_size: int) -> bytes:

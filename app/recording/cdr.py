@@ -342,15 +342,12 @@ def field_type(ros_type: str) -> tuple[np.dtype, str, tuple[int, int]]:
 
 
 class Template:
-    """Fast encoding of messages that differ from a prototype only in some numbers.
+    """The layout of messages that differ from a prototype only in some numbers.
 
-    The prototype is encoded (and so validated) once by the checking encoder;
-    ``encode(values)`` copies its bytes and packs the ``variable`` fields in
-    place. Each value is checked against its field's type (a scalar's kind
-    and range, an array's exact dtype and length); when a value does not fit
-    the fast path, ``encode`` returns None and the caller encodes the full
-    message with the checking encoder instead. Strings and array lengths are
-    part of the template: a message with other strings needs another one.
+    The prototype is encoded (and so validated) once by the checking encoder; ``template`` holds
+    its bytes and ``leaves`` where each numeric field lies, so that a caller fills the
+    ``variable`` fields of many messages at once (``record_table.RecordTable``). Strings and
+    array lengths are part of the template: a message with other strings needs another one.
     """
 
     def __init__(self, schema_name: str, text: str, prototype: Mapping[str, Any], variable: list[Path]) -> None:
@@ -364,55 +361,10 @@ class Template:
         self.template = full
         self.leaves = leaves
         """Where each numeric field of the prototype lies: path -> (byte offset from the start of the
-        message, ROS type, array length or None), for callers that fill many messages at once."""
+        message, ROS type, array length or None)."""
         for path in variable:
             if path not in leaves:
                 raise ValueError(f"{schema_name}: {'.'.join(map(str, path))} is not a numeric field")
-        self._name, self._variable = schema_name, variable
-        self._encode: Callable[[tuple[Any, ...]], bytearray | None] | None = None
-
-    def encode(self, values: tuple[Any, ...]) -> bytearray | None:
-        """The message with ``values`` in the variable fields, or None (see the class). The packing
-        code is generated on the first call (a recorder writes most messages in blocks instead)."""
-        if self._encode is None:
-            self._encode = self._compile(self._name, self.leaves, self._variable)
-        return self._encode(values)
-
-    def _compile(self, schema_name: str, leaves: dict[Path, tuple[int, str, int | None]],
-                 variable: list[Path]) -> Callable[[tuple[Any, ...]], bytearray | None]:
-        """Generate the packing code once: straight-line checks and ``pack_into`` per value.
-
-        The fast checks use exact types (``int``, ``float``, ``bool``, an ndarray of
-        the field's dtype and length); anything else returns None (see the class).
-        """
-        env: dict[str, Any] = {"T": self.template, "ndarray": np.ndarray}
-        names = [f"v{i}" for i in range(len(variable))]
-        body = [f"    {', '.join(names)}{',' if len(names) == 1 else ''} = values"] if names else []
-        packs = []
-        for i, path in enumerate(variable):
-            if path not in leaves:
-                raise ValueError(f"{schema_name}: {'.'.join(map(str, path))} is not a numeric field")
-            offset, ros_type, n = leaves[path]
-            fmt, size, dtype, kind = _PRIMITIVES[ros_type]
-            v = names[i]
-            if n is None:
-                env[f"P{i}"] = struct.Struct(fmt).pack_into
-                if kind == "f":
-                    body.append(f"    if type({v}) is not float: return None")
-                elif kind == "b":
-                    body.append(f"    if type({v}) is not bool: return None")
-                else:
-                    lo, hi = _INT_RANGE[ros_type]
-                    body.append(f"    if type({v}) is not int or not {lo} <= {v} <= {hi}: return None")
-                packs.append(f"    P{i}(buf, {offset}, {v})")
-            else:
-                env[f"D{i}"] = np.dtype(dtype)
-                body.append(f"    if type({v}) is not ndarray or {v}.dtype != D{i} or {v}.shape != ({n},): return None")
-                packs.append(f"    buf[{offset}:{offset + n * size}] = {v}.tobytes()")
-        lines = ["def encode(values):", *body, "    buf = bytearray(T)", *packs, "    return buf"]
-        # The source is built above from a parsed schema and numbers only.
-        exec(compile("\n".join(lines) + "\n", f"<template {schema_name}>", "exec"), env)  # noqa: S102
-        return env["encode"]
 
 
 def _trace(defs: dict[str, list[FieldSpec]], type_name: str, msg: Mapping[str, Any], buf: bytearray,

@@ -6,9 +6,9 @@ structured array whose rows are whole MCAP message records (record header, then 
 each row starts as the template's bytes and each changing field is filled for all rows at once.
 
 A column goes in only when its values keep their exact value in the field's type (the same rules
-as ``Template.encode``'s fast checks: floats for a float field, bools for a bool, integers in
+as the checking encoder's exact types: floats for a float field, bools for a bool, integers in
 range, arrays of the field's dtype and length); otherwise ``block`` returns None and the caller
-encodes those messages one by one (the template, then the checking encoder). So the bytes are
+encodes those messages one by one with the checking encoder. So the bytes are
 the checking encoder's (tests/test_recording_messages.py compares them).
 """
 
@@ -74,7 +74,7 @@ def _column(column: Sequence[Any] | np.ndarray, dtype: np.dtype, kind: str, size
             limits: tuple[int, int]) -> np.ndarray | None:
     """``column`` (an array, or a list of values or of arrays) as an array of the field's values,
     or None when a value would not keep its exact value in the field's type."""
-    if size is not None:  # arrays: exactly the field's dtype and length, as Template.encode asks
+    if size is not None:  # arrays: exactly the field's dtype and length
         if isinstance(column, np.ndarray):
             return column if column.dtype == dtype and column.shape[1:] == (size,) else None
         if set(map(type, column)) != {np.ndarray} or set(map(_DTYPE, column)) != {dtype} \
@@ -85,7 +85,7 @@ def _column(column: Sequence[Any] | np.ndarray, dtype: np.dtype, kind: str, size
     if isinstance(column, np.ndarray):
         got = column.dtype.kind
         values = column
-    else:  # Python values: exactly bools, floats or integers, as Template.encode asks
+    else:  # Python values: exactly bools, floats or integers
         types = set(map(type, column))
         got = "b" if types == {bool} else "f" if types == {float} else "i" if types == {int} else "?"
         values = np.array(column, dtype=np.float64 if got == "f" else np.int64 if got == "i" else bool)
