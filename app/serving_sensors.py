@@ -25,7 +25,7 @@ import numpy as np
 
 from app.recording import messages as m
 from app.recording.cdr import compile_encoder
-from app.recording.recorder import quaternion_from_yaw_pitch
+from app.recording.recorder import orientation_from_yaw_pitch
 from drivers.base import Camera, Imu, ImuSample
 from drivers.zenoh.camera import CAPTURE_SELECTOR, COLOR_TOPIC, image_messages
 from drivers.zenoh.imu import IMU_TOPIC
@@ -124,7 +124,7 @@ class ServedImu:
         time_ns = origin_ns + round(sample.time_s * 1e9)
         payload = self._encode({
             "header": {"stamp": stamp(time_ns), "frame_id": "imu"},
-            "orientation": quaternion_from_yaw_pitch(sample.yaw_rad, sample.pitch_rad),
+            "orientation": orientation_from_yaw_pitch(sample.yaw_rad, sample.pitch_rad),
             "orientation_covariance": np.zeros(9), "angular_velocity": _ZERO3,
             "angular_velocity_covariance": _NO_COVARIANCE, "linear_acceleration": _ZERO3,
             "linear_acceleration_covariance": _NO_COVARIANCE})

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import math
 import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -272,6 +273,13 @@ class ImuSample:
     time_s: float
     yaw_rad: float
     pitch_rad: float
+
+
+def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw`` about z then ``pitch`` about the new y (rad), roll 0."""
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    return (-sy * sp, cy * sp, sy * cp, cy * cp)
 
 
 class Imu(ABC):

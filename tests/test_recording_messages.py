@@ -19,7 +19,7 @@ from app.recording.batch_writer import Batch, Block, add_messages
 from app.recording.cdr import MessageValidationError, Template, compile_encoder
 from app.recording.reader import yaw_pitch
 from app.recording.record_table import RecordTable
-from app.recording.recorder import quaternion_from_yaw_pitch
+from app.recording.recorder import orientation_from_yaw_pitch
 
 
 def _hdr(frame: str = "hand") -> dict:
@@ -29,7 +29,7 @@ def _hdr(frame: str = "hand") -> dict:
 SAMPLES: dict[str, dict] = {
     m.JOINT_STATE: {"header": _hdr(), "name": ["thumb_proximal", "thumb_distal"],
                     "position": np.array([7950.0, 4200.5]), "velocity": np.zeros(0), "effort": np.zeros(0)},
-    m.IMU: {"header": _hdr("imu"), "orientation": quaternion_from_yaw_pitch(0.1, -0.2),
+    m.IMU: {"header": _hdr("imu"), "orientation": orientation_from_yaw_pitch(0.1, -0.2),
             "orientation_covariance": np.zeros(9), "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
             "angular_velocity_covariance": np.array([-1.0] + [0.0] * 8),
             "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
@@ -156,7 +156,7 @@ def test_imu_orientation_round_trips_yaw_and_pitch(yaw: float, pitch: float) -> 
         pass
 
     q = Q()
-    for k, v in quaternion_from_yaw_pitch(yaw, pitch).items():
+    for k, v in orientation_from_yaw_pitch(yaw, pitch).items():
         setattr(q, k, v)
     got_yaw, got_pitch = yaw_pitch(q)
     assert got_yaw == pytest.approx(yaw, abs=1e-9) and got_pitch == pytest.approx(pitch, abs=1e-9)

@@ -58,7 +58,7 @@ from app.recording.batch_writer import Batch, add_messages
 from app.recording.cdr import compile_encoder
 from app.recording.filelock import hold_lock
 from app.recording.scene import PoseBatcher, model_xml, scene_update
-from app.recording.tick_encoder import TickColumns, TickEncoder, quaternion_from_yaw_pitch
+from app.recording.tick_encoder import TickColumns, TickEncoder, orientation_from_yaw_pitch
 from app.recording.tree_xml import BT_STATUS, tree_xml
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
@@ -102,7 +102,7 @@ def git_commit() -> str:
 
 
 
-__all__ = ["Recorder", "default_run_dir", "git_commit", "quaternion_from_yaw_pitch"]
+__all__ = ["Recorder", "default_run_dir", "git_commit", "orientation_from_yaw_pitch"]
 
 
 def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:

@@ -77,19 +77,11 @@ class TfEncoder:
 
     def encode(self, sec: int, nsec: int, index: np.ndarray | list[int], poses: np.ndarray) -> bytes:
         """``poses``: (len(index), 7) float64 rows: translation x y z (m), rotation x y z w."""
-        data = memoryview(np.ascontiguousarray(poses, dtype="<f8").tobytes())
-        return self.encode_from(sec, nsec, [int(i) for i in index], data, list(range(0, 56 * len(index), 56)))
-
-    def encode_from(self, sec: int, nsec: int, index: list[int], data: memoryview, offsets: list[int]) -> bytes:
-        """Like ``encode``, the seven doubles of frame ``index[k]`` at ``data[offsets[k]:][:56]``
-        (a batch's poses in one buffer: no numpy per message)."""
         stamp = self._STAMP.pack(sec, nsec)
-        pieces = self._pieces
         parts = [b"\x00\x01\x00\x00", struct.pack("<I", len(index))]
-        variant = 0  # the first block starts at 4 mod 8, every later one at 0 mod 8
-        for i, o in zip(index, offsets, strict=True):
-            parts += (stamp, pieces[i][variant], data[o:o + 56])
-            variant = 1
+        # The first block starts at 4 mod 8, every later one at 0 mod 8.
+        for k, (i, row) in enumerate(zip(index, np.asarray(poses, dtype="<f8"), strict=True)):
+            parts += (stamp, self._pieces[int(i)][min(k, 1)], row.tobytes())
         return b"".join(parts)
 
 
@@ -236,8 +228,7 @@ class PoseBatcher:
         jointed[0] = False
         # Bodies with a joint: their frame on ``/tf``; the others go on ``/tf_static``. Free bodies
         # (the object) first: one of them leads every message, and the object moves most often.
-        free = {int(model.jnt_bodyid[j]) for j in range(model.njnt)
-                if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)}
+        free = set(free_bodies(model))
         self.moving = np.array(sorted(np.flatnonzero(jointed).tolist(), key=lambda b: (b not in free, b)),
                                dtype=np.intp)
         self.fixed = np.array([b for b in range(1, model.nbody) if not jointed[b]], dtype=np.intp)

@@ -18,7 +18,6 @@ full); a block's bytes equal the checking encoder's for the same values
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import chain
@@ -31,19 +30,13 @@ from app.recording import messages as m
 from app.recording.batch_writer import Batch
 from app.recording.cdr import Encoder, Path, Template
 from app.recording.record_table import RecordTable
-from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS
+from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, quaternion_from_yaw_pitch
 from drivers.replay.format import fingertip_topic
 
 
-def _quaternion(yaw: float, pitch: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of q = Rz(yaw)·Ry(pitch), roll 0 (the IMU gives yaw and pitch only)."""
-    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
-    return -sy * sp, cy * sp, sy * cp, cy * cp
-
-
-def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
-    """Orientation q = Rz(yaw)·Ry(pitch), roll 0, as a message's ``orientation``."""
-    return dict(zip("xyzw", _quaternion(yaw, pitch), strict=True))
+def orientation_from_yaw_pitch(yaw: float, pitch: float) -> dict[str, float]:
+    """A message's ``orientation`` of yaw and pitch, roll 0 (the IMU gives yaw and pitch only)."""
+    return dict(zip("xyzw", quaternion_from_yaw_pitch(yaw, pitch), strict=True))
 
 
 def _hdr(sec: int, nanosec: int, frame_id: str) -> dict[str, Any]:
@@ -316,7 +309,7 @@ class TickEncoder:
         rows = columns.imu_rows
         if not rows:
             return
-        q = np.array([_quaternion(float(s.yaw_rad), float(s.pitch_rad)) for s in columns.imus],
+        q = np.array([quaternion_from_yaw_pitch(float(s.yaw_rad), float(s.pitch_rad)) for s in columns.imus],
                      dtype=np.float64)  # columns x y z w
         self._add(batch, "imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, at.ns[rows],
                   [*at.stamp(rows), q[:, 0], q[:, 1], q[:, 2], q[:, 3]])

@@ -69,9 +69,3 @@ def tree_xml(root: py_trees.behaviour.Behaviour, nodes: Sequence[py_trees.behavi
         ET.SubElement(model, kind, {"ID": tag})
     ET.indent(doc)
     return ET.tostring(doc, encoding="unicode") + "\n"
-
-
-def status_changes(previous: Sequence[Status], current: Sequence[Status]) -> list[tuple[int, str, str]]:
-    """(uid, previous, current) for each node whose status differs, in uid order."""
-    return [(i + 1, BT_STATUS[a], BT_STATUS[b]) for i, (a, b) in enumerate(zip(previous, current, strict=True))
-            if a is not b]

@@ -38,7 +38,7 @@ import numpy as np
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.server import Server, ServerConnection, serve
 
-from drivers.base import ARM_JOINTS, SAWYER_MAX_SPEED_RAD_S
+from drivers.base import ARM_JOINTS, SAWYER_MAX_SPEED_RAD_S, quaternion_from_yaw_pitch
 
 LOG = logging.getLogger(__name__)
 
@@ -58,13 +58,6 @@ TOPIC_TYPES = {
 }
 
 Quaternion = tuple[float, float, float, float]
-
-
-def quaternion_from_yaw_pitch(yaw: float, pitch: float) -> Quaternion:
-    """(x, y, z, w) of a rotation by ``yaw`` about z then ``pitch`` about the new y (rad)."""
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    return (-sy * sp, cy * sp, sy * cp, cy * cp)
 
 
 @dataclass

@@ -86,9 +86,6 @@ class ReplaySession:
         for tip in self.fingertips.values():
             tip.rewind()
 
-    def frame_count(self) -> dict[str, int]:
-        return {f: len(t._track.frames) for f, t in self.fingertips.items()}
-
 
 def open_replay(path: str | Path) -> ReplaySession:
     """Load the fingertip frames of a ``run.mcap`` (or a run folder holding one).
