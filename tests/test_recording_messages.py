@@ -247,9 +247,9 @@ def test_a_template_without_variable_fields_repeats_its_prototype() -> None:
     assert _record_of(m.PHASE_CHANGE, sample, [], ()) == expected
 
 
-def _write_file(parts: list, batched: bool, chunk_size: int) -> bytes:
-    """An MCAP with three channels and ``parts`` (each a list of ``(channel, time, data)`` or a
-    ``Batch``) added with ``add_messages`` (``batched``) or one by one with ``Writer.add_message``."""
+def _write_file(parts: list[Batch], batched: bool, chunk_size: int) -> bytes:
+    """An MCAP with three channels and ``parts`` added with ``add_messages`` (``batched``) or
+    message by message with ``Writer.add_message``."""
     out = io.BytesIO()
     writer = Writer(out, chunk_size=chunk_size)
     writer.start(profile="ros2", library="test")
@@ -272,7 +272,11 @@ def test_batched_messages_make_the_same_file_as_mcaps_own_writer() -> None:
     messages = [(int(c), int(t), rng.bytes(int(n))) for c, t, n in
                 zip(rng.integers(0, 3, 400), rng.integers(1, 10**9, 400), rng.integers(0, 300, 400), strict=True)]
     # Batches of several sizes meet the chunk limit anywhere (channel ids 1, 2, 3 as registered).
-    parts = [[(c + 1, t, d) for c, t, d in messages[lo:lo + 37]] for lo in range(0, len(messages), 37)]
+    parts = []
+    for lo in range(0, len(messages), 37):
+        parts.append(Batch())
+        for c, t, d in messages[lo:lo + 37]:
+            parts[-1].add(c + 1, t, d)
     batched = _write_file(parts, True, 4096)
     assert batched == _write_file(parts, False, 4096)
     assert len(list(make_reader(io.BytesIO(batched)).iter_messages())) == len(messages)

@@ -1,19 +1,17 @@
 """``add_messages``: mcap's ``Writer.add_message`` for a batch: the same bytes, far less Python.
 
 mcap packs a message field by field with a seek back for its length: that was most of the
-recording's cost (six messages a tick). Here one ``struct`` call packs the record into the
-open chunk, with mcap's own bookkeeping. It uses the writer's private state, so it falls back
-to the public method when that is not there (tests/test_recording_messages.py compares bytes).
-
-A batch may also hold ``Block``s: many messages of one channel as rows of one byte table, each
-row a whole MCAP message record (``RecordTable`` makes them). A block goes into the chunk with
-one write per chunk it spans, instead of one Python step per message.
+recording's cost. A batch holds ``Block``s instead: many messages of one channel as rows of one
+byte table, each row a whole MCAP message record (``RecordTable`` makes them; a lone message is
+a block of one). A block goes into the open chunk with one write per chunk it spans, with
+mcap's own bookkeeping. It uses the writer's private state, so it falls back to the public
+method when that is not there (tests/test_recording_messages.py compares bytes).
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +41,13 @@ class Block:
     ends: np.ndarray
 
     @classmethod
+    def of_message(cls, channel: int, time_ns: int, data: bytes) -> Block:
+        """One message (log and publish time ``time_ns``) as a block of one record."""
+        record = _MESSAGE.pack(MESSAGE_OPCODE, MESSAGE_FIELDS + len(data), channel, 0, time_ns, time_ns) + data
+        return cls(channel, np.array([time_ns], dtype=np.int64), np.frombuffer(record, dtype=np.uint8),
+                   np.array([len(record)]))
+
+    @classmethod
     def of_rows(cls, channel: int, times: np.ndarray, rows: np.ndarray) -> Block:
         """Records of one size: the rows of ``rows`` (n, width)."""
         n, width = rows.shape
@@ -60,32 +65,26 @@ class Block:
 
 
 class Batch:
-    """Messages and blocks in the order they go into the file; ``len`` counts messages."""
+    """Blocks in the order they go into the file; ``len`` counts messages."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[int, int, bytes] | Block] = []
-        self._blocks = 0
+        self.items: list[Block] = []
+        self._messages = 0
 
     def add(self, channel: int, time_ns: int, data: bytes) -> None:
-        self.items.append((channel, time_ns, data))
-
-    def extend(self, messages: Iterable[tuple[int, int, bytes]]) -> None:
-        self.items += messages
+        self.add_block(Block.of_message(channel, time_ns, data))
 
     def add_block(self, block: Block) -> None:
         if len(block):
             self.items.append(block)
-            self._blocks += len(block) - 1
+            self._messages += len(block)
 
     def __len__(self) -> int:
-        return len(self.items) + self._blocks
+        return self._messages
 
     def __iter__(self) -> Iterator[tuple[int, int, bytes]]:
-        for item in self.items:
-            if isinstance(item, Block):
-                yield from item.messages()
-            else:
-                yield item
+        for block in self.items:
+            yield from block.messages()
 
 
 def record_header(channel: int, data_length: int) -> bytes:
@@ -120,33 +119,21 @@ class _PackedIndex(MessageIndex):
         stream.write(pairs.tobytes())
 
 
-def add_messages(writer: Writer, chunk_size: int, messages: Iterable[tuple[int, int, bytes]] | Batch) -> None:
-    """Add ``(channel, time_ns, data)`` messages (log and publish time both ``time_ns``), or a ``Batch``.
+def add_messages(writer: Writer, chunk_size: int, batch: Batch) -> None:
+    """Add a ``Batch``'s messages (log and publish time both the message's time).
 
     A chunk takes messages up to the one that carries it past ``chunk_size`` (as mcap's own
-    writer does); each such run of messages is packed and written to the chunk in one go.
+    writer does); each block's run of records in a chunk is written to it in one go.
     """
     builder, stats, finalize = (getattr(writer, f"_Writer__{name}", None)
                                 for name in ("chunk_builder", "statistics", "maybe_finalize_chunk"))
     if builder is None or stats is None or finalize is None:
-        for channel, t, data in messages:
+        for channel, t, data in batch:
             writer.add_message(channel, t, data, t)
         return
     chunk = _Chunk(builder, stats, finalize, chunk_size)
-    if not isinstance(messages, Batch):
-        chunk.add_messages(list(messages))
-        return
-    run: list[tuple[int, int, bytes]] = []
-    for item in messages.items:
-        if isinstance(item, Block):
-            if run:
-                chunk.add_messages(run)
-                run = []
-            chunk.add_block(item)
-        else:
-            run.append(item)
-    if run:
-        chunk.add_messages(run)
+    for block in batch.items:
+        chunk.add_block(block)
 
 
 class _Chunk:
@@ -172,33 +159,6 @@ class _Chunk:
             builder.message_start_time = lo
         builder.message_end_time = max(builder.message_end_time, hi)
         builder.num_messages += taken
-
-    def add_messages(self, pending: list[tuple[int, int, bytes]]) -> None:
-        builder, counts, pack, chunk_size = self.builder, self.stats.channel_message_counts, _MESSAGE.pack, \
-            self.chunk_size
-        i, n = 0, len(pending)
-        while i < n:
-            buf = builder.record_writer._buffer  # a finished chunk starts a new buffer
-            offset = start = buf.tell()
-            parts: list[bytes] = []
-            lo = hi = pending[i][1]
-            j = i
-            while j < n:
-                channel, t, data = pending[j]
-                j += 1
-                self._index(channel).append((t, offset))
-                counts[channel] += 1
-                lo, hi = min(lo, t), max(hi, t)
-                parts += (pack(MESSAGE_OPCODE, MESSAGE_FIELDS + len(data), channel, 0, t, t), data)
-                offset += _HEADER_SIZE + len(data)
-                if offset > chunk_size:
-                    break
-            buf.write(b"".join(parts))
-            assert buf.tell() == offset, (start, offset)
-            self._added(j - i, lo, hi)
-            i = j
-            if offset > chunk_size:
-                self.finalize()
 
     def add_block(self, block: Block) -> None:
         times, data, ends = block.times, block.data, block.ends
