@@ -59,6 +59,7 @@ from app.recording.cdr import compile_encoder
 from app.recording.filelock import hold_lock
 from app.recording.scene import PoseBatcher, model_xml, scene_update
 from app.recording.tick_encoder import TickColumns, TickEncoder, orientation_from_yaw_pitch
+from app.recording.tree_status import TreeStatusEncoder
 from app.recording.tree_xml import BT_STATUS, tree_xml
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
@@ -254,6 +255,7 @@ class Recorder:
         writer.start(profile="ros2", library=f"graspapp {__version__}")
         schema_ids = {name: writer.register_schema(name, "ros2msg", text.encode()) for name, text in m.SCHEMAS.items()}
         self._encoders = {name: compile_encoder(name, text) for name, text in m.SCHEMAS.items()}
+        self._tree_encoder = TreeStatusEncoder(self._encoders[m.TREE_STATUS])
         qos = {topic: {"offered_qos_profiles": m.offered_qos_profiles(topic)} for topic in m.TOPICS}
         self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind], qos[topic])
                           for topic, kind in m.TOPICS.items()}
@@ -471,9 +473,9 @@ class Recorder:
         nodes = [{"name": n.name, "type": t, "parent": p, "status": n.status.value,
                   "feedback": n.feedback_message or ""}
                  for n, t, p in zip(self._nodes, self._node_types, self._parents, strict=True)]
-        self._write("/graspapp/tree", m.TREE_STATUS, {
+        self._add(self._channels["/graspapp/tree"], ns, self._tree_encoder.encode({
             "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
-            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
+            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}))
 
     def _image(self, now_s: float, image: CameraImage) -> None:
         ns = self._ns(now_s)
