@@ -24,6 +24,7 @@ _MESSAGE = struct.Struct("<BQHIQQ")
 MESSAGE_OPCODE, MESSAGE_FIELDS, _INDEX_OPCODE = 0x05, 2 + 4 + 8 + 8, 0x07
 """A message record's opcode and the length of its fields before the data (channel to publish time)."""
 _HEADER_SIZE = _MESSAGE.size
+_ZERO = np.zeros(1, dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,7 +163,7 @@ class _Chunk:
 
     def add_block(self, block: Block) -> None:
         times, data, ends = block.times, block.data, block.ends
-        starts = np.concatenate(([0], ends[:-1]))
+        starts = np.concatenate((_ZERO, ends[:-1]))
         n, i, first = len(times), 0, 0
         while i < n:
             buf = self.builder.record_writer._buffer

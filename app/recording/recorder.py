@@ -163,6 +163,10 @@ class Recorder:
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
         self._columns = TickColumns()
+        # Per finger: its name and the columns' appends, bound once (three of each, every tick).
+        c = self._columns
+        self._finger_columns = [(f, c.frames[k].extend, c.frame_counts[k].append, c.activations[k].append)
+                                for k, f in enumerate(FINGERS)]
         self._encoder: TickEncoder | None = None
         self._poses: PoseBatcher | None = None  # a simulated run's /tf (set in _scene_start)
         self._bt_changes: list[tuple[int, list, list]] = []
@@ -356,22 +360,22 @@ class Recorder:
         columns.ticks.append(tick)
         columns.times.append(now_s)
         frames, last = state.frames, self._last_frames
-        for k, finger in enumerate(FINGERS):  # the tree assigns a new list when frames arrived
+        for k, (finger, add_frames, add_count, _) in enumerate(self._finger_columns):
             got = frames[finger]
-            if got is last[k]:
-                columns.frame_counts[k].append(0)
+            if got is last[k]:  # the tree assigns a new list when frames arrived
+                add_count(0)
             else:
                 last[k] = got
-                columns.frames[k].extend(got)
-                columns.frame_counts[k].append(len(got))
+                add_frames(got)
+                add_count(len(got))
         if state.contact is not self._last_contact:
             columns.contact_rows.append(row)
             columns.contacts.append(state.contact)
             self._last_contact = state.contact
             activation = state.activation
             # Copied now: a detector may update its arrays in place (counted and converted in _drain).
-            for k, finger in enumerate(FINGERS):
-                columns.activations[k].append(activation[finger].copy())
+            for finger, _, _, add_activation in self._finger_columns:
+                add_activation(activation[finger].copy())
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
         reads = record.hand_positions
