@@ -221,10 +221,6 @@ TOPICS: dict[str, str] = {
 LATCHED = frozenset({"/tf_static", "/graspapp/scene", "/graspapp/tree_xml"})
 """Topics written once at the start that a late subscriber must still get (transient local)."""
 
-SIM_TOPICS = frozenset({"/tf", "/tf_static", "/graspapp/scene"})
-"""Topics only a simulated run has (the scene comes from the MuJoCo model)."""
-
-
 def offered_qos_profiles(topic: str) -> str:
     """The ``offered_qos_profiles`` channel metadata ``ros2 bag`` writes: how ``ros2 bag play``
     republishes the topic (reliable; transient local for latched topics, else volatile)."""

@@ -204,10 +204,7 @@ class Recorder:
         try:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
-                statuses = list(map(self._status_of, self._status_src))
-                if statuses != self._statuses:
-                    self._bt_changes.append((self._ns(self._last_now), self._statuses, statuses))
-                    self._statuses = statuses
+                self._look_at_statuses(self._last_now)
                 self._drain(final=True)
                 self._tree_status(self._last_now, self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
@@ -351,10 +348,7 @@ class Recorder:
         self._tick += 1
         if self._poses is not None:
             self._poses.capture(self._sim_qpos)  # a view of the live MjData, bound once
-        statuses = list(map(self._status_of, self._status_src))
-        if statuses != self._statuses:  # compared by identity first: cheap when nothing changed
-            self._bt_changes.append((self._ns(now_s), self._statuses, statuses))
-            self._statuses = statuses
+        self._look_at_statuses(now_s)
         columns = self._columns  # TickColumns: a list per topic, appended in place
         row = len(columns.ticks)
         columns.ticks.append(tick)
@@ -424,6 +418,13 @@ class Recorder:
                 self._next_flush = time.perf_counter() + self.flush_every_s
                 assert self._writer is not None
                 self._writer.flush()
+
+    def _look_at_statuses(self, now_s: float) -> None:
+        """Keep the nodes' statuses when one changed since the last look (``/behavior_tree_log``)."""
+        statuses = list(map(self._status_of, self._status_src))
+        if statuses != self._statuses:  # compared by identity first: cheap when nothing changed
+            self._bt_changes.append((self._ns(now_s), self._statuses, statuses))
+            self._statuses = statuses
 
     def _drain(self, final: bool = False) -> None:
         """Turn the captured ticks into messages, encode and write them (``final``: all of them,
