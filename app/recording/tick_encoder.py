@@ -1,10 +1,11 @@
 """``TickEncoder``: a batch of captured ticks -> the per-tick topics' messages, a topic at a time.
 
-The recorder captures references (and copies of what may change) each tick; here a batch of
-ticks becomes, per topic, columns of values (stamps, ticks, arrays stacked into one array) and
-then one block of MCAP records (``RecordTable``): a few numpy operations per topic and batch
-instead of Python work per message and field. A topic's messages keep their order; a change of
-layout (another phase on ``/graspapp/grasp_command``, another frame length) starts a new template.
+The recorder captures references (and copies of what may change) each tick into a list per
+topic (``TickColumns``); here a batch of ticks becomes, per topic, columns of values (stamps,
+ticks, arrays stacked into one array) and then one block of MCAP records (``RecordTable``): a
+few numpy operations per topic and batch instead of Python work per message and field. A
+topic's messages keep their order; a change of layout (another phase on
+``/graspapp/grasp_command``, another frame length) starts a new template.
 
 Stamps are ``origin_ns + round((t - clock0) * 1e9)`` split into sec and nanosec, positions
 float64, activations float32 and their counts against ζ taken on the arrays as captured. A
@@ -54,6 +55,7 @@ _COMMAND_VARS: list[Path] = [*_STAMP, ("tick",), ("targets",), ("hold",), ("min_
 _TRUTH_VARS: list[Path] = [*_STAMP, ("tick",), ("slip_mm",), ("dropped",)]
 _IMU_VARS: list[Path] = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("orientation", "z"),
                          ("orientation", "w")]
+
 
 class TickColumns:
     """A batch's captured ticks, a list per topic: the recorder appends to them each tick
@@ -173,7 +175,7 @@ def _runs(keys: list) -> list[tuple[Any, int, int]]:
 
 
 class TickEncoder:
-    """Encodes captured ticks (``Recorder._tick_record``'s tuples) into a ``Batch``.
+    """Encodes captured ticks (``TickColumns``) into a ``Batch``.
 
     ``channels``: topic -> channel id; ``encoders``: message type -> checking encoder; times
     become log times as ``origin_ns + round((t - clock0) * 1e9)``.
