@@ -18,7 +18,8 @@ from app.recording import messages as m
 from app.recording.batch_writer import Batch, Block, add_messages
 from app.recording.cdr import MessageValidationError, Template, compile_encoder
 from app.recording.reader import yaw_pitch
-from app.recording.recorder import quaternion_from_yaw_pitch
+from app.recording.record_table import RecordTable
+from app.recording.recorder import orientation_from_yaw_pitch
 
 
 def _hdr(frame: str = "hand") -> dict:
@@ -28,7 +29,7 @@ def _hdr(frame: str = "hand") -> dict:
 SAMPLES: dict[str, dict] = {
     m.JOINT_STATE: {"header": _hdr(), "name": ["thumb_proximal", "thumb_distal"],
                     "position": np.array([7950.0, 4200.5]), "velocity": np.zeros(0), "effort": np.zeros(0)},
-    m.IMU: {"header": _hdr("imu"), "orientation": quaternion_from_yaw_pitch(0.1, -0.2),
+    m.IMU: {"header": _hdr("imu"), "orientation": orientation_from_yaw_pitch(0.1, -0.2),
             "orientation_covariance": np.zeros(9), "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
             "angular_velocity_covariance": np.array([-1.0] + [0.0] * 8),
             "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
@@ -155,7 +156,7 @@ def test_imu_orientation_round_trips_yaw_and_pitch(yaw: float, pitch: float) -> 
         pass
 
     q = Q()
-    for k, v in quaternion_from_yaw_pitch(yaw, pitch).items():
+    for k, v in orientation_from_yaw_pitch(yaw, pitch).items():
         setattr(q, k, v)
     got_yaw, got_pitch = yaw_pitch(q)
     assert got_yaw == pytest.approx(yaw, abs=1e-9) and got_pitch == pytest.approx(pitch, abs=1e-9)
@@ -171,9 +172,20 @@ def test_template_encoding_equals_full_encoding(name: str) -> None:
         numeric += [("transforms", 1, "transform", "rotation", "z"), ("transforms", 2, "header", "stamp", "sec")]
     if name == m.CONTACT:  # values inside an array of nested messages
         numeric += [("fingers", 1, "activation"), ("fingers", 2, "updated"), ("fingers", 0, "active")]
-    template = Template(name, m.SCHEMAS[name], sample, numeric)
     values = tuple(_get(sample, p) for p in numeric)
-    assert template.encode(values) == compile_encoder(name, m.SCHEMAS[name])(sample)
+    assert _record_of(name, sample, numeric, values) == compile_encoder(name, m.SCHEMAS[name])(sample)
+
+
+def _record_of(name: str, prototype: dict, variable: list, values: tuple) -> bytes | None:
+    """The message a ``RecordTable`` of ``prototype``'s template writes with ``values`` in the
+    ``variable`` fields (a block of one record), or None when a value is off its fast path."""
+    table = RecordTable(1, Template(name, m.SCHEMAS[name], prototype, variable), variable)
+    block = table.block(np.array([7], dtype=np.int64), [[v] for v in values])
+    if block is None:
+        return None
+    [(_, t, data)] = block.messages()
+    assert t == 7
+    return data
 
 
 def _get(msg, path):
@@ -183,12 +195,13 @@ def _get(msg, path):
 
 
 def test_template_falls_back_instead_of_writing_a_wrong_value() -> None:
-    sample = SAMPLES[m.FINGERTIP_FRAME]
-    t = Template(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME], sample, [("tick",), ("values",)])
-    assert t.encode((7, sample["values"].astype(np.int64))) is None  # other dtype: the full encoder decides
-    assert t.encode((-1, sample["values"])) is None  # out of uint32 range
-    assert t.encode((7, sample["values"][:10])) is None  # another length
-    assert t.encode((8, sample["values"])) is not None
+    sample, name, fields = SAMPLES[m.FINGERTIP_FRAME], m.FINGERTIP_FRAME, [("tick",), ("values",)]
+    other = _record_of(name, sample, fields, (7, sample["values"].astype(np.int64)))
+    assert other is None  # other dtype: the full encoder decides
+    assert _record_of(name, sample, fields, (-1, sample["values"])) is None  # out of uint32 range
+    assert _record_of(name, sample, fields, (7, sample["values"][:10])) is None  # another length
+    assert _record_of(name, sample, fields, (8, sample["values"])) == \
+        compile_encoder(name, m.SCHEMAS[name])({**sample, "tick": 8})
 
 
 def _broken(name: str, path: tuple, value) -> dict:
@@ -230,13 +243,13 @@ def test_invalid_messages_are_refused_naming_the_field(name, path, value, expect
 
 def test_a_template_without_variable_fields_repeats_its_prototype() -> None:
     sample = SAMPLES[m.PHASE_CHANGE]
-    template = Template(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE], sample, [])
-    assert template.encode(()) == compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)
+    expected = compile_encoder(m.PHASE_CHANGE, m.SCHEMAS[m.PHASE_CHANGE])(sample)
+    assert _record_of(m.PHASE_CHANGE, sample, [], ()) == expected
 
 
-def _write_file(parts: list, batched: bool, chunk_size: int) -> bytes:
-    """An MCAP with three channels and ``parts`` (each a list of ``(channel, time, data)`` or a
-    ``Batch``) added with ``add_messages`` (``batched``) or one by one with ``Writer.add_message``."""
+def _write_file(parts: list[Batch], batched: bool, chunk_size: int) -> bytes:
+    """An MCAP with three channels and ``parts`` added with ``add_messages`` (``batched``) or
+    message by message with ``Writer.add_message``."""
     out = io.BytesIO()
     writer = Writer(out, chunk_size=chunk_size)
     writer.start(profile="ros2", library="test")
@@ -259,7 +272,11 @@ def test_batched_messages_make_the_same_file_as_mcaps_own_writer() -> None:
     messages = [(int(c), int(t), rng.bytes(int(n))) for c, t, n in
                 zip(rng.integers(0, 3, 400), rng.integers(1, 10**9, 400), rng.integers(0, 300, 400), strict=True)]
     # Batches of several sizes meet the chunk limit anywhere (channel ids 1, 2, 3 as registered).
-    parts = [[(c + 1, t, d) for c, t, d in messages[lo:lo + 37]] for lo in range(0, len(messages), 37)]
+    parts = []
+    for lo in range(0, len(messages), 37):
+        parts.append(Batch())
+        for c, t, d in messages[lo:lo + 37]:
+            parts[-1].add(c + 1, t, d)
     batched = _write_file(parts, True, 4096)
     assert batched == _write_file(parts, False, 4096)
     assert len(list(make_reader(io.BytesIO(batched)).iter_messages())) == len(messages)

@@ -58,7 +58,8 @@ from app.recording.batch_writer import Batch, add_messages
 from app.recording.cdr import compile_encoder
 from app.recording.filelock import hold_lock
 from app.recording.scene import PoseBatcher, model_xml, scene_update
-from app.recording.tick_encoder import TickEncoder, quaternion_from_yaw_pitch
+from app.recording.tick_encoder import TickColumns, TickEncoder, orientation_from_yaw_pitch
+from app.recording.tree_status import TreeStatusEncoder
 from app.recording.tree_xml import BT_STATUS, tree_xml
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
@@ -102,7 +103,7 @@ def git_commit() -> str:
 
 
 
-__all__ = ["Recorder", "default_run_dir", "git_commit", "quaternion_from_yaw_pitch"]
+__all__ = ["Recorder", "default_run_dir", "git_commit", "orientation_from_yaw_pitch"]
 
 
 def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:
@@ -142,7 +143,7 @@ class Recorder:
         strict: bool = False,
         tree_status_hz: float = 1.0,
         flush_every_s: float = 1.0,
-        batch_ticks: int = 64,
+        batch_ticks: int = 128,
         chunk_size: int = 256 * 1024,
         compression: CompressionType = CompressionType.LZ4,
         live: LiveSink | None = None,
@@ -161,7 +162,11 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._ticks: list[tuple] = []
+        self._columns = TickColumns()
+        # Per finger: its name and the columns' appends, bound once (three of each, every tick).
+        c = self._columns
+        self._finger_columns = [(f, c.frames[k].extend, c.frame_counts[k].append, c.activations[k].append)
+                                for k, f in enumerate(FINGERS)]
         self._encoder: TickEncoder | None = None
         self._poses: PoseBatcher | None = None  # a simulated run's /tf (set in _scene_start)
         self._bt_changes: list[tuple[int, list, list]] = []
@@ -199,10 +204,7 @@ class Recorder:
         try:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
-                statuses = list(map(self._status_of, self._status_src))
-                if statuses != self._statuses:
-                    self._bt_changes.append((self._ns(self._last_now), self._statuses, statuses))
-                    self._statuses = statuses
+                self._look_at_statuses(self._last_now)
                 self._drain(final=True)
                 self._tree_status(self._last_now, self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
@@ -254,6 +256,7 @@ class Recorder:
         writer.start(profile="ros2", library=f"graspapp {__version__}")
         schema_ids = {name: writer.register_schema(name, "ros2msg", text.encode()) for name, text in m.SCHEMAS.items()}
         self._encoders = {name: compile_encoder(name, text) for name, text in m.SCHEMAS.items()}
+        self._tree_encoder = TreeStatusEncoder(self._encoders[m.TREE_STATUS])
         qos = {topic: {"offered_qos_profiles": m.offered_qos_profiles(topic)} for topic in m.TOPICS}
         self._channels = {topic: writer.register_channel(topic, "cdr", schema_ids[kind], qos[topic])
                           for topic, kind in m.TOPICS.items()}
@@ -335,49 +338,65 @@ class Recorder:
         every ``batch_ticks``: between two ticks the simulation runs its physics, and the same
         Python work done in one go for many ticks ran several times faster than spread out
         (the interpreter's caches stay warm), and a topic's messages of a batch are encoded
-        together (``TickEncoder``): 64 ticks pay for its fixed numpy cost, while what they hold
-        stays under the garbage collector's threshold (700 new objects: at 128 ticks a collection
-        ran every batch, some of them full ones of 50 ms). A killed run loses at most that batch,
-        as it loses the chunk that ``flush_every_s`` had not yet written.
+        together (``TickEncoder``): 128 ticks pay for its fixed numpy cost, while what they hold
+        stays under the garbage collector's threshold of 700 new objects (the columns hold about
+        four a tick: frames, commands, IMU samples; with a tuple a tick it was 11, and at 128 ticks
+        a collection ran every batch). A killed run loses at most that batch (1.28 s of a paced
+        run), as it loses the chunk that ``flush_every_s`` had not yet written.
         """
         tick = self._tick
         self._tick += 1
         if self._poses is not None:
             self._poses.capture(self._sim_qpos)  # a view of the live MjData, bound once
-        statuses = list(map(self._status_of, self._status_src))
-        if statuses != self._statuses:  # compared by identity first: cheap when nothing changed
-            self._bt_changes.append((self._ns(now_s), self._statuses, statuses))
-            self._statuses = statuses
-        last = self._last_frames
-        f0, f1, f2 = map(state.frames.__getitem__, FINGERS)
-        new0, new1, new2 = None if f0 is last[0] else f0, None if f1 is last[1] else f1, None if f2 is last[2] else f2
-        last[0], last[1], last[2] = f0, f1, f2
-        contact = a0 = a1 = a2 = None
+        self._look_at_statuses(now_s)
+        columns = self._columns  # TickColumns: a list per topic, appended in place
+        row = len(columns.ticks)
+        columns.ticks.append(tick)
+        columns.times.append(now_s)
+        frames, last = state.frames, self._last_frames
+        for k, (finger, add_frames, add_count, _) in enumerate(self._finger_columns):
+            got = frames[finger]
+            if got is last[k]:  # the tree assigns a new list when frames arrived
+                add_count(0)
+            else:
+                last[k] = got
+                add_frames(got)
+                add_count(len(got))
         if state.contact is not self._last_contact:
-            contact = self._last_contact = state.contact
+            columns.contact_rows.append(row)
+            columns.contacts.append(state.contact)
+            self._last_contact = state.contact
+            activation = state.activation
             # Copied now: a detector may update its arrays in place (counted and converted in _drain).
-            a0, a1, a2 = [a.copy() for a in map(state.activation.__getitem__, FINGERS)]
+            for finger, _, _, add_activation in self._finger_columns:
+                add_activation(activation[finger].copy())
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
-        reads = record.hand_positions or None
-        command = state.command
+        reads = record.hand_positions
+        if reads:
+            columns.reads.extend(reads)
+            columns.read_rows.extend([row] * len(reads))
         # Every change of the commanded targets, the controller's too: the whole run on /hand/targets.
         targets = state.targets
         if targets is not None and targets is not self._last_targets:
             self._last_targets = targets
-            targets = np.array(targets, dtype=np.float64)
-        else:
-            targets = None
+            columns.target_rows.append(row)
+            columns.targets.append(np.array(targets, dtype=np.float64))
+        command = state.command
         if command is not None and command is not self._last_command:
             self._last_command = command
-        else:
-            command = None
-        arm = record.arm_joints
-        # One flat tuple (its layout: tick_encoder.TICK ...): each object held until the batch is
-        # written counts towards the garbage collector's threshold.
-        self._ticks.append((tick, now_s, new0, new1, new2, contact, a0, a1, a2, reads, targets, command,
-                            state.phase or "", None if arm is None else np.asarray(arm, dtype=np.float64),
-                            record.imu, record.truth))
+            columns.command_rows.append(row)
+            columns.commands.append(command)
+            columns.phases.append(state.phase or "")
+        if record.arm_joints is not None:
+            columns.arm_rows.append(row)
+            columns.arms.append(np.asarray(record.arm_joints, dtype=np.float64))
+        if record.imu is not None:
+            columns.imu_rows.append(row)
+            columns.imus.append(record.imu)
+        if record.truth is not None:
+            columns.truth_rows.append(row)
+            columns.truths.append(record.truth)
         self._last_now = now_s
         for image in record.images:
             self._image(now_s, image)
@@ -400,12 +419,19 @@ class Recorder:
                 assert self._writer is not None
                 self._writer.flush()
 
+    def _look_at_statuses(self, now_s: float) -> None:
+        """Keep the nodes' statuses when one changed since the last look (``/behavior_tree_log``)."""
+        statuses = list(map(self._status_of, self._status_src))
+        if statuses != self._statuses:  # compared by identity first: cheap when nothing changed
+            self._bt_changes.append((self._ns(now_s), self._statuses, statuses))
+            self._statuses = statuses
+
     def _drain(self, final: bool = False) -> None:
         """Turn the captured ticks into messages, encode and write them (``final``: all of them,
         the poses too, which otherwise wait for a larger batch: ``pose_batch_ticks``)."""
-        ticks, self._ticks = self._ticks, []
+        columns = self._columns
         assert self._encoder is not None and self._writer is not None
-        ns = self._encoder.stamps([c[1] for c in ticks])
+        ns = self._encoder.stamps(columns.times)
         batch = Batch()
         if self._poses is not None:  # one qpos per captured tick (both are taken in _tick_record)
             poses = self._poses.records(ns.tolist(), self._channels["/tf"], final)
@@ -416,7 +442,8 @@ class Recorder:
             encode, channel = self._encoders[m.BT_LOG], self._channels["/behavior_tree_log"]
             for t, before, after in changes:
                 batch.add(channel, t, encode(self._bt_log(t, before, after)))
-        self._encoder.encode(ticks, ns, batch)
+        self._encoder.encode(columns, ns, batch)
+        columns.clear()
         add_messages(self._writer, self.chunk_size, batch)
         if self._live is not None:
             self._live.publish(list(batch))
@@ -451,9 +478,9 @@ class Recorder:
         nodes = [{"name": n.name, "type": t, "parent": p, "status": n.status.value,
                   "feedback": n.feedback_message or ""}
                  for n, t, p in zip(self._nodes, self._node_types, self._parents, strict=True)]
-        self._write("/graspapp/tree", m.TREE_STATUS, {
+        self._add(self._channels["/graspapp/tree"], ns, self._tree_encoder.encode({
             "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
-            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}, ns)
+            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}))
 
     def _image(self, now_s: float, image: CameraImage) -> None:
         ns = self._ns(now_s)
@@ -470,7 +497,8 @@ class Recorder:
         if self.error is None:
             self.error = f"{type(exc).__name__}: {exc}"
             log.error("recording to %s stopped: %s", self.out_dir, self.error)
-        self._ticks, self._bt_changes, self._poses = [], [], None
+        self._bt_changes, self._poses = [], None
+        self._columns.clear()
         writer, self._writer = self._writer, None
         if writer is not None:
             with contextlib.suppress(Exception):  # the file keeps its complete chunks either way
