@@ -11,6 +11,8 @@ include:
   - library/pre_grasps.yaml
   - library/fingertips.yaml
   - library/robot.yaml
+  - library/materials.yaml    # with sim.yaml: `--backend sim` runs the same task in simulation
+  - library/sim.yaml
   - library/protocols.yaml
   - hardware/emulated.yaml
 task:
