@@ -47,6 +47,22 @@ def test_emulate_rejects_an_unknown_pattern(capsys: pytest.CaptureFixture[str]) 
     assert "unknown pattern 'squeeze'" in capsys.readouterr().err
 
 
+def test_emulate_all_names_a_rosbridge_port_in_use_and_leaves_nothing_behind(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("websockets")
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        emu = tmp_path / "emu"
+        assert main(["emulate", "all", "--dir", str(emu), "--rosbridge-port", str(port), "--duration-s", "0"]) == 2
+    err = capsys.readouterr().err
+    assert f"rosbridge port 127.0.0.1:{port}" in err and "--rosbridge-port 0" in err, err
+    assert not any(emu.glob("wts_*")) and not (emu / "maestro").exists()  # the ptys already opened are closed
+
+
 def test_devices_check_reports_each_device(tmp_path: Path, hand: EmulatedHand,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["devices", "check", str(_config(tmp_path, hand))]) == 0

@@ -21,7 +21,7 @@ ROSBRIDGE_PORT = 9090
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "emulate", help="run a WTS-FT or Maestro emulator on a pseudo-terminal",
+        "emulate", help="run device emulators: a WTS-FT or the Maestro on a pseudo-terminal, or a whole rig",
         description="Start a byte-exact device emulator on a pty and print its device path; a driver (or "
         "`graspapp devices check`) opens that path as it would the real port. Runs until Ctrl-C. "
         "`all` starts three fingertips and the hand's Maestro at the paths of tasks/hardware/emulated.yaml, "
