@@ -106,7 +106,6 @@ class RosbridgeEmulator:
         imu_orientation: Callable[[float], Quaternion] | None = None,
         imu_follows_arm: bool = False,
         max_lifetime_s: float | None = 60.0,
-        host: str = "127.0.0.1",
         port: int = 0,
     ) -> None:
         self._positions = np.array(initial_positions, dtype=float)
@@ -117,7 +116,8 @@ class RosbridgeEmulator:
         self._imu_orientation = imu_orientation or (lambda t: quaternion_from_yaw_pitch(0.0, 0.0))
         self._imu_from_arm = _HandTurn(initial_positions) if imu_follows_arm else None
         self._max_lifetime_s = math.inf if max_lifetime_s is None else max_lifetime_s
-        self._host, self._requested_port = host, port
+        self._requested_port = port
+        """0: a free port (``port`` says which once started)."""
         self._lock = threading.Lock()
         self._clients: list[_Client] = []
         self._stop = threading.Event()
@@ -142,8 +142,12 @@ class RosbridgeEmulator:
     def start(self) -> RosbridgeEmulator:
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((self._host, self._requested_port))
-        sock.listen(8)
+        try:
+            sock.bind(("127.0.0.1", self._requested_port))
+            sock.listen(8)
+        except OSError:
+            sock.close()
+            raise
         self.port = sock.getsockname()[1]
         self._server = serve(self._handle, sock=sock, ping_interval=None, close_timeout=1, compression=None)
         self._t0 = time.monotonic()
