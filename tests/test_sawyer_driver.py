@@ -133,10 +133,12 @@ def test_follow_streams_the_rows(emu: RosbridgeEmulator, arm: SawyerArm) -> None
     arm.follow(JointTrajectory(rows, 0.02))
     wait_for(lambda: arm.motion_state() != MotionState.MOVING)
     assert arm.motion_state() == MotionState.DONE, arm.failure_reason
+    # The driver is done once it has sent the last row; on a busy machine the emulator may not have
+    # read it yet.
+    wait_for(lambda: np.allclose(commands(emu)[-1], rows[-1]), what="the last row at the emulator")
     j5 = np.array([c[5] for c in commands(emu)]) - NEUTRAL[5]
     assert j5.max() == pytest.approx(0.1, abs=0.01)
     assert j5.min() == pytest.approx(-0.1, abs=0.01)
-    assert np.allclose(commands(emu)[-1], rows[-1])
 
 
 def test_stop_holds_where_the_arm_is(emu: RosbridgeEmulator, arm: SawyerArm) -> None:

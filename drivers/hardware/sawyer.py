@@ -384,6 +384,9 @@ class SawyerArm(Arm):
         if measured is not None and t >= m.duration_s:
             error = np.abs(measured - m.goal)
             if np.all(error < GOAL_TOLERANCE_RAD):
+                # The goal itself, once more: a loop that fell behind may have skipped the last rows,
+                # and the robot holds the last command it got.
+                self._publish_command(m.command_at(t))
                 with self._lock:
                     m.state = MotionState.DONE
                 return False
