@@ -35,11 +35,15 @@ def _config(tmp_path: Path, hand: EmulatedHand, **ar10: str) -> Path:
 
 
 def test_emulate_prints_the_device_and_stops(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import signal
+
     link = tmp_path / "tip"
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     assert main(["emulate", "wts", "--link", str(link), "--pattern", "press", "--duration-s", "0.1"]) == 0
     out = capsys.readouterr().out
     assert "/dev/pts/" in out and str(link) in out
     assert not link.exists(), "the link goes away with the emulator"
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == handlers  # given back
 
 
 def test_emulate_rejects_an_unknown_pattern(capsys: pytest.CaptureFixture[str]) -> None:

@@ -157,7 +157,7 @@ def test_a_latched_finger_keeps_pushing_while_its_pulse_runs_back_from_past_the_
         ahead = lead > slack[index]
         ahead_ticks += ahead
         least_ahead = np.where(ahead, np.minimum(least_ahead, force / stall[index]), least_ahead)
-        came_back |= bool(np.all(rig.hand.pulse[index] == latched[index]))
+        came_back |= bool(np.all(rig.hand.pulse[index] == latched[index]))  # the ramp lands on the target itself
     assert came_back and np.all(ahead_ticks >= 10)  # the pulse ran ahead and came back to the target
     assert np.all(least_ahead > 0.0)  # pushing closed all the way back (the joint's own motion damps it)
     assert -float(w.data.qpos[w.h.skin_qpos[1]]) > 0.8 * squeeze0  # the index skin keeps its squeeze

@@ -15,6 +15,7 @@ from drivers.emulators.pty_device import PtyDevice
 from drivers.emulators.wts_emulator import PATTERN_NAMES, WtsEmulator, named_pattern
 
 EXIT_BAD_INPUT = 2
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 ROSBRIDGE_PORT = 9090
 """rosbridge_server's own default port, and tasks/hardware/emulated.yaml's."""
 
@@ -91,10 +92,16 @@ def run(args: argparse.Namespace) -> int:
             devices = [maestro]
             print(f"Maestro: {maestro.device_path} -> {maestro.path}")
         sys.stdout.flush()
-        signal.signal(signal.SIGTERM, _interrupt)  # `kill` closes the ptys and links as Ctrl-C does
+        # Ctrl-C and `kill` end the wait, and the ptys and links are closed below (as `graspapp serve`).
+        ended = threading.Event()
+        previous = {sig: signal.signal(sig, lambda *_: ended.set()) for sig in _STOP_SIGNALS}
         print("running; Ctrl-C stops", file=sys.stderr)
-        threading.Event().wait(args.duration_s)
-    except KeyboardInterrupt:
+        try:
+            ended.wait(args.duration_s)
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+    except KeyboardInterrupt:  # Ctrl-C while the emulators were still starting
         pass
     finally:
         for stop in stops:
@@ -102,10 +109,6 @@ def run(args: argparse.Namespace) -> int:
         for device in devices:
             device.close()
     return 0
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def _start_sawyer(port: int, stops: list[Callable[[], None]]) -> str | None:
