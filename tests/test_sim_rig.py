@@ -147,6 +147,36 @@ def test_library_poses_are_the_ik_solutions_and_place_the_hand_at_the_grasp_regi
     assert lift == pytest.approx(0.15)
 
 
+def _precision_probe():  # bench/probe_precision_pose.py is a script, not a package module
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("probe_precision_pose", REPO / "bench" / "probe_precision_pose.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("fingertip", ["biotac_sp", "wts_ft"])
+def test_the_precision_pose_brings_the_pads_to_the_cube_box_before_any_link(fingertip: str) -> None:
+    """Along the precision disk's closing path, each finger meets the box with its pad at the
+    precision pose; 10 mm nearer the palm, the index's link meets it first."""
+    probe = _precision_probe()
+    loaded = load_task(REPO / "tasks" / "cube_box.yaml", {"task.fingertip": fingertip})
+    grasp = loaded.document.pre_grasps["precision_disk"]
+    assert grasp.approach_pose == "precision_pick_up"
+    rig, w = open_world(rig_spec(loaded), arm_start="pick_up")
+    scene = probe.Scene(w)
+    pre, s_min = np.asarray(grasp.pre_shape, float), np.asarray(grasp.s_min, float)
+    scene.place(poses.PRECISION_STANDOFF_H[0], poses.PRECISION_STANDOFF_H[2])
+    first = probe.first_touches(scene, pre, s_min, 10.0)
+    assert first is not None and [first[f][0] for f in FINGERS] == ["P", "P", "P"]
+    assert max(first[f][1] for f in FINGERS) < 20.0  # degrees between each pad and its face
+    scene.place(poses.PRECISION_STANDOFF_H[0], poses.PRECISION_STANDOFF_H[2] - 0.010)
+    first = probe.first_touches(scene, pre, s_min, 10.0)
+    assert first is not None and first["index"][0] == "p"
+    rig.close()
+
+
 def test_mujoco_chain_matches_the_kinematics_module() -> None:
     rig, w, _ = open_at_pick_up()
     pos, rot = w.hand_pose()

@@ -56,14 +56,14 @@ def _outcomes(task: str, fingertip: str, mass_g: float | None, seeds: range) -> 
     return out
 
 
-_BOX_FORMATION = pytest.mark.xfail(strict=True, reason=(
-    "issue 12: with the lead screws' data-sheet back-drive the index and ring links meet the cube box "
-    "before their pads, push it 50 mm across the hand against the latched thumb and leave the pads on "
-    "its far face at 30 degrees; docs/calibration.md, fifth step"))
+_WTS_BOX = pytest.mark.xfail(strict=True, reason=(
+    "issue 12: the WTS-FT's flat, rigid pads meet the cube box's tapered faces at their rim, so too few "
+    "cells pass zeta; the thumb, first to touch, pushes the box across the table onto the index's link; "
+    "docs/calibration.md, sixth step"))
 
 
 @pytest.mark.parametrize(("name", "fingertip"), [
-    pytest.param(n, tip, marks=_BOX_FORMATION) if n == "cube_box" else (n, tip)
+    pytest.param(n, tip, marks=_WTS_BOX) if (n, tip) == ("cube_box", "wts_ft") else (n, tip)
     for n in STUDY_TASKS for tip in ("biotac_sp", "wts_ft")])
 def test_each_fingertip_grasps_lifts_and_shakes_each_empty_study_object(name: str, fingertip: str) -> None:
     """The study grasped, lifted and shook every object with both fingertips, empty and heavier."""

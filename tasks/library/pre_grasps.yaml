@@ -4,7 +4,8 @@
 # 4200..7950, larger = more open), in the order
 #   [thumb_proximal, thumb_distal, index_proximal, index_distal, ring_proximal, ring_distal].
 # s_min is the most closed a joint may be driven (the closing limit), s_max the most open.
-# `approach_pose` / `lift_pose` name arm poses of robot.yaml.
+# `approach_pose` / `lift_pose` name arm poses of robot.yaml: the power grasps press the object
+# against the palm (pick_up), the precision grasps hold it between the fingertips (precision_pick_up).
 pre_grasps:
   sphere_3_finger:
     shape_classes: [sphere]
@@ -25,12 +26,12 @@ pre_grasps:
     pre_shape: [6400, 7900, 7600, 7900, 7600, 7900]
     s_min: [4300, 4300, 4300, 4300, 4300, 4300]
     s_max: [7950, 7950, 7950, 7950, 7950, 7950]
-    approach_pose: pick_up
-    lift_pose: lift
+    approach_pose: precision_pick_up
+    lift_pose: precision_lift
   precision_sphere:
     shape_classes: [prism]
     pre_shape: [6600, 7900, 7700, 7900, 7700, 7900]
     s_min: [4300, 4300, 4300, 4300, 4300, 4300]
     s_max: [7950, 7950, 7950, 7950, 7950, 7950]
-    approach_pose: pick_up
-    lift_pose: lift
+    approach_pose: precision_pick_up
+    lift_pose: precision_lift

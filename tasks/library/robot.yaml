@@ -24,6 +24,10 @@ robot:
     lift: [0.2147, -0.3892, -0.0575, 1.6104, 0.2054, -1.2171, 3.2983]
     drop_off: [0.4932, 0.0206, 0.1804, 1.1389, 0.5019, -1.2919, 2.9625]
     retreat: [0.3917, -0.0544, 0.0862, 1.3568, 0.4046, -1.3563, 3.132]   # the open hand backed off the object
+    # The precision pre-grasps' (fingertips only): the object 30 mm further off the palm and 5 mm
+    # further along the fingers than at pick_up, so the pads, not the links, meet it first.
+    precision_pick_up: [0.1491, -0.052, -0.0342, 1.3874, 0.1515, -1.333, 3.3147]
+    precision_lift: [0.1844, -0.3985, -0.0858, 1.6383, 0.1598, -1.2306, 3.3423]
   hand:
     open: [7950, 7950, 7950, 7950, 7950, 7950]
     speed: 20

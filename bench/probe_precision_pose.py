@@ -1,0 +1,149 @@
+"""Where a precision pre-grasp's pads meet the object: the scan behind ``PRECISION_STANDOFF_H``.
+
+    python bench/probe_precision_pose.py [--task tasks/cube_box.yaml] [--fingertip wts_ft]
+                                         [--pre-grasp precision_disk]
+
+Kinematics only, no dynamics: the hand stands at the power grasp's ``pick_up`` pose with the
+pre-grasp's pre-shape, and the object is placed at offsets (dx along the fingers, dz off the
+palm, in the hand frame H) from that pose's grasp centre. The fingers then follow the free
+closing path the tree drives (every joint ``kp`` Maestro units a tick towards ``s_min``), and for
+each finger the first of its geoms to touch the object is found with ``mj_geomDistance``.
+
+Each cell of the printed table is one placement:
+
+- ``P`` / ``p`` / ``d``: the thumb's, index's and ring's first touch is its pad (skin), its
+  proximal link or its distal link; ``-``: that finger closed to its limit without touching;
+- when all three pads touch first: the pads' angles to the object's faces at that touch (°), the
+  thumb's/index's/ring's;
+- ``*``: the palm or a finger already touches the object at the pre-shape.
+
+docs/calibration.md (issue 12, sixth step) reads the table for the cube box.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from app.runner import rig_spec  # noqa: E402
+from app.task_loader import load_task  # noqa: E402
+from drivers.base import FINGERS  # noqa: E402
+from drivers.sim.poses import PRECISION_STANDOFF_H  # noqa: E402
+from drivers.sim.rig import SimWorld, open_world  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+FIRST = ("p", "d", "P")  # proximal link, distal link, pad: in the order of WorldHandles.finger_geoms
+
+
+class Scene:
+    """The hand at ``pick_up`` with the object on a free joint that the scan moves."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self.w, self.m, self.d = world, world.model, world.data
+        self.centre, self.rot = world.hand_pose()
+        joint = self.m.body_jntadr[world.h.object_body]
+        self.object_qpos = int(self.m.jnt_qposadr[joint])
+        self.palm = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_GEOM, "palm")
+        self._fromto = np.zeros(6)
+        self.d.qpos[world.h.skin_qpos] = 0.0
+
+    def place(self, dx_m: float, dz_m: float) -> None:
+        at = self.centre + self.rot @ np.array([dx_m, 0.0, dz_m])
+        q = self.object_qpos
+        self.d.qpos[q:q + 2] = at[:2]
+        self.d.qpos[q + 3:q + 7] = (1.0, 0.0, 0.0, 0.0)
+
+    def shape_hand(self, units: np.ndarray) -> None:
+        self.d.qpos[self.w.h.hand_qpos] = self.w.hand.units_to_angle(units)
+        mujoco.mj_kinematics(self.m, self.d)
+
+    def gap(self, geom: int) -> tuple[float, np.ndarray]:
+        """Signed distance (m) from ``geom`` to the object and the unit normal between them."""
+        best, normal = np.inf, np.zeros(3)
+        for target in self.w.h.object_geoms:
+            dist = mujoco.mj_geomDistance(self.m, self.d, geom, target, 0.05, self._fromto)
+            if dist < best:
+                direction = self._fromto[3:] - self._fromto[:3]
+                best, normal = dist, direction / (np.linalg.norm(direction) + 1e-12)
+        return best, normal
+
+    def pad_angle_deg(self, finger: str, normal: np.ndarray) -> float:
+        pad = self.w.h.finger_geoms[finger][2]
+        face_normal = self.d.xmat[self.m.geom_bodyid[pad]].reshape(3, 3)[:, 2]
+        return float(np.degrees(np.arccos(min(1.0, abs(float(normal @ face_normal))))))
+
+
+def first_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: float
+                  ) -> dict[str, tuple[str, float]] | None:
+    """Per finger: which geom touches first along the closing path, and (for a pad) its angle.
+    None when something already touches at the pre-shape."""
+    units = pre_shape.copy()
+    scene.shape_hand(units)
+    geoms = [scene.palm, *(g for f in FINGERS for g in scene.w.h.finger_geoms[f])]
+    if any(scene.gap(g)[0] < 0 for g in geoms):
+        return None
+    first: dict[str, tuple[str, float]] = {}
+    while len(first) < len(FINGERS) and np.any(units > s_min):
+        units = np.maximum(units - kp, s_min)
+        scene.shape_hand(units)
+        for finger in FINGERS:
+            if finger in first:
+                continue
+            for kind, geom in zip(FIRST, scene.w.h.finger_geoms[finger], strict=True):
+                dist, normal = scene.gap(geom)
+                if dist < 0:
+                    first[finger] = (kind, scene.pad_angle_deg(finger, normal) if kind == "P" else np.nan)
+                    break
+    return first
+
+
+def cell(first: dict[str, tuple[str, float]] | None) -> str:
+    if first is None:
+        return "*"
+    kinds = "".join(first[f][0] if f in first else "-" for f in FINGERS)
+    if kinds == "PPP":
+        return "/".join(f"{first[f][1]:.0f}" for f in FINGERS)
+    return kinds
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", default=str(REPO / "tasks" / "cube_box.yaml"))
+    parser.add_argument("--fingertip", default=None, help="override the task's fingertip")
+    parser.add_argument("--pre-grasp", default="precision_disk")
+    parser.add_argument("--dx-mm", type=float, nargs=3, default=(-20, 30, 5), metavar=("FROM", "TO", "STEP"))
+    parser.add_argument("--dz-mm", type=float, nargs=3, default=(0, 50, 5), metavar=("FROM", "TO", "STEP"))
+    args = parser.parse_args(argv)
+    overrides = {"task.fingertip": args.fingertip} if args.fingertip else {}
+    loaded = load_task(args.task, overrides)
+    doc = loaded.document
+    grasp = doc.pre_grasps[args.pre_grasp]
+    kp = float(doc.task.gains.kp1) if doc.task.gains is not None else 10.0
+    rig, world = open_world(rig_spec(loaded), arm_start="pick_up")
+    scene = Scene(world)
+    pre, s_min = np.asarray(grasp.pre_shape, float), np.asarray(grasp.s_min, float)
+    dxs = np.arange(args.dx_mm[0], args.dx_mm[1] + 1e-9, args.dx_mm[2])
+    dzs = np.arange(args.dz_mm[0], args.dz_mm[1] + 1e-9, args.dz_mm[2])
+    print(f"{doc.task.object}, {doc.task.fingertip}, {args.pre_grasp} (pre-shape {grasp.pre_shape}, Kp1 {kp:g}): "
+          "first touch per finger (thumb, index, ring), rows dz, columns dx (mm from pick_up's grasp centre)")
+    print("dz \\ dx " + "".join(f"{dx:>10.0f}" for dx in dxs))
+    for dz in dzs:
+        row = []
+        for dx in dxs:
+            scene.place(dx / 1000.0, dz / 1000.0)
+            row.append(f"{cell(first_touches(scene, pre, s_min, kp)):>10s}")
+        print(f"{dz:>7.0f} " + "".join(row))
+    standoff = PRECISION_STANDOFF_H * 1000.0
+    print(f"precision_pick_up puts the object at dx {standoff[0]:+.0f} mm, dz {standoff[2]:+.0f} mm")
+    rig.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
