@@ -41,6 +41,7 @@ from app.task_loader import load_task  # noqa: E402
 from drivers.sim import rig as sim_rig  # noqa: E402
 from drivers.sim import wts as sim_wts  # noqa: E402
 from drivers.sim.skin import SkinContacts  # noqa: E402
+from tests.flat_contacts import flat_contacts  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 TASK = REPO / "tasks" / "can_850g.yaml"
@@ -78,6 +79,7 @@ def _wts_read(per_frame: bool) -> Iterator[None]:
     """The WTS-FT's skins read per frame with SkinReader.read (no SkinLog); with ``per_frame``
     also one WtsModel.frame per finger and frame instead of the batch."""
     pending: list[list[SkinContacts]] = []  # (one trial, one world at a time)
+    batched = sim_wts.frames_from  # the batch itself, fed per-frame reads instead of the log's
     models: list[Any] = []
 
     def read_skins(self: sim_rig.SimWorld) -> None:
@@ -89,7 +91,7 @@ def _wts_read(per_frame: bool) -> Iterator[None]:
         batches = [[skins[k] for skins in pending] for k in range(len(models))]
         pending.clear()
         if not per_frame:
-            return sim_wts.frames_of(models, batches)
+            return batched(models, flat_contacts(batches))
         return [np.array([m.frame(c) for c in b], dtype=np.uint16).reshape(len(b), 32)
                 for m, b in zip(models, batches, strict=True)]
 

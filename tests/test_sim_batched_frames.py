@@ -4,7 +4,7 @@
 The skin contacts the WTS-FT's rig collects per frame (``SkinLog``) are checked against
 ``SkinReader.read`` (the straightforward per-frame read) at each frame.
 
-``WtsModel.frames`` / ``wts.frames_from`` (batched, used by ``SimWorld.advance``) are checked
+``wts.frames_from`` (batched, used by ``SimWorld.advance``) is checked
 against ``frame`` (the per-frame reference) on a twin of each model holding the same RNG state:
 on a short scripted grasp of the can (real skin contacts from MuJoCo) and on synthetic contacts
 that reach every branch (patches, lines, points, several touching geoms, edges, empty skins).
@@ -25,6 +25,7 @@ from drivers.base import FINGERS
 from drivers.sim import wts
 from drivers.sim.config import SimWts
 from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
+from tests.flat_contacts import flat_contacts
 from tests.tolerance import assert_close, assert_counts_close
 
 _FIELDS = ("pos", "normal", "force_n", "slip_m_s", "other")
@@ -59,13 +60,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         twins.update({id(m): copy.deepcopy(m) for m in self._models})
 
     monkeypatch.setattr(sim_rig.SimWorld, "__init__", init_and_twin)
-    wts_batched, wts_from = wts.frames_of, wts.frames_from
-
-    def wts_frames_of(models: list[Any], batches: list[list[SkinContacts]]) -> list[np.ndarray]:
-        got = wts_batched(models, batches)
-        for m, batch, g in zip(models, batches, got, strict=True):
-            _compare(g, twins.get(id(m)), batch, (), seen)
-        return got
+    wts_from = wts.frames_from
 
     def wts_frames_from(models: list[Any], contacts: FlatContacts) -> list[np.ndarray]:
         got = wts_from(models, contacts)
@@ -73,7 +68,6 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
-    monkeypatch.setattr(wts, "frames_of", wts_frames_of)
     monkeypatch.setattr(wts, "frames_from", wts_frames_from)
     capture, take, read = SkinLog.capture, SkinLog.take, SkinReader.read
     expected: list[list[SkinContacts]] = []
@@ -147,22 +141,20 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
     assert sim is not None
     tips = sim.fingertips
     rng = np.random.default_rng(11)
-    w = wts.WtsModel(tips.wts_ft, np.random.default_rng(3))
-    w_ref = copy.deepcopy(w)
     three = [wts.WtsModel(tips.wts_ft, np.random.default_rng(20 + i)) for i in range(3)]
     three_ref = copy.deepcopy(three)
     lit = 0
     for _ in range(60):
-        batch = [EMPTY if rng.uniform() < 0.2 else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9)))
-                 for _ in range(int(rng.integers(1, 7)))]
-        got = w.frames(batch)
-        assert_counts_close(got, np.array([w_ref.frame(c) for c in batch]))
-        lit += int(np.count_nonzero(got))
-        # Three fingers in one pass, each with its own generator.
-        split = [batch[: len(batch) // 2], [], batch[len(batch) // 2:]]
-        for g, m_ref, part in zip(wts.frames_of(three, split), three_ref, split, strict=True):
-            assert_counts_close(g, np.array([m_ref.frame(c) for c in part],
-                                            dtype=np.uint16).reshape(len(part), 32))
+        # Three fingers in one pass, each with its own generator (one finger often untouched).
+        n_frames = int(rng.integers(1, 7))
+        batches = [[EMPTY if rng.uniform() < 0.2 + 0.5 * (finger == 1)
+                    else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9))) for _ in range(n_frames)]
+                   for finger in range(3)]
+        got = wts.frames_from(three, flat_contacts(batches))
+        for g, m_ref, batch in zip(got, three_ref, batches, strict=True):
+            assert_counts_close(g, np.array([m_ref.frame(c) for c in batch], dtype=np.uint16).reshape(n_frames, 32))
+            lit += int(np.count_nonzero(g))
     assert lit > 100
-    # Same generator state afterwards: the same number of draws was made.
-    assert w._rng.standard_normal() == w_ref._rng.standard_normal()
+    # Same generator states afterwards: the same number of draws was made.
+    for m, m_ref in zip(three, three_ref, strict=True):
+        assert m._rng.standard_normal() == m_ref._rng.standard_normal()

@@ -73,8 +73,6 @@ class WtsModel:
         self._cell_x = self._cells[:, 0].copy()
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2
-        self._pad_key = (self._cells.tobytes(), self._sigma2, self._face_z, self._cos_max, self._centre_x,
-                         self._face_half.tobytes(), self._gain, self._threshold, self._noise)
 
     def face_mask(self, contacts: SkinContacts) -> np.ndarray:
         """Which contacts press the flat face (the rest touch edges or sides only)."""
@@ -148,10 +146,6 @@ class WtsModel:
         np.minimum(counts, 4095.0, out=counts)
         return counts.astype(np.uint16)
 
-    def frames(self, batch: Sequence[SkinContacts]) -> np.ndarray:
-        """``frame`` for several consecutive frames at once: (k, 32) uint16 (see ``frames_of``)."""
-        return frames_of([self], [batch])[0]
-
     def _group_loads(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray,
                      pressure: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Group one frame's face contacts by touching geom: patches (≥ 3 contacts) go straight into
@@ -179,62 +173,23 @@ class WtsModel:
                 loads.append((gp, gf))
         return loads
 
-    def _same_pad(self, other: WtsModel) -> bool:
-        """Whether ``other`` has this pad's geometry and signal constants (``frames_of`` then
-        computes both in one pass)."""
-        return other is self or other._pad_key == self._pad_key
 
-
-def frames_of(models: Sequence[WtsModel], batches: Sequence[Sequence[SkinContacts]]) -> list[np.ndarray]:
-    """``models[j].frame`` on each of ``batches[j]`` in order, for several fingers at once: one
-    (k_j, 32) uint16 array per finger, bit-identical to the per-frame calls (same arithmetic per
-    frame, each finger's noise drawn from its own generator in frame order, as many draws).
+def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.ndarray]:
+    """``models[j].frame`` on each frame a ``SkinLog`` collected of skin j, for the three fingers at
+    once: one (n_frames, 32) uint16 array per finger, bit-identical to the per-frame calls (same
+    arithmetic per frame, each finger's noise drawn from its own generator in frame order, as many
+    draws). The models share one pad: the rig builds all three from ``sim.fingertips.wts_ft``.
 
     What costs here is numpy's per-call overhead on tiny arrays, so the element-wise work (face
     mask, the Gaussian kernel, thresholds, noise, rounding) runs once over all frames of all
     fingers; per frame stay only the grouping of contacts (``_group_loads``). The kernels of
     frames with the same number of point loads are stacked (n, 32, m) and multiplied in one
     ``matmul``, which gives the same sums as ``frame``'s (32, m) @ (m,) product. In the sim rig
-    (``frames_from`` on a ``SkinLog``'s contacts) the batch saves 15–22 % of a can_850g WTS-FT
-    trial's CPU time against one ``frame`` per finger and frame, 24–33 % with the log
-    (bench/bench_twins.py, docs/speed.md).
+    the batch saves 15–22 % of a can_850g WTS-FT trial's CPU time against one ``frame`` per
+    finger and frame, 24–33 % with the log (bench/bench_twins.py, docs/speed.md).
     """
-    head = models[0]
-    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
-        return [frames_of([m], [b])[0] for m, b in zip(models, batches, strict=True)]
-    flat = [c for batch in batches for c in batch]
-    sizes_k = [len(b) for b in batches]
-    live = [i for i, c in enumerate(flat) if c.force_n.size]
-    if not live:
-        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for n in sizes_k]
-    if len(live) == 1:
-        c = flat[live[0]]
-        pos, normal, force, other = c.pos, c.normal, c.force_n, c.other
-    else:
-        pos = np.concatenate([flat[i].pos for i in live])
-        normal = np.concatenate([flat[i].normal for i in live])
-        force = np.concatenate([flat[i].force_n for i in live])
-        other = np.concatenate([flat[i].other for i in live])
-    row = np.repeat(np.asarray(live), [flat[i].force_n.size for i in live])
-    return _frames_flat(models, sizes_k, row, pos, normal, force, other)
-
-
-def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.ndarray]:
-    """``frames_of`` for the frames a ``SkinLog`` collected (skin j is ``models[j]``'s pad)."""
-    head = models[0]
-    if len(models) > 1 and not all(head._same_pad(m) for m in models[1:]):
-        return frames_of(models, contacts.batches())
-    n = contacts.n_frames
-    if contacts.row.size == 0:
-        return [np.zeros((n, len(head._cells)), dtype=np.uint16) for _ in models]
-    return _frames_flat(models, [n] * len(models), contacts.row, contacts.pos, contacts.normal,
-                        contacts.force_n, contacts.other)
-
-
-def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray, pos: np.ndarray,
-                 normal: np.ndarray, force: np.ndarray, other: np.ndarray) -> list[np.ndarray]:
-    """The work of ``frames_of`` on flat contacts: ``row`` (ascending) numbers each contact's
-    frame across all models' frames (model j's frames follow model j − 1's)."""
+    sizes_k = [contacts.n_frames] * len(models)
+    row, pos, normal, force, other = contacts.row, contacts.pos, contacts.normal, contacts.force_n, contacts.other
     head = models[0]
     ncell = len(head._cells)
     k = sum(sizes_k)
@@ -295,7 +250,7 @@ def _frames_flat(models: Sequence[WtsModel], sizes_k: list[int], row: np.ndarray
         spread /= head._norm
         pressure[rows[0] if len(rows) == 1 else np.concatenate(rows)] += spread
     # Threshold, noise and 12-bit rounding of every frame with face contacts, all fingers at once
-    # (they share the signal constants, see _same_pad); each finger's noise comes from its own
+    # (they share one pad, see the docstring); each finger's noise comes from its own
     # generator, in row-major order over its frames: frame by frame, cell by cell, as ``frame``
     # would draw it.
     p = pressure[felt] / 1000.0
