@@ -16,8 +16,8 @@ import serial
 from serial.tools import list_ports
 
 from app.cli_io import EXIT_BAD_INPUT, EXIT_FAULT
-from app.task_loader import load_task
-from app.yaml_marks import Problem, TaskFileError, dotted, load_marked
+from app.task_loader import load_task, pydantic_problems
+from app.yaml_marks import Problem, TaskFileError, load_marked
 from drivers.base import FINGERS, HAND_JOINTS, Fingertip, FingertipFrame
 from drivers.clock import WallClock
 from drivers.errors import DriverError
@@ -137,19 +137,18 @@ def load_hardware(path: Path) -> HardwareSpec:
             raise TaskFileError([Problem(marked.marks[()], "hardware",
                                          "the task has no hardware: section (include tasks/hardware/lab.yaml)")])
         return loaded.document.hardware
-    section = data.get("hardware")
-    if not isinstance(section, dict):
+    if not isinstance(data.get("hardware"), dict):
         raise TaskFileError([Problem(marked.marks[()], "hardware", "this file has no hardware: section")])
     try:
-        return HardwareSpec.model_validate(section)
-    except pydantic.ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            loc = ("hardware", *err["loc"])
-            mark = next((marked.marks[loc[:n]] for n in range(len(loc), 0, -1) if loc[:n] in marked.marks),
-                        marked.marks[()])
-            problems.append(Problem(mark, dotted(loc), err["msg"]))
-        raise TaskFileError(problems) from None
+        return _HardwareFile.model_validate(data).hardware
+    except pydantic.ValidationError as exc:  # reported like a task file's errors, bounds' reasons too
+        raise TaskFileError(pydantic_problems(exc, marked, _HardwareFile)) from None
+
+
+class _HardwareFile(pydantic.BaseModel):
+    """What ``load_hardware`` validates of a hardware file: its ``hardware:`` section."""
+
+    hardware: HardwareSpec
 
 
 def _attempt(device: str, action: Callable[[], str]) -> Status:
