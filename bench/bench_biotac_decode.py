@@ -17,7 +17,7 @@ import numpy as np
 
 from drivers.base import BIOTAC_FRAME_CHANNELS
 from drivers.hardware.biotac import BioTacFingertip, decode_batch
-from drivers.hardware.biotac_protocol import decode_word, encode_word
+from drivers.hardware.biotac_protocol import ERROR_REPLY_PREFIX, ODD_PARITY_OK, WordStatus, encode_word
 
 N_TIPS = 3
 SAMPLE_RATE_HZ = 4400.0
@@ -64,6 +64,17 @@ def driver_path(batches: list[bytes]) -> float:
     return time.perf_counter() - t0
 
 
+def _decode_word(b0: int, b1: int) -> tuple[WordStatus, int]:
+    """One reply word decoded in plain Python (the baseline): (status, value or error code)."""
+    b0 &= 0xFF
+    b1 &= 0xFF
+    if b0 == ERROR_REPLY_PREFIX:
+        return WordStatus.ERROR_REPLY, b1
+    if not (ODD_PARITY_OK[b0] and ODD_PARITY_OK[b1]):
+        return WordStatus.PARITY, 0
+    return WordStatus.OK, (b0 >> 1) * 32 + (b1 >> 3)
+
+
 def scalar_baseline(batches: list[bytes]) -> float:
     """Seconds for a plain per-word Python decode of the same bytes (no queueing)."""
     width = 2 + 2 * N_TIPS
@@ -72,7 +83,7 @@ def scalar_baseline(batches: list[bytes]) -> float:
         for i in range(len(BIOTAC_FRAME_CHANNELS)):
             base = i * width
             for k in range(N_TIPS):
-                decode_word(data[base + 2 + 2 * k], data[base + 3 + 2 * k])
+                _decode_word(data[base + 2 + 2 * k], data[base + 3 + 2 * k])
     return time.perf_counter() - t0
 
 

@@ -52,50 +52,39 @@ def test_frame_schedule_matches_the_base_layout() -> None:
     assert bp.STREAMING_COMMAND not in commands
 
 
+def _decode(b0: int, b1: int) -> tuple[bp.WordStatus, int]:
+    """One word through the driver's decode (``decode_words``)."""
+    values, status = bp.decode_words(np.array([b0]), np.array([b1]))
+    return bp.WordStatus(status[0]), int(values[0])
+
+
 @pytest.mark.parametrize(("value", "word"), [(0, b"\x01\x01"), (2048, b"\x80\x01"), (4095, b"\xfe\xf8")])
 def test_word_examples(value: int, word: bytes) -> None:
     assert bp.encode_word(value) == word
-    assert bp.decode_word(word[0], word[1]) == (bp.WordStatus.OK, value)
+    assert _decode(word[0], word[1]) == (bp.WordStatus.OK, value)
 
 
 def test_round_trip_every_value() -> None:
-    for v in range(4096):
-        w = bp.encode_word(v)
-        assert _odd(w[0]) and _odd(w[1])
-        assert bp.decode_word(w[0], w[1]) == (bp.WordStatus.OK, v)
+    words = np.frombuffer(b"".join(bp.encode_word(v) for v in range(4096)), dtype=np.uint8).reshape(-1, 2)
+    assert all(_odd(b) for b in words.ravel().tolist())
+    values, status = bp.decode_words(words[:, 0], words[:, 1])
+    assert np.all(status == bp.WordStatus.OK)
+    assert values.tolist() == list(range(4096))
 
 
 def test_single_bit_flips_fail_parity() -> None:
     w = bp.encode_word(1234)
     for bit in range(8):
-        assert bp.decode_word(w[0] ^ (1 << bit), w[1])[0] in (bp.WordStatus.PARITY, bp.WordStatus.ERROR_REPLY)
-        assert bp.decode_word(w[0], w[1] ^ (1 << bit))[0] == bp.WordStatus.PARITY
+        assert _decode(w[0] ^ (1 << bit), w[1]) in ((bp.WordStatus.PARITY, 0), (bp.WordStatus.ERROR_REPLY, 0))
+        assert _decode(w[0], w[1] ^ (1 << bit)) == (bp.WordStatus.PARITY, 0)
 
 
 def test_error_replies_are_recognised() -> None:
-    assert bp.decode_word(0xA5, 0x45) == (bp.WordStatus.ERROR_REPLY, 0x45)
-    assert bp.decode_word(0xA5, 0x3F) == (bp.WordStatus.ERROR_REPLY, 0x3F)
+    assert _decode(0xA5, 0x45) == (bp.WordStatus.ERROR_REPLY, 0)
+    assert _decode(0xA5, 0x3F) == (bp.WordStatus.ERROR_REPLY, 0)
     # An unplugged sensor reads all ones or all zeros: both fail parity.
-    assert bp.decode_word(0xFF, 0xFF)[0] == bp.WordStatus.PARITY
-    assert bp.decode_word(0x00, 0x00)[0] == bp.WordStatus.PARITY
-
-
-def test_vectorised_decode_agrees_with_scalar() -> None:
-    rng = np.random.default_rng(3)
-    b = rng.integers(0, 256, size=(2, 5000), dtype=np.uint8)
-    b[0, :50] = 0xA5
-    values, status = bp.decode_words(b[0], b[1])
-    for i in range(b.shape[1]):
-        s, v = bp.decode_word(int(b[0, i]), int(b[1, i]))
-        assert status[i] == s
-        assert values[i] == (v if s == bp.WordStatus.OK else 0)
-
-
-@given(st.integers(min_value=-(2**40), max_value=2**40), st.integers(min_value=-(2**40), max_value=2**40))
-def test_any_word_bytes_never_raise(b0: int, b1: int) -> None:
-    status, value = bp.decode_word(b0, b1)
-    assert status in tuple(bp.WordStatus)
-    assert 0 <= value <= 4095
+    assert _decode(0xFF, 0xFF)[0] == bp.WordStatus.PARITY
+    assert _decode(0x00, 0x00)[0] == bp.WordStatus.PARITY
 
 
 @given(st.binary(min_size=0, max_size=200))

@@ -92,23 +92,8 @@ def encode_word(value: int) -> bytes:
     return bytes((with_odd_parity((v >> 5) << 1), with_odd_parity((v & 0x1F) << 3)))
 
 
-def decode_word(b0: int, b1: int) -> tuple[WordStatus, int]:
-    """Decode one reply word; returns (status, value). Never raises.
-
-    ``value`` is the 12-bit count when status is OK, the BioTac's error code
-    (second byte) for ERROR_REPLY, and 0 for PARITY.
-    """
-    b0 &= 0xFF
-    b1 &= 0xFF
-    if b0 == ERROR_REPLY_PREFIX:
-        return WordStatus.ERROR_REPLY, b1
-    if not (ODD_PARITY_OK[b0] and ODD_PARITY_OK[b1]):
-        return WordStatus.PARITY, 0
-    return WordStatus.OK, (b0 >> 1) * 32 + (b1 >> 3)
-
-
 def decode_words(b0: np.ndarray, b1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised ``decode_word`` over arrays of first and second bytes (any shape).
+    """Decode reply words from arrays of their first and second bytes (any shape).
 
     Returns (values uint16, status uint8 of ``WordStatus``); values are 0 where
     the status is not OK.
