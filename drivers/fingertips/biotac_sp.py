@@ -15,29 +15,21 @@ from drivers.base import (
 )
 from drivers.fingertips.registry import Channel, FingertipType, HeatMap, StudyFigures, register
 
-# Where the electrodes sit, for the heat map. No public electrode coordinates exist, so graspapp
-# follows the published description - two mirrored sides of ten plus four on the centre line -
-# with the same placement as the simulated BioTac (drivers/sim/biotac.py), flattened to a view of
-# the pad: tip at the top, base at the bottom, x across the finger and y along it (mm, from the
-# skin's centre): E1-E10 on one side (+x), an inner row (0.45 of the half-width) of five, E1..E5
-# from the tip back, and an outer row (0.8) of five, E6..E10; E11-E20 their mirror images on the
-# other side (E11 mirrors E1 ...); E21-E24 on the centre line, tip to base.
-_HALF_LENGTH_MM, _HALF_WIDTH_MM = 13.0, 10.0  # the skin ellipsoid's semi-axes along and across the finger
+# Where the electrodes sit, for the heat map and the simulated BioTac (drivers/sim/biotac.py). No
+# public electrode coordinates exist, so graspapp follows the published description - two mirrored
+# sides of ten plus four on the centre line: E1-E10 on one side (+), an inner row (0.45 of the
+# half-width) of five, E1..E5 from the tip back, and an outer row (0.8) of five, E6..E10; E11-E20
+# their mirror images on the other side (E11 mirrors E1 ...); E21-E24 on the centre line, tip to base.
 _ALONG = (0.62, 0.32, 0.02, -0.28, -0.58)  # fractions of the half-length, tip to base
-_CENTRE_ALONG = (0.7, 0.3, -0.1, -0.5)
+ELECTRODE_LAYOUT: tuple[tuple[float, float], ...] = (
+    *((u, side * v) for side in (1.0, -1.0) for v in (0.45, 0.8) for u in _ALONG),
+    *((u, 0.0) for u in (0.7, 0.3, -0.1, -0.5)),
+)
+"""E1..E24 as (along the finger, tip +; across it) in fractions of the skin's half-length and half-width."""
 
-
-def _electrodes() -> np.ndarray:
-    rows = []
-    for side in (1.0, -1.0):
-        rows += [(side * 0.45, u) for u in _ALONG]
-        rows += [(side * 0.8, u) for u in _ALONG]
-    rows += [(0.0, u) for u in _CENTRE_ALONG]
-    return np.array([(v * _HALF_WIDTH_MM, u * _HALF_LENGTH_MM) for v, u in rows], dtype=float)
-
-
-ELECTRODE_XY_MM: np.ndarray = _electrodes()
-"""(24, 2): x across the pad, y along it (tip up), for E1..E24 in order (mm)."""
+_HALF_LENGTH_MM, _HALF_WIDTH_MM = 13.0, 10.0  # the skin ellipsoid's semi-axes along and across the finger
+ELECTRODE_XY_MM: np.ndarray = np.array([(v * _HALF_WIDTH_MM, u * _HALF_LENGTH_MM) for u, v in ELECTRODE_LAYOUT])
+"""(24, 2): the layout flattened to a view of the pad, x across it, y along it (tip up), mm from its centre."""
 
 ELECTRODES = tuple(f"E{i}" for i in range(1, 25))
 

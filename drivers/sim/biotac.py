@@ -40,6 +40,7 @@ from drivers.base import (
     BIOTAC_TAC_SLOT,
     BIOTAC_TDC_SLOT,
 )
+from drivers.fingertips.biotac_sp import ELECTRODE_LAYOUT
 from drivers.sim.config import SimBiotac
 from drivers.sim.skin import SkinContacts
 
@@ -49,20 +50,10 @@ FRAME_S = 1.0 / BIOTAC_FRAME_RATE_HZ
 
 
 def electrode_positions() -> np.ndarray:
-    """(24, 3) electrode positions (m) on the palmar half of the skin ellipsoid."""
+    """(24, 3) electrode positions (m) on the palmar half of the skin ellipsoid (``ELECTRODE_LAYOUT``)."""
     a, b, c = SKIN_SEMI_AXES
-    along = np.array([0.62, 0.32, 0.02, -0.28, -0.58])  # × a, tip (+x) to base
-    rows: list[tuple[float, float]] = []
-    for side in (1.0, -1.0):
-        rows += [(u, side * 0.45) for u in along]
-        rows += [(u, side * 0.8) for u in along]
-    rows += [(u, 0.0) for u in (0.7, 0.3, -0.1, -0.5)]
-    out = []
-    for u, v in rows:
-        x, y = u * a, v * b
-        z = c * np.sqrt(max(1.0 - u * u - v * v, 0.0))
-        out.append(SKIN_CENTRE + np.array([x, y, z]))
-    return np.array(out)
+    return np.array([SKIN_CENTRE + np.array([u * a, v * b, c * np.sqrt(max(1.0 - u * u - v * v, 0.0))])
+                     for u, v in ELECTRODE_LAYOUT])
 
 
 ELECTRODES = electrode_positions()
