@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.task_loader import load_task
-from drivers.base import ARM_JOINTS, FINGERS, Arm, MotionState
+from drivers.base import FINGERS, Arm, MotionState
 from drivers.clock import ManualClock
 from drivers.emulators.maestro_emulator import MaestroEmulator
 from drivers.emulators.wts_emulator import WtsEmulator
@@ -34,9 +34,8 @@ class FakeArm(Arm):
 
     instances: list[FakeArm] = []
 
-    def __init__(self, host: str, port: int, clock: Any, command_rate_hz: float,
-                 limits_rad: dict[str, tuple[float, float]], max_speed_rad_s: list[float]) -> None:
-        self.args = (host, port, command_rate_hz, limits_rad, max_speed_rad_s)
+    def __init__(self, host: str, port: int, clock: Any, command_rate_hz: float, arm: Any) -> None:
+        self.args = (host, port, command_rate_hz, arm)
         self.closed = False
         FakeArm.instances.append(self)
 
@@ -97,9 +96,8 @@ def test_open_rig_builds_every_configured_device(
         assert all(isinstance(t, WtsFingertip) for t in rig.fingertips.values())
         assert isinstance(rig.hand, Ar10Hand)
         (arm,) = fake_sawyer.instances
-        limits = {j: CAN.robot.arm.limits_rad.of(j) for j in ARM_JOINTS}
-        assert arm.args == ("robot.local", 9090, 100.0, limits, list(CAN.robot.arm.max_speed_rad_s))
-        assert limits["right_j0"] == (-3.0503, 3.0503)
+        assert arm.args == ("robot.local", 9090, 100.0, CAN.robot.arm)  # the task's validated robot.arm
+        assert arm.args[3].limits_rad.of("right_j0") == (-3.0503, 3.0503)
         assert rig.camera is None and rig.imu is None and rig.tracker is None
         assert wait_until(lambda: rig.fingertips["ring"].poll())
         assert rig.fingertips["index"].info.matrix.res_y == 8

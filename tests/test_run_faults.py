@@ -340,14 +340,14 @@ def _wait_for_fault(fault: Callable[[], str | None], timeout_s: float) -> str:
 
 def test_a_dying_sawyer_command_stream_is_a_fault_naming_the_arm() -> None:
     pytest.importorskip("roslibpy")
-    from drivers.base import SAWYER_MAX_SPEED_RAD_S, MotionState
+    from drivers.base import MotionState
     from drivers.clock import WallClock
     from drivers.emulators.rosbridge_server import SAWYER_NEUTRAL, RosbridgeEmulator
     from drivers.hardware.sawyer import SawyerArm
-    from tests.test_sawyer_driver import LIMITS
+    from tests.test_sawyer_driver import ARM
 
     with RosbridgeEmulator() as emu:
-        arm = SawyerArm("127.0.0.1", emu.port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED_RAD_S))
+        arm = SawyerArm("127.0.0.1", emu.port, WallClock(), 100.0, ARM)
         try:
             assert arm.fault() is None
 

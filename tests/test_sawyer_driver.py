@@ -14,8 +14,9 @@ pytest.importorskip("roslibpy")
 from drivers.base import ARM_JOINTS, SAWYER_MAX_SPEED_RAD_S, JointTrajectory, MotionState  # noqa: E402
 from drivers.clock import WallClock  # noqa: E402
 from drivers.emulators.rosbridge_server import SAWYER_NEUTRAL, RosbridgeEmulator  # noqa: E402
-from drivers.errors import DeviceNotFound, DriverError  # noqa: E402
+from drivers.errors import DeviceNotFound  # noqa: E402
 from drivers.hardware.sawyer import GOAL_TOLERANCE_RAD, SawyerArm  # noqa: E402
+from drivers.model import ArmLimits, ArmSpec  # noqa: E402
 from tests.waiting import holds_for, settled, wait_for  # noqa: E402
 
 LIMITS = {
@@ -27,11 +28,13 @@ LIMITS = {
     "right_j5": (-2.9761, 2.9761),
     "right_j6": (-4.7124, 4.7124),
 }
+ARM = ArmSpec(joints=list(LIMITS), limits_rad=ArmLimits(**LIMITS), max_speed_rad_s=SAWYER_MAX_SPEED_RAD_S,
+              speed_fraction=0.5, move_timeout_s=30.0)
 NEUTRAL = np.array(SAWYER_NEUTRAL)
 
 
 def make_arm(emu: RosbridgeEmulator, **kw) -> SawyerArm:
-    return SawyerArm("127.0.0.1", emu.port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED_RAD_S), **kw)
+    return SawyerArm("127.0.0.1", emu.port, WallClock(), 100.0, ARM, **kw)
 
 
 @pytest.fixture
@@ -199,19 +202,10 @@ def _closed_port() -> int:
 def test_no_rosbridge_is_device_not_found() -> None:
     port = _closed_port()
     with pytest.raises(DeviceNotFound, match=f"ws://127.0.0.1:{port}"):
-        SawyerArm("127.0.0.1", port, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED_RAD_S), connect_timeout_s=1.0)
+        SawyerArm("127.0.0.1", port, WallClock(), 100.0, ARM, connect_timeout_s=1.0)
 
 
 def test_missing_roslibpy_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "roslibpy", None)
     with pytest.raises(DeviceNotFound, match=r"pip install graspapp\[sawyer\]"):
-        SawyerArm("127.0.0.1", 9090, WallClock(), 100.0, LIMITS, list(SAWYER_MAX_SPEED_RAD_S))
-
-
-@pytest.mark.parametrize(
-    ("limits", "speeds"),
-    [({k: v for k, v in LIMITS.items() if k != "right_j3"}, SAWYER_MAX_SPEED_RAD_S), (LIMITS, [1.0] * 6)],
-)
-def test_bad_configuration_is_refused(limits, speeds) -> None:
-    with pytest.raises(DriverError):
-        SawyerArm("127.0.0.1", 9090, WallClock(), 100.0, limits, list(speeds))
+        SawyerArm("127.0.0.1", 9090, WallClock(), 100.0, ARM)

@@ -117,9 +117,7 @@ def open_biotacs(biotac: BiotacHardware, clock: Clock) -> dict[str, Fingertip]:
 def open_sawyer(sawyer: SawyerHardware, arm: ArmSpec, clock: Clock) -> Arm:
     """The Sawyer from ``hardware.sawyer`` and the task's ``robot.arm`` limits and speeds."""
     module = import_driver("drivers.hardware.sawyer", "the Sawyer driver")
-    limits = {joint: arm.limits_rad.of(joint) for joint in arm.joints}
-    return module.SawyerArm(sawyer.rosbridge_host, sawyer.rosbridge_port, clock, sawyer.command_rate_hz, limits,
-                            list(arm.max_speed_rad_s))
+    return module.SawyerArm(sawyer.rosbridge_host, sawyer.rosbridge_port, clock, sawyer.command_rate_hz, arm)
 
 
 def open_local_camera(camera: CameraHardware) -> Camera:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,8 +47,9 @@ import numpy as np
 
 from drivers.base import ARM_JOINTS, Arm, JointTrajectory, MotionState
 from drivers.clock import Clock
-from drivers.errors import DriverError, describe
+from drivers.errors import describe
 from drivers.hardware import ros_connection
+from drivers.model import ArmSpec
 
 LOG = logging.getLogger(__name__)
 
@@ -83,8 +84,7 @@ class SawyerArm(Arm):
         port: int,
         clock: Clock,
         command_rate_hz: float,
-        limits_rad: Mapping[str, tuple[float, float]],
-        max_speed_rad_s: Sequence[float],
+        arm: ArmSpec,
         *,
         connect_timeout_s: float = 5.0,
         stale_after_s: float = 0.5,
@@ -92,13 +92,11 @@ class SawyerArm(Arm):
     ) -> None:
         self._clock = clock
         self._where = ros_connection.url(host, port)
+        # Both validated at load: hardware.sawyer's rate, the task's robot.arm limits and speeds.
         self._rate_hz = float(command_rate_hz)
-        if not self._rate_hz > 0:
-            raise DriverError(f"Sawyer command_rate_hz must be > 0, got {command_rate_hz}")
-        self._lo, self._hi = self._parse_limits(limits_rad)
-        self._vmax = np.asarray(max_speed_rad_s, dtype=float)
-        if self._vmax.shape != (7,) or not np.all(self._vmax > 0):
-            raise DriverError(f"Sawyer max_speed_rad_s must be 7 positive speeds, got {list(max_speed_rad_s)}")
+        limits = np.array([arm.limits_rad.of(j) for j in ARM_JOINTS], dtype=float)
+        self._lo, self._hi = limits[:, 0], limits[:, 1]
+        self._vmax = np.asarray(arm.max_speed_rad_s, dtype=float)
         self._stale_after_s = stale_after_s
         self._settle_timeout_s = settle_timeout_s
         self._lock = threading.Lock()
@@ -136,22 +134,6 @@ class SawyerArm(Arm):
         thread = threading.Thread(target=self._stream, name="sawyer-command-stream", daemon=True)
         thread.start()
         self._thread = thread
-
-    @staticmethod
-    def _parse_limits(limits: Mapping[str, tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
-        missing = [j for j in ARM_JOINTS if j not in limits]
-        unknown = [j for j in limits if j not in ARM_JOINTS]
-        if missing or unknown:
-            raise DriverError(
-                f"Sawyer limits_rad: missing {missing or 'none'}, unknown {unknown or 'none'}; "
-                f"give (low, high) rad for each of {', '.join(ARM_JOINTS)}"
-            )
-        lo = np.array([float(limits[j][0]) for j in ARM_JOINTS])
-        hi = np.array([float(limits[j][1]) for j in ARM_JOINTS])
-        if not np.all(lo < hi):
-            bad = [j for j, a, b in zip(ARM_JOINTS, lo, hi, strict=True) if not a < b]
-            raise DriverError(f"Sawyer limits_rad: low must be below high for {', '.join(bad)}")
-        return lo, hi
 
     # -- callbacks (reactor thread) --------------------------------------------------------------
     def _on_joint_state(self, msg: Mapping[str, Any]) -> None:
