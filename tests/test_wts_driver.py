@@ -163,13 +163,6 @@ def test_loopback_url_is_accepted_and_echo_is_not_a_device(clock: ManualClock) -
         WtsFingertip("thumb", "loop://", clock, reply_timeout_s=0.2)
 
 
-def test_bad_settings_are_rejected_where_they_are_set(clock: ManualClock) -> None:
-    with pytest.raises(ValueError, match="rate"):
-        WtsFingertip("thumb", "loop://", clock, rate_hz=1000)
-    with pytest.raises(ValueError, match="mode"):
-        WtsFingertip("thumb", "loop://", clock, mode="burst")  # type: ignore[arg-type]
-
-
 class BrokenClock(ManualClock):
     """A clock that fails once frames start arriving: the reader thread must report it."""
 

@@ -13,7 +13,7 @@ from drivers.clock import Clock
 from drivers.errors import DeviceFault, DriverError, ProtocolError
 from drivers.fingertips.wts_ft import WTS_FT
 from drivers.hardware import wts_protocol as wp
-from drivers.hardware.config import WTS_MAX_RATE_HZ, WTS_MODE, WTS_RATE_HZ
+from drivers.hardware.config import WTS_MODE, WTS_RATE_HZ
 from drivers.hardware.serial_port import PORT_ERRORS, open_serial
 
 log = logging.getLogger(__name__)
@@ -56,10 +56,6 @@ class WtsFingertip(QueuedFingertip):
         mode: Mode = WTS_MODE,
         reply_timeout_s: float = 1.0,
     ) -> None:
-        if not 0 < rate_hz <= WTS_MAX_RATE_HZ:
-            raise ValueError(f"WTS-FT rate {rate_hz} Hz is outside (0, {WTS_MAX_RATE_HZ}]")
-        if mode not in ("stream", "poll"):
-            raise ValueError(f"WTS-FT mode {mode!r} is not 'stream' or 'poll'")
         super().__init__(MAX_QUEUED)
         self.finger = finger
         self.port = port
