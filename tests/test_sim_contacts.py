@@ -8,7 +8,7 @@ import pytest
 from sim_scripted import open_at_pick_up
 
 from drivers.base import FINGERS
-from drivers.sim.skin import SkinReader, read_skins
+from drivers.sim.skin import SkinReader
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +43,8 @@ def test_the_skin_reader_matches_mujocos_own_contact_forces_and_frames(squeezed)
             assert f == pytest.approx(force, rel=1e-9, abs=1e-12)
             assert np.allclose(p, pos, atol=1e-12) and np.allclose(n, normal, atol=1e-12)
         assert np.all(got[k].slip_m_s >= 0.0)
-    # The one-off reader gives the same contacts.
-    again = read_skins(m, d, w.h.skin_geoms, w.h.skin_bodies, with_slip=True)
+    # A reader built afresh gives the same contacts.
+    again = SkinReader(m, w.h.skin_geoms, w.h.skin_bodies).read(d, with_slip=True)
     assert all(np.array_equal(a.force_n, b.force_n) for a, b in zip(got, again, strict=True))
 
 

@@ -164,9 +164,10 @@ class SpongeScene:
              kind: str) -> PushResult:
         """Drive the plate down at ``speed_mm_s`` until ``detect`` accepts a frame or the sponge is
         fully compressed."""
-        from drivers.sim.skin import read_skins
+        from drivers.sim.skin import SkinReader
 
         m, d = self.model, self.data
+        skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         dt = m.opt.timestep
         travel_m = (START_GAP_MM + SPONGE_THICKNESS_MM + 10.0) / 1e3
         steps = int(travel_m / (speed_mm_s / 1e3) / dt) + 1
@@ -179,7 +180,7 @@ class SpongeScene:
             mujoco.mj_step(m, d)
             if t + 1e-9 >= next_frame:
                 next_frame += sensor.period_s
-                contacts = read_skins(m, d, [self.skin_geom], [self.skin_body], with_slip=False)[0]
+                contacts = skin.read(d)[0]
                 in_transit.append(FingertipFrame(FINGER, kind, sensor.frame(contacts), t, t + sensor.latency_s))
             depth = self.deformation_mm
             peak = max(peak, depth)

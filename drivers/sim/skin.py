@@ -100,13 +100,6 @@ class SkinReader:
         return force, np.zeros(idx.size)
 
 
-def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
-               skin_bodies: Sequence[int], with_slip: bool = False) -> list[SkinContacts]:
-    """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds.
-    (One-off reads; a stepping loop keeps a ``SkinReader``.)"""
-    return SkinReader(model, skin_geoms, skin_bodies).read(data, with_slip)
-
-
 @dataclass(frozen=True, slots=True)
 class FlatContacts:
     """The skin contacts of ``n_frames`` consecutive frames, as flat arrays sorted by skin, then
