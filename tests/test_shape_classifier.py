@@ -10,13 +10,15 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
+from pydantic import TypeAdapter
 
 from drivers.base import CameraImage
-from drivers.model import Shape, shape_from
+from drivers.model import Shape, ShapeClass
 from drivers.sim.camera import SimTopCamera
 from drivers.sim.shapes import add_shape
-from trees.numerics.shape_classifier import SHAPE_CLASSES, ShapeResult, classify_shape, count_corners
+from trees.numerics.shape_classifier import ShapeResult, classify_shape, count_corners
 
+shape_from = TypeAdapter(Shape).validate_python  # a shape entry validated as in a task file
 OBJECTS = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
 
 CASES: dict[str, tuple[Shape, str]] = {
@@ -202,7 +204,7 @@ def test_drawn_depth_images_tilted_table(top: str, expected: str) -> None:
 def test_result_fields_describe_the_outline() -> None:
     result = classify_shape(_colour_image("square", np.random.default_rng(1)))
     assert isinstance(result, ShapeResult)
-    assert result.shape_class in SHAPE_CLASSES
+    assert result.shape_class in tuple(ShapeClass)
     assert result.corners == 4
     assert 0.7 < result.circularity < 0.9  # a square is π/4 ≈ 0.785 ideally
     assert result.contour.ndim == 2 and result.contour.shape[1] == 2

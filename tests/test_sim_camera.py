@@ -8,7 +8,7 @@ import pytest
 
 from drivers.base import CameraImage
 from drivers.errors import DriverError
-from drivers.model import Box, shape_from
+from drivers.model import Box, Sphere
 from drivers.sim.camera import AMBIENT, SimTopCamera
 from drivers.sim.shapes import add_shape
 
@@ -25,9 +25,9 @@ def _scene(*, table_size: float = 1.0, shield: bool = False):
     table.size = [table_size, table_size, 0.01]
     table.rgba = TABLE_RGBA
     box = spec.worldbody.add_body(name="box")
-    add_shape(spec, box, shape_from({"kind": "box", "size_mm": [80, 80, 80]}), "box", rgba=BOX_RGBA)
+    add_shape(spec, box, Box(kind="box", size_mm=[80, 80, 80]), "box", rgba=BOX_RGBA)
     ball = spec.worldbody.add_body(name="ball", pos=[0.15, 0.05, 0.0])
-    add_shape(spec, ball, shape_from({"kind": "sphere", "diameter_mm": 70}), "ball", rgba=BALL_RGBA)
+    add_shape(spec, ball, Sphere(kind="sphere", diameter_mm=70), "ball", rgba=BALL_RGBA)
     if shield:
         # A plate between camera and table, standing in for the camera's own mount.
         plate = spec.worldbody.add_body(name="shield", pos=[0.0, 0.0, 0.5])

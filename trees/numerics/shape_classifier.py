@@ -38,8 +38,6 @@ import numpy as np
 
 from drivers.base import CameraImage
 
-SHAPE_CLASSES: tuple[str, ...] = ("sphere", "cylinder", "cuboid", "prism")
-
 CIRCULAR_MIN = 0.8
 """4πA/P² at or above which an outline is round (a square is π/4 ≈ 0.785)."""
 
