@@ -176,5 +176,5 @@ def test_repeated_short_shifts_are_a_fault() -> None:
     tips = _open(ShortShifts(), {"thumb": 0x01})
     wait_for(lambda: tips["thumb"].fault() is not None)
     assert "bytes" in tips["thumb"].fault()
-    assert tips["thumb"].counters()["frames"] <= 3
+    assert tips["thumb"].frames_received <= 3
     tips["thumb"].close()

@@ -111,15 +111,6 @@ class BioTacFingertip(QueuedFingertip):
     def fault(self) -> str | None:
         return self._bus.fault() or self._fault
 
-    def counters(self) -> dict[str, int]:
-        """Frames published and words rejected so far (for logs and the run report)."""
-        return {
-            "frames": self.frames_received,
-            "parity_errors": self.parity_errors,
-            "error_replies": self.error_replies,
-            "dropped_frames": self.dropped_frames,
-        }
-
     def close(self) -> None:
         if not self._closed:
             self._closed = True
