@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli_io import InputError
+from app.cli_io import InputError, finite_float
 from app.progress import PhaseProgress
 from app.runner import RunObserver, RunOptions, RunResult, run_task
 from app.signals import stop_on_signals
@@ -70,11 +70,8 @@ def _port(text: str) -> int:
 
 
 def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 <= value < float("inf"):
+    value = finite_float(text)
+    if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds >= 0")
     return value
 
