@@ -1,6 +1,6 @@
 """Speed of the simulated world: a full can_850g trial against bare physics stepping.
 
-    python bench/bench_sim.py [--task tasks/can_850g.yaml] [--fingertip biotac_sp|wts_ft]
+    python bench/bench_sim.py [--task tasks/can_850g.yaml] [--fingertip biotac_sp|wts_ft] [--cpu]
 
 Runs the whole task through graspapp's runner (tree, rig, sensors) on the
 ``sim`` backend and prints, all measured in this run:
@@ -71,7 +71,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=str(REPO / "tasks" / "can_850g.yaml"))
     parser.add_argument("--fingertip", choices=fingertip_names(), default=None)
+    parser.add_argument("--cpu", action="store_true",
+                        help="time the process's CPU time instead of wall time (steadier on shared cores)")
     args = parser.parse_args()
+    clock = time.process_time if args.cpu else time.perf_counter
     overrides = {"task.fingertip": args.fingertip} if args.fingertip else None
     loaded = load_task(args.task, overrides)
     rig, world = open_world(rig_spec(loaded))
@@ -81,9 +84,9 @@ def main() -> int:
     step = mujoco.mj_step
 
     def timed_step(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
-        t0 = time.perf_counter()
+        t0 = clock()
         step(m, d, nstep=nstep)
-        inner["s"] += time.perf_counter() - t0
+        inner["s"] += clock() - t0
 
     sim_rig.mujoco.mj_step = timed_step  # type: ignore[assignment]
     # And the time spent in the rig (physics, sensors, hand, arm), without the tree.
@@ -91,23 +94,24 @@ def main() -> int:
     in_rig = {"s": 0.0}
 
     def timed_advance(dt: float) -> None:
-        t0 = time.perf_counter()
+        t0 = clock()
         assert advance is not None
         advance(dt)
-        in_rig["s"] += time.perf_counter() - t0
+        in_rig["s"] += clock() - t0
 
     rig.advance_fn = timed_advance
     snapshot = _Snapshot(world)
     try:
-        t0 = time.perf_counter()
+        t0 = clock()
         result = run_task(loaded, rig=rig, observers=[snapshot])
-        wall = time.perf_counter() - t0
+        wall = clock() - t0
     finally:
         sim_rig.mujoco.mj_step = step  # type: ignore[assignment]
     sim_s = result.sim_time_s
     print(f"trial: {loaded.document.task.name} ({world.kind}), outcome {result.outcome.value}, "
           f"max slip {result.max_slip_mm if result.max_slip_mm is not None else float('nan'):.1f} mm")
-    print(f"  {sim_s:.1f} s simulated in {wall:.2f} s wall: {sim_s / wall:.1f}x real time (goal >= 20x)")
+    timed = "CPU" if args.cpu else "wall"
+    print(f"  {sim_s:.1f} s simulated in {wall:.2f} s {timed}: {sim_s / wall:.1f}x real time (goal >= 20x)")
     print(f"  inside mj_step: {inner['s']:.2f} s ({100 * inner['s'] / wall:.0f} % of the trial); "
           f"in the rig (physics + sensor models + drivers): {in_rig['s']:.2f} s, "
           f"{in_rig['s'] / inner['s']:.2f}x its mj_step time; the rest is the tree and runner")
@@ -119,12 +123,13 @@ def main() -> int:
     mujoco.mj_setState(m, d, snapshot.state, _STATE)
     d.ctrl[:] = snapshot.ctrl
     n = int(round(sim_s / m.opt.timestep))
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(n):
         step(m, d)
-    bare = time.perf_counter() - t0
+    bare = clock() - t0
     print(f"bare mj_step loop, same model, {n} steps from the shake's first state: {bare:.2f} s")
-    print(f"  trial / bare: {wall / bare:.2f}x (goal <= 2x)")
+    print(f"  trial / bare: {wall / bare:.2f}x (goal <= 2x); (trial - bare) / tick: "
+          f"{(wall - bare) / result.ticks * 1e6:.0f} us over {result.ticks} ticks (the non-physics cost of a tick)")
     return 0
 
 
