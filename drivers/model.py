@@ -18,7 +18,7 @@ import math
 from collections.abc import Sequence
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationInfo, field_validator
 
 from drivers.base import (
     ARM_JOINTS,
@@ -117,6 +117,12 @@ Shape = Annotated[
     Cylinder | Frustum | EllipticCylinder | Box | TaperedBox | Sphere | Prism,
     Field(discriminator="kind"),
 ]
+_SHAPE = TypeAdapter(Shape)
+
+
+def shape_from(data: object) -> Shape:
+    """A shape entry (its ``kind`` and dimensions, as in objects.yaml), validated as in a task file."""
+    return _SHAPE.validate_python(data)
 
 
 class ObjectFilling(Strict):

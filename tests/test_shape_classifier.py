@@ -10,15 +10,13 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
-from pydantic import TypeAdapter
 
 from drivers.base import CameraImage
-from drivers.model import Shape, ShapeClass
+from drivers.model import Shape, ShapeClass, shape_from
 from drivers.sim.camera import SimTopCamera
 from drivers.sim.shapes import add_shape
 from trees.numerics.shape_classifier import ShapeResult, classify_shape, count_corners
 
-shape_from = TypeAdapter(Shape).validate_python  # a shape entry validated as in a task file
 OBJECTS = yaml.safe_load((Path(__file__).parents[1] / "tasks/library/objects.yaml").read_text())["objects"]
 
 CASES: dict[str, tuple[Shape, str]] = {
