@@ -68,8 +68,6 @@ class PlannedStep:
     profile: ShakeProfile | None = None
     profile_loc: Loc | None = None
     """shake: the profile and where it is declared (task.shake, shakes.NAME or inline)."""
-    placed: bool = False
-    """Placed by the compiler, not declared (the detect of ``pre_grasp: auto``)."""
 
     def arm_poses(self, grasp: PreGrasp) -> tuple[str, ...]:
         """The named poses the arm moves to in this step, in order, with ``grasp`` chosen."""
@@ -237,7 +235,7 @@ class _Walk:
             if self.explicit_detect:
                 self.problem(loc, f"with pre_grasp: auto, detect must come before {kind} (it chooses the pre-grasp)")
             else:  # the camera chooses the pre-grasp just before it is needed
-                self.emit(PlannedStep(StepKind.DETECT, self.unique("detect"), loc, placed=True))
+                self.emit(PlannedStep(StepKind.DETECT, self.unique("detect"), loc))
             self.pre_grasp_known = True
         if kind in NEEDS_OBJECT and not held:
             self.problem(loc, f"{kind} needs the object in the hand: it belongs inside hold_object" if not inside
