@@ -62,8 +62,6 @@ class StubWorld:
     tick_s: float = 0.01
     hand_speed_units_per_tick: float = 40.0
     arm_move_ticks: int = 5
-    press_depth_units: float = 0.0
-    """How far past the surface a finger is pushed when blocked (kept 0: the surface is rigid)."""
 
     def __post_init__(self) -> None:
         self.clock = ManualClock()
@@ -162,7 +160,7 @@ class StubHand(Hand):
         for j, k in enumerate(FINGER_OF_JOINT):
             surface = self.world.surface[FINGERS[k]]
             if surface is not None and j % 2 == 0:
-                moved[j] = max(moved[j], surface - self.world.press_depth_units)
+                moved[j] = max(moved[j], surface)  # the surface is rigid: a blocked finger stops on it
         self.position = moved
 
 
