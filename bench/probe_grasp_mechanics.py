@@ -12,7 +12,7 @@ lift and shake) for each case below on a sim rig, with an observer that reads Mu
   frame, with how much of its friction cone it uses (|f_t| / μ f_n, 1 = sliding);
 - each skin's contacts in the pad's own frame (``drivers.sim.skin.SkinReader``), sorted into
   on the WTS-FT's 4 × 8 cell area, on the face's margin, or on the pad's edge/side
-  (``drivers.sim.wts.pad_geometry`` / ``WtsModel.face_mask``: the edge the model is blind to);
+  (``drivers.sim.wts.pad_geometry`` / ``WtsModel.face_points``: the edge the model is blind to);
 - the activations the tree's contact detector saw (``GraspState.activation``): cells or
   electrodes at or over ζ, against ψ;
 - the servos' and the lead-screw brakes' torques (fractions of stall and holding torque) and
@@ -183,7 +183,7 @@ class Probe:
         """N of this skin's contacts on the cells, on the face outside them, on the edge/side."""
         if not self._wts:
             return np.array([s.force_n.sum(), 0.0, 0.0])  # the BioTac's skin is all electrode field
-        face = w._models[k].face_mask(s)
+        face = w._models[k].face_points(s.pos, s.normal)[0]
         cx, _, hx, hy = self._cells
         on_cells = face & (np.abs(s.pos[:, 0] - cx) <= hx) & (np.abs(s.pos[:, 1]) <= hy)
         f = s.force_n

@@ -116,4 +116,4 @@ class FingertipBench:
 
     @property
     def normal_force_n(self) -> float:
-        return self.contacts(with_slip=False).total_n
+        return float(self.contacts(with_slip=False).force_n.sum())

@@ -14,7 +14,7 @@ from app.experiments.trials import Trial  # noqa: E402
 from app.task_loader import load_task  # noqa: E402
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "tea_cup.yaml"
-force_sensor = Sensor(0.002, lambda contacts: np.array([contacts.total_n]))
+force_sensor = Sensor(0.002, lambda contacts: np.array([contacts.force_n.sum()]))
 """A stand-in sensor: the total normal force on the skin (N), every step."""
 
 
@@ -75,7 +75,7 @@ def test_host_latency_lets_the_sponge_be_pressed_further_before_detection() -> N
     kind = "wts_ft"
     depths = []
     for latency in (0.0, 0.1):
-        sensor = Sensor(0.0025, lambda contacts: np.array([contacts.total_n]), latency)
+        sensor = Sensor(0.0025, lambda contacts: np.array([contacts.force_n.sum()]), latency)
         result = scene(kind, 10.0).push(20.0, sensor, lambda frame: frame.values[0] >= 1.0, kind)
         depths.append(result.deformation_mm)
     # nearly all of the plate's travel goes into the soft sponge, not the stiff skin

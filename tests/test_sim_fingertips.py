@@ -54,7 +54,7 @@ def test_biotac_pressed_on_a_plate_lights_the_electrodes_under_the_contact_only(
     bench, rest, pressed = _pressed(doc, "biotac_sp", 1.5e-3)
     drop = rest[ELECTRODES] - pressed[ELECTRODES]
     contact = bench.contacts(with_slip=False)
-    assert contact.total_n > 0.5
+    assert contact.force_n.sum() > 0.5
     where = contact.pos[np.argmax(contact.force_n)]
     distance = np.linalg.norm(biotac.ELECTRODES - where, axis=1)
     near, far = distance < 4e-3, distance > 9e-3
@@ -154,7 +154,7 @@ def test_wts_still_feels_nothing_where_a_surface_meets_only_its_edge(doc: SimSpe
     corner = _contacts([(5.0, 11.0, 10.0), (15.0, 11.0, 10.0)], (0.0, np.sin(tilt), np.cos(tilt)), 5.0)
     side = _contacts([(5.0, 8.0, 6.0), (15.0, 8.0, 6.0)], (0.0, 1.0, 0.1), 5.0)
     for contacts in (corner, side):
-        assert not model.face_mask(contacts).any()
+        assert not model.face_points(contacts.pos, contacts.normal)[0].any()  # which press the face
         assert np.all(model.frame(contacts) == 0)
 
 

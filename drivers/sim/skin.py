@@ -28,10 +28,6 @@ class SkinContacts:
     other: np.ndarray
     """The geom id touching the skin at each contact."""
 
-    @property
-    def total_n(self) -> float:
-        return float(self.force_n.sum())
-
 
 EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
 

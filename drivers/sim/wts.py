@@ -74,10 +74,6 @@ class WtsModel:
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2
 
-    def face_mask(self, contacts: SkinContacts) -> np.ndarray:
-        """Which contacts press the flat face (the rest touch edges or sides only)."""
-        return self.face_points(contacts.pos, contacts.normal)[0]
-
     def face_points(self, pos: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Which contacts press the flat face, and where on it (n, 2) each one's load sits.
 
