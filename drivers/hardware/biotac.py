@@ -73,7 +73,6 @@ class BioTacFingertip(QueuedFingertip):
         self.frames_received = 0
         self.parity_errors = 0
         self.error_replies = 0
-        self.dropped_frames = 0
 
     # Called on the reader thread only.
     def _ingest(self, values: np.ndarray, status: np.ndarray, device_time_s: float, receive_time_s: float) -> None:
@@ -96,8 +95,6 @@ class BioTacFingertip(QueuedFingertip):
                 LOG.error(self._fault)
         if not self._seen.all():
             return
-        if len(self._frames) == self._frames.maxlen:
-            self.dropped_frames += 1
         frame = FingertipFrame(
             finger=self.finger,
             kind=BIOTAC_SP.name,
