@@ -73,7 +73,6 @@ class BioTacFingertip(QueuedFingertip):
         self.frames_received = 0
         self.parity_errors = 0
         self.error_replies = 0
-        self.dropped_frames = 0
 
     # Called on the reader thread only.
     def _ingest(self, values: np.ndarray, status: np.ndarray, device_time_s: float, receive_time_s: float) -> None:
@@ -96,8 +95,6 @@ class BioTacFingertip(QueuedFingertip):
                 LOG.error(self._fault)
         if not self._seen.all():
             return
-        if len(self._frames) == self._frames.maxlen:
-            self.dropped_frames += 1
         frame = FingertipFrame(
             finger=self.finger,
             kind=BIOTAC_SP.name,
@@ -110,15 +107,6 @@ class BioTacFingertip(QueuedFingertip):
 
     def fault(self) -> str | None:
         return self._bus.fault() or self._fault
-
-    def counters(self) -> dict[str, int]:
-        """Frames published and words rejected so far (for logs and the run report)."""
-        return {
-            "frames": self.frames_received,
-            "parity_errors": self.parity_errors,
-            "error_replies": self.error_replies,
-            "dropped_frames": self.dropped_frames,
-        }
 
     def close(self) -> None:
         if not self._closed:

@@ -28,10 +28,6 @@ class SkinContacts:
     other: np.ndarray
     """The geom id touching the skin at each contact."""
 
-    @property
-    def total_n(self) -> float:
-        return float(self.force_n.sum())
-
 
 EMPTY = SkinContacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
 
@@ -98,13 +94,6 @@ class SkinReader:
             mujoco.mj_contactForce(self._model, data, int(i), wrench)
             force[k] = max(wrench[0], 0.0)
         return force, np.zeros(idx.size)
-
-
-def read_skins(model: mujoco.MjModel, data: mujoco.MjData, skin_geoms: Sequence[int],
-               skin_bodies: Sequence[int], with_slip: bool = False) -> list[SkinContacts]:
-    """One ``SkinContacts`` per skin geom; ``with_slip`` also measures sliding speeds.
-    (One-off reads; a stepping loop keeps a ``SkinReader``.)"""
-    return SkinReader(model, skin_geoms, skin_bodies).read(data, with_slip)
 
 
 @dataclass(frozen=True, slots=True)
