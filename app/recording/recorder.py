@@ -67,7 +67,6 @@ from drivers.fingertips.registry import fingertip_type
 from trees.leaves.sensing import SAMPLE_EVERY_TICKS
 
 log = logging.getLogger(__name__)
-_FLOAT64 = np.dtype(np.float64)
 
 MCAP_NAME, RESULT_NAME, TASK_NAME = "run.mcap", "result.json", "task.yaml"
 WORLD_NAME = "world.xml"
@@ -163,10 +162,11 @@ class Recorder:
         self.finished = False
         self._writer: Writer | None = None
         self._file: IO[bytes] | None = None
-        self._columns = TickColumns(self.batch_ticks + 1)
-        # Per finger: its name and its columns' puts, bound once (every tick).
+        self._columns = TickColumns()
+        # Per finger: its name and the columns' appends, bound once (three of each, every tick).
         c = self._columns
-        self._finger_columns = [(f, c.frames[k].put_frames, c.activations[k].put) for k, f in enumerate(FINGERS)]
+        self._finger_columns = [(f, c.frames[k].extend, c.frame_counts[k].append, c.activations[k].append)
+                                for k, f in enumerate(FINGERS)]
         self._encoder: TickEncoder | None = None
         self._poses: PoseBatcher | None = None  # a simulated run's /tf (set in _scene_start)
         self._bt_changes: list[tuple[int, list, list]] = []
@@ -349,51 +349,54 @@ class Recorder:
         if self._poses is not None:
             self._poses.capture(self._sim_qpos)  # a view of the live MjData, bound once
         self._look_at_statuses(now_s)
-        columns = self._columns  # TickColumns: copies into preallocated buffers, numbers into lists
+        columns = self._columns  # TickColumns: a list per topic, appended in place
         row = len(columns.ticks)
         columns.ticks.append(tick)
         columns.times.append(now_s)
         frames, last = state.frames, self._last_frames
-        for k, (finger, put_frames, _) in enumerate(self._finger_columns):
+        for k, (finger, add_frames, add_count, _) in enumerate(self._finger_columns):
             got = frames[finger]
-            if got is not last[k]:  # the tree assigns a new list when frames arrived
+            if got is last[k]:  # the tree assigns a new list when frames arrived
+                add_count(0)
+            else:
                 last[k] = got
-                put_frames(row, got)
+                add_frames(got)
+                add_count(len(got))
         if state.contact is not self._last_contact:
-            columns.contacts.put(row, state.contact)
+            columns.contact_rows.append(row)
+            columns.contacts.append(state.contact)
             self._last_contact = state.contact
             activation = state.activation
-            # Copied now (into the batch's buffer): a detector may update its arrays in place.
-            for finger, _, put_activation in self._finger_columns:
-                put_activation(row, activation[finger])
+            # Copied now: a detector may update its arrays in place (counted and converted in _drain).
+            for finger, _, _, add_activation in self._finger_columns:
+                add_activation(activation[finger].copy())
         record = state.record
         # What the controller read this tick, in order; the runner starts a new list each tick.
-        for read in record.hand_positions:
-            columns.reads.put(row, read, _FLOAT64)
+        reads = record.hand_positions
+        if reads:
+            columns.reads.extend(reads)
+            columns.read_rows.extend([row] * len(reads))
         # Every change of the commanded targets, the controller's too: the whole run on /hand/targets.
         targets = state.targets
         if targets is not None and targets is not self._last_targets:
             self._last_targets = targets
-            columns.targets.put(row, targets, _FLOAT64)
+            columns.target_rows.append(row)
+            columns.targets.append(np.array(targets, dtype=np.float64))
         command = state.command
         if command is not None and command is not self._last_command:
             self._last_command = command
-            columns.command_targets.put(row, command.targets)
-            columns.command_holds.put(row, command.hold)
-            columns.command_limits.put(row, command.min_detector)
+            columns.command_rows.append(row)
+            columns.commands.append(command)
             columns.phases.append(state.phase or "")
         if record.arm_joints is not None:
-            columns.arms.put(row, record.arm_joints, _FLOAT64)
-        imu = record.imu
-        if imu is not None:
+            columns.arm_rows.append(row)
+            columns.arms.append(np.asarray(record.arm_joints, dtype=np.float64))
+        if record.imu is not None:
             columns.imu_rows.append(row)
-            columns.yaws.append(float(imu.yaw_rad))
-            columns.pitches.append(float(imu.pitch_rad))
-        truth = record.truth
-        if truth is not None:
+            columns.imus.append(record.imu)
+        if record.truth is not None:
             columns.truth_rows.append(row)
-            columns.slips.append(float(truth.slip_mm))
-            columns.drops.append(bool(truth.dropped))
+            columns.truths.append(record.truth)
         self._last_now = now_s
         for image in record.images:
             self._image(now_s, image)

@@ -19,10 +19,10 @@ full); a block's bytes equal the checking encoder's for the same values
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from itertools import accumulate, chain, pairwise
+from itertools import chain
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -57,119 +57,44 @@ _IMU_VARS: list[Path] = [*_STAMP, ("orientation", "x"), ("orientation", "y"), ("
                          ("orientation", "w")]
 
 
-class Rows:
-    """Arrays of one layout (``dtype``, ``shape``; for frames also ``kind``), a row each, in a buffer
-    allocated for a batch and doubled when full; ``rows``: each one's tick as its row in the batch.
-    For fingertip frames, ``device`` and ``receive`` hold each frame's times."""
-
-    __slots__ = ("kind", "dtype", "shape", "data", "n", "rows", "device", "receive")
-
-    def __init__(self, like: np.ndarray, capacity: int, kind: str = "") -> None:
-        self.kind, self.dtype, self.shape = kind, like.dtype, like.shape
-        self.data = np.empty((max(1, capacity), *like.shape), dtype=like.dtype)
-        self.n = 0
-        self.rows: list[int] = []
-        self.device: list[float] = []
-        self.receive: list[float] = []
-
-    def fits(self, value: np.ndarray) -> bool:
-        return (value.dtype is self.dtype or value.dtype == self.dtype) and value.shape == self.shape
-
-    def put(self, row: int, value: np.ndarray) -> None:
-        n = self.n
-        if n == len(self.data):
-            self.data = np.concatenate([self.data, np.empty_like(self.data)])
-        self.data[n] = value
-        self.n = n + 1
-        self.rows.append(row)
-
-    def values(self) -> np.ndarray:
-        return self.data[:self.n]
-
-    def reset(self) -> None:
-        self.n = 0
-        for held in (self.rows, self.device, self.receive):
-            held.clear()
-
-
-class Column:
-    """One value's arrays over a batch: ``segments`` in order, a new one for each new layout, so
-    that the drain takes each segment's rows as one slice (the last segment's buffer is reused)."""
-
-    __slots__ = ("segments", "capacity")
-
-    def __init__(self, capacity: int) -> None:
-        self.segments: list[Rows] = []
-        self.capacity = capacity
-
-    def put(self, row: int, value: Any, dtype: np.dtype | None = None) -> None:
-        """``value`` (converted to ``dtype`` when given: a copy) as row ``row``'s."""
-        if type(value) is not np.ndarray or (dtype is not None and value.dtype is not dtype):
-            value = np.asarray(value, dtype=dtype)
-        segments = self.segments
-        if not segments or not segments[-1].fits(value):
-            segments.append(Rows(value, self.capacity))
-        segments[-1].put(row, value)
-
-    def put_frames(self, row: int, frames: list) -> None:
-        """New fingertip frames (``FingertipFrame``) of row ``row``: their values and times."""
-        segments = self.segments
-        last = segments[-1] if segments else None
-        for frame in frames:
-            values = frame.values
-            if type(values) is not np.ndarray:
-                values = np.asarray(values)
-            if last is None or not last.fits(values) or frame.kind != last.kind:
-                last = Rows(values, self.capacity, frame.kind)
-                segments.append(last)
-            last.put(row, values)
-            last.device.append(frame.device_time_s)
-            last.receive.append(frame.receive_time_s)
-
-    def __len__(self) -> int:
-        return sum(s.n for s in self.segments)
-
-    def clear(self) -> None:
-        if self.segments:
-            last = self.segments[-1]
-            last.reset()
-            self.segments = [last]
-
-
 class TickColumns:
-    """A batch's captured ticks: the recorder copies each tick's values into them
-    (``Recorder._tick_record``), ``TickEncoder.encode`` reads them a slice per topic, ``clear``
-    empties them for the next batch. Arrays go into preallocated buffers (``Column``), numbers
-    into lists; nothing here keeps an object the tree made (none counts towards the garbage
-    collector's threshold, none is freed in the drain)."""
+    """A batch's captured ticks, a list per topic: the recorder appends to them each tick
+    (``Recorder._tick_record``, no per-tick tuple), ``TickEncoder.encode`` reads them, ``clear``
+    empties them for the next batch. A ``*_rows`` list holds each value's tick as its row in the
+    batch (its place in ``ticks``); only the objects a topic needs are held until the batch is
+    written (each counts towards the garbage collector's threshold)."""
 
-    __slots__ = ("ticks", "times", "frames", "contacts", "activations", "reads", "targets", "command_targets",
-                 "command_holds", "command_limits", "phases", "arms", "imu_rows", "yaws", "pitches", "truth_rows",
-                 "slips", "drops")
+    __slots__ = ("ticks", "times", "frames", "frame_counts", "contact_rows", "contacts", "activations",
+                 "read_rows", "reads", "target_rows", "targets", "command_rows", "commands", "phases",
+                 "arm_rows", "arms", "imu_rows", "imus", "truth_rows", "truths")
 
-    def __init__(self, capacity: int = 1) -> None:
+    def __init__(self) -> None:
         self.ticks: list[int] = []
         self.times: list[float] = []
         """The rig time (s) of each tick."""
-        self.frames = tuple(Column(capacity) for _ in FINGERS)
-        """Per finger, its new frames in order."""
-        self.contacts = Column(capacity)
-        """The contact vectors of the ticks with a detection; ``activations``: per finger, theirs."""
-        self.activations = tuple(Column(capacity) for _ in FINGERS)
-        self.reads = Column(capacity)
+        self.frames: tuple[list, ...] = tuple([] for _ in FINGERS)
+        """Per finger, its new frames in order; ``frame_counts``: per finger, how many each tick."""
+        self.frame_counts: tuple[list[int], ...] = tuple([] for _ in FINGERS)
+        self.contact_rows: list[int] = []
+        self.contacts: list[np.ndarray] = []
+        """The contact vectors of the ticks with a detection; ``activations``: per finger, copies."""
+        self.activations: tuple[list[np.ndarray], ...] = tuple([] for _ in FINGERS)
+        self.read_rows: list[int] = []
+        self.reads: list[np.ndarray] = []
         """Every hand position the controller read, in order (several on one tick: one row each)."""
-        self.targets = Column(capacity)
-        """New commanded targets (float64)."""
-        self.command_targets, self.command_holds, self.command_limits = (Column(capacity) for _ in range(3))
-        """New controller commands (``GraspCommand``'s arrays) and the phase of each (``phases``)."""
+        self.target_rows: list[int] = []
+        self.targets: list[np.ndarray] = []
+        """New commanded targets (float64 copies)."""
+        self.command_rows: list[int] = []
+        self.commands: list[Any] = []
+        """New controller commands (``GraspCommand``) and the phase of each (``phases``)."""
         self.phases: list[str] = []
-        self.arms = Column(capacity)
+        self.arm_rows: list[int] = []
+        self.arms: list[np.ndarray] = []
         self.imu_rows: list[int] = []
-        self.yaws: list[float] = []
-        self.pitches: list[float] = []
+        self.imus: list[Any] = []
         self.truth_rows: list[int] = []
-        self.slips: list[float] = []
-        self.drops: list[bool] = []
+        self.truths: list[Any] = []
 
     def __len__(self) -> int:
         return len(self.ticks)
@@ -181,31 +106,20 @@ class TickColumns:
                 column.clear()
 
 
-def _aligned(columns: Sequence[Column], keys: list | None = None) -> list[tuple[Any, int, int, list[np.ndarray]]]:
-    """Runs of rows that every one of ``columns`` (filled in step: one row each at a time) holds in
-    one segment, and of one key (``keys``, one per row): (key, start, stop, each column's values)."""
-    cuts = {0}
-    for column in columns:
-        cuts.update(accumulate(s.n for s in column.segments))
-    if keys is not None:
-        cuts.update(stop for _, _, stop in _runs(keys))
-    bounds = sorted(cuts)
-    out = []
-    starts = [list(accumulate((s.n for s in column.segments), initial=0)) for column in columns]
-    for a, b in pairwise(bounds):
-        if a == b:
-            continue
-        values = []
-        for column, at in zip(columns, starts, strict=True):
-            k = bisect_right(at, a) - 1
-            values.append(column.segments[k].data[a - at[k]:b - at[k]])
-        out.append((None if keys is None else keys[a], a, b, values))
-    return out
+_KIND, _VALUES, _DTYPE = attrgetter("kind"), attrgetter("values"), attrgetter("dtype")
+_DEVICE_TIME, _RECEIVE_TIME = attrgetter("device_time_s"), attrgetter("receive_time_s")
+_TARGETS, _HOLD, _MIN_DETECTOR = attrgetter("targets"), attrgetter("hold"), attrgetter("min_detector")
+_FLOAT64 = np.dtype(np.float64)
 
 
-def _rows(segments: list[Rows]) -> np.ndarray:
-    """The rows of every segment's values, in order."""
-    return np.array(list(chain.from_iterable(s.rows for s in segments)), dtype=np.intp)
+def _stacked(arrays: list, dtype: np.dtype) -> np.ndarray:
+    """Equal-length 1-D arrays as one (n, length) array of ``dtype``: concatenated when they are all
+    ndarrays of it (a third faster than ``np.array``, the same values), else ``np.array``'s conversion."""
+    if set(map(type, arrays)) == {np.ndarray} and set(map(_DTYPE, arrays)) == {dtype}:
+        flat = np.concatenate(arrays)
+        if flat.ndim == 1:
+            return flat.reshape(len(arrays), -1)
+    return np.array(arrays, dtype=dtype)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -297,82 +211,90 @@ class TickEncoder:
         updated = self._frames(columns, tick, batch)
         at = _Stamps.of(ns, tick)
         self._contact(columns, at, updated, batch)
-        self._joints(columns.reads, "hand", "/hand/joint_states", at, batch)
-        self._joints(columns.targets, "targets", "/hand/targets", at, batch)
+        self._hand(columns, at, batch)
+        self._joints(columns.target_rows, columns.targets, "targets", "/hand/targets", at, batch)
         self._command(columns, at, batch)
-        self._joints(columns.arms, "arm", "/arm/joint_states", at, batch)
+        self._joints(columns.arm_rows, columns.arms, "arm", "/arm/joint_states", at, batch)
         self._imu(columns, at, batch)
         self._truth(columns, at, batch)
 
     # -- topics ------------------------------------------------------------------------------
     def _frames(self, columns: TickColumns, tick: np.ndarray, batch: Batch) -> np.ndarray:
-        """Each finger's new frames, stamped with their receive times (all fingers' at once), a
-        segment (one layout) at a time. Returns (ticks, 3): whether the finger had new frames then."""
-        updated = np.zeros((len(tick), len(FINGERS)), dtype=bool)
-        segments = [s for column in columns.frames for s in column.segments if s.n]
-        if not segments:
-            return updated
-        rows = _rows(segments)
-        recv = np.array(list(chain.from_iterable(s.receive for s in segments)), dtype=np.float64)
-        device = np.array(list(chain.from_iterable(s.device for s in segments)), dtype=np.float64)
-        at = _Stamps.of(self.stamps(recv), tick[rows])
+        """Each finger's new frames, stamped with their receive times (all fingers' at once).
+        Returns (ticks, 3): whether the finger had new frames on that tick."""
+        counts = np.array(columns.frame_counts, dtype=np.int64)  # (3, ticks)
+        per_finger = columns.frames
+        everything = list(chain.from_iterable(per_finger))
+        if not everything:
+            return (counts > 0).T
+        owners = np.repeat(np.broadcast_to(tick, counts.shape).reshape(-1), counts.reshape(-1))
+        recv = np.array(list(map(_RECEIVE_TIME, everything)), dtype=np.float64)
+        device = np.array(list(map(_DEVICE_TIME, everything)), dtype=np.float64)
+        at = _Stamps.of(self.stamps(recv), owners)
         start = 0
-        for finger, column in zip(FINGERS, columns.frames, strict=True):
-            for seg in column.segments:
-                if not seg.n:
-                    continue
-                sel = slice(start, start + seg.n)
-                updated[rows[sel], FINGERS.index(finger)] = True
-                kind, n = seg.kind, seg.shape[0] if seg.shape else 0
+        for finger, frames in zip(FINGERS, per_finger, strict=True):
+            values = list(map(_VALUES, frames))
+            kinds, sizes = list(map(_KIND, frames)), list(map(len, values))
+            one = kinds.count(kinds[0]) == len(kinds) and sizes.count(sizes[0]) == len(sizes) if frames else True
+            for (kind, n), a, b in ([((kinds[0], sizes[0]), 0, len(frames))] if frames and one else
+                                    _runs(list(zip(kinds, sizes, strict=True)))):
+                rows = slice(start + a, start + b)
                 self._add(batch, (finger, kind, n), fingertip_topic(finger), m.FINGERTIP_FRAME,
                           lambda v, finger=finger, kind=kind: {
                               "header": _hdr(v[0], v[1], finger), "finger": finger, "sensor_type": kind,
                               "tick": v[2], "values": v[3], "device_time_s": v[4], "receive_time_s": v[5]},
-                          _FRAME_VARS, at.ns[sel], [*at.stamp(sel), at.tick[sel], seg.values(), device[sel], recv[sel]])
-                start += seg.n
-        return updated
+                          _FRAME_VARS, at.ns[rows],
+                          [*at.stamp(rows), at.tick[rows], values[a:b], device[rows], recv[rows]])
+            start += len(frames)
+        return (counts > 0).T
 
     def _contact(self, columns: TickColumns, at: _Stamps, updated: np.ndarray, batch: Batch) -> None:
         """``updated``: (ticks, 3) whether a finger had new frames on that tick."""
-        if not len(columns.contacts):
+        rows, contacts, columns_of = columns.contact_rows, columns.contacts, columns.activations
+        if not rows:
             return
-        rows = _rows(columns.contacts.segments)
-        for _, a, b, (contact, *activations) in _aligned([columns.contacts, *columns.activations]):
+        same = all(len(set(map(len, arrays))) == 1 and len(set(map(_DTYPE, arrays))) == 1 for arrays in columns_of)
+        keys = [tuple(len(arrays[0]) for arrays in columns_of)] * len(rows) if same else \
+            [(*map(len, acts), *map(_DTYPE, acts)) for acts in zip(*columns_of, strict=True)]
+        for key, a, b in _runs(keys):
             sel, n = rows[a:b], b - a
-            if contact.shape[1:] != (3,):
+            contact = np.concatenate(contacts[a:b])
+            if contact.shape != (3 * n,):
                 raise ValueError(f"recorder: contact vectors of {contact.size} values for {n} ticks, expected 3 each")
+            contact = contact.reshape(n, 3)
             values: list[Any] = [*at.stamp(sel), at.tick[sel], contact[:, 0], contact[:, 1], contact[:, 2]]
-            for f, activation in enumerate(activations):
-                if activation.ndim != 2:
-                    raise ValueError(f"recorder: {FINGERS[f]}'s activations of shape {activation.shape[1:]}, "
-                                     "expected one value per sensor")
+            for f in range(3):
+                activation = np.concatenate(columns_of[f][a:b]).reshape(n, key[f])
                 # Counted and converted as one array: the same elementwise operations as per message.
                 active = np.count_nonzero(activation >= self._zeta, axis=1)  # at most the sensors counted
                 values += [updated[sel, f], activation.astype(np.float32),
-                           active.astype(np.uint16) if activation.shape[1] <= 0xFFFF else active]
-            key = tuple(activation.shape[1] for activation in activations)
-            self._add(batch, ("contact", key), "/graspapp/contact", m.CONTACT, self._contact_msg,
+                           active.astype(np.uint16) if key[f] <= 0xFFFF else active]
+            self._add(batch, ("contact", key[:3]), "/graspapp/contact", m.CONTACT, self._contact_msg,
                       _CONTACT_VARS, at.ns[sel], values)
 
-    def _joints(self, column: Column, name: str, topic: str, at: _Stamps, batch: Batch) -> None:
-        """``/hand/joint_states`` (what the controller read, in order: several reads in a tick are
-        several messages), ``/hand/targets`` or ``/arm/joint_states``: float64 arrays."""
+    def _hand(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
+        """What the controller read, in order: several reads in a tick are several messages."""
+        rows, positions = columns.read_rows, columns.reads
+        for n, a, b in _runs(list(map(len, positions))):
+            sel = rows[a:b]
+            self._add(batch, ("hand", n), "/hand/joint_states", m.JOINT_STATE, self._joint_state, _JOINT_VARS,
+                      at.ns[sel], [*at.stamp(sel), _stacked(positions[a:b], _FLOAT64)])
+
+    def _joints(self, rows: list[int], arrays: list[np.ndarray], name: str, topic: str, at: _Stamps,
+                batch: Batch) -> None:
+        """``/hand/targets`` or ``/arm/joint_states``: one float64 array a tick when there is one."""
         frame = "arm" if name == "arm" else "hand"
-        for seg in column.segments:
-            if not seg.n:
-                continue
-            sel = np.array(seg.rows, dtype=np.intp)
-            self._add(batch, (name, seg.shape), topic, m.JOINT_STATE,
-                      lambda v, frame=frame: self._joint_state(v, frame),
-                      _JOINT_VARS, at.ns[sel], [*at.stamp(sel), seg.values()])
+        for n, a, b in _runs(list(map(len, arrays))):
+            sel = rows[a:b]
+            self._add(batch, (name, n), topic, m.JOINT_STATE, lambda v, frame=frame: self._joint_state(v, frame),
+                      _JOINT_VARS, at.ns[sel], [*at.stamp(sel), _stacked(arrays[a:b], _FLOAT64)])
 
     def _command(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
-        parts = (columns.command_targets, columns.command_holds, columns.command_limits)
-        if not columns.phases:
-            return
-        rows = _rows(columns.command_targets.segments)
-        for phase, a, b, (targets, hold, min_detector) in _aligned(parts, columns.phases):
-            sel = rows[a:b]
+        rows = columns.command_rows
+        for phase, a, b in _runs(columns.phases):
+            sel, commands = rows[a:b], columns.commands[a:b]
+            hold = np.array(list(map(_HOLD, commands)))
+            min_detector = np.array(list(map(_MIN_DETECTOR, commands)))
             # GraspCommand.complete: each finger holds with both joints (not NaN: x == x) or is at its limit.
             holding = (hold[:, 0::2] == hold[:, 0::2]) & (hold[:, 1::2] == hold[:, 1::2])
             complete = np.all(holding | min_detector.astype(bool), axis=1)
@@ -381,25 +303,28 @@ class TickEncoder:
                           "header": _hdr(v[0], v[1], "hand"), "tick": v[2], "phase": phase,
                           "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
                           "complete": v[6]},
-                      _COMMAND_VARS, at.ns[sel], [*at.stamp(sel), at.tick[sel], targets, hold, min_detector, complete])
+                      _COMMAND_VARS, at.ns[sel],
+                      [*at.stamp(sel), at.tick[sel], np.array(list(map(_TARGETS, commands))), hold, min_detector,
+                       complete])
 
     def _imu(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
         rows = columns.imu_rows
         if not rows:
             return
-        q = np.array(list(map(quaternion_from_yaw_pitch, columns.yaws, columns.pitches)),
+        q = np.array([quaternion_from_yaw_pitch(float(s.yaw_rad), float(s.pitch_rad)) for s in columns.imus],
                      dtype=np.float64)  # columns x y z w
         self._add(batch, "imu", "/imu/data", m.IMU, self._imu_msg, _IMU_VARS, at.ns[rows],
                   [*at.stamp(rows), q[:, 0], q[:, 1], q[:, 2], q[:, 3]])
 
     def _truth(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
-        rows = columns.truth_rows
+        rows, truths = columns.truth_rows, columns.truths
         if not rows:
             return
         self._add(batch, "truth", "/graspapp/ground_truth", m.GROUND_TRUTH, lambda v: {
             "header": _hdr(v[0], v[1], "object"), "tick": v[2], "slip_mm": v[3], "dropped": v[4]},
-            _TRUTH_VARS, at.ns[rows], [*at.stamp(rows), at.tick[rows], np.array(columns.slips, dtype=np.float64),
-                                       np.array(columns.drops, dtype=bool)])
+            _TRUTH_VARS, at.ns[rows], [*at.stamp(rows), at.tick[rows],
+                                np.array([float(t.slip_mm) for t in truths], dtype=np.float64),
+                                np.array([bool(t.dropped) for t in truths], dtype=bool)])
 
     # -- templates and blocks ----------------------------------------------------------------
     def _add(self, batch: Batch, key: Any, topic: str, kind: str, build: Callable[[tuple], dict[str, Any]],
