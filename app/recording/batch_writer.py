@@ -178,7 +178,7 @@ class _Chunk:
             part, last = times[i:j], int(ends[j - 1])
             self._index(block.channel).append((part, starts[i:j] + (offset - first)))
             self.stats.channel_message_counts[block.channel] += j - i
-            buf.write(data[first:last])
+            buf.write(data[first:last].data)  # a memoryview: BytesIO takes a numpy array's buffer 5x slower
             self._added(j - i, int(part.min()), int(part.max()))
             i, first = j, last
             if buf.tell() > self.chunk_size:
