@@ -106,19 +106,21 @@ class TickColumns:
                 column.clear()
 
 
-_KIND, _VALUES, _DTYPE = attrgetter("kind"), attrgetter("values"), attrgetter("dtype")
+_KIND, _VALUES, _DTYPE, _SHAPE = attrgetter("kind"), attrgetter("values"), attrgetter("dtype"), attrgetter("shape")
 _DEVICE_TIME, _RECEIVE_TIME = attrgetter("device_time_s"), attrgetter("receive_time_s")
 _TARGETS, _HOLD, _MIN_DETECTOR = attrgetter("targets"), attrgetter("hold"), attrgetter("min_detector")
 _FLOAT64 = np.dtype(np.float64)
 
 
-def _stacked(arrays: list, dtype: np.dtype) -> np.ndarray:
-    """Equal-length 1-D arrays as one (n, length) array of ``dtype``: concatenated when they are all
-    ndarrays of it (a third faster than ``np.array``, the same values), else ``np.array``'s conversion."""
-    if set(map(type, arrays)) == {np.ndarray} and set(map(_DTYPE, arrays)) == {dtype}:
-        flat = np.concatenate(arrays)
-        if flat.ndim == 1:
-            return flat.reshape(len(arrays), -1)
+def _stacked(arrays: list, dtype: np.dtype | None = None) -> np.ndarray:
+    """Equal-length 1-D arrays as one (n, length) array of ``dtype`` (None: their own): concatenated
+    when they are all ndarrays of one such dtype (a third faster than ``np.array``, the same
+    values), else ``np.array``'s conversion."""
+    if arrays and set(map(type, arrays)) == {np.ndarray}:
+        dtypes, shapes = set(map(_DTYPE, arrays)), set(map(_SHAPE, arrays))
+        if len(dtypes) == 1 and (dtype is None or dtypes == {dtype}) and len(shapes) == 1 and \
+                len(next(iter(shapes))) == 1:
+            return np.concatenate(arrays).reshape(len(arrays), -1)
     return np.array(arrays, dtype=dtype)
 
 
@@ -293,8 +295,8 @@ class TickEncoder:
         rows = columns.command_rows
         for phase, a, b in _runs(columns.phases):
             sel, commands = rows[a:b], columns.commands[a:b]
-            hold = np.array(list(map(_HOLD, commands)))
-            min_detector = np.array(list(map(_MIN_DETECTOR, commands)))
+            hold = _stacked(list(map(_HOLD, commands)))
+            min_detector = _stacked(list(map(_MIN_DETECTOR, commands)))
             # GraspCommand.complete: each finger holds with both joints (not NaN: x == x) or is at its limit.
             holding = (hold[:, 0::2] == hold[:, 0::2]) & (hold[:, 1::2] == hold[:, 1::2])
             complete = np.all(holding | min_detector.astype(bool), axis=1)
@@ -304,7 +306,7 @@ class TickEncoder:
                           "joint_names": self._hand_names, "targets": v[3], "hold": v[4], "min_detector": v[5],
                           "complete": v[6]},
                       _COMMAND_VARS, at.ns[sel],
-                      [*at.stamp(sel), at.tick[sel], np.array(list(map(_TARGETS, commands))), hold, min_detector,
+                      [*at.stamp(sel), at.tick[sel], _stacked(list(map(_TARGETS, commands))), hold, min_detector,
                        complete])
 
     def _imu(self, columns: TickColumns, at: _Stamps, batch: Batch) -> None:
