@@ -16,7 +16,9 @@ on a paced run (``--realtime``, hardware), alone.
 On a shared machine the difference of two whole runs is noisy (a few %), so
 the recorder's own CPU time is also measured inside its hooks (thread CPU
 time around ``on_start``, ``on_tick``, ``on_finish``): ``inside`` below, and
-the ratio it implies against the run without recording. Uses the simulation
+the ratio it implies against the run without recording; ``timer floor`` is the same timer
+around a do-nothing observer (a run of its own), the part of ``inside`` that is the hook
+calls and the timer, not the recorder's work. Uses the simulation
 backend when it is available (``drivers.sim.rig``); otherwise (or with
 ``--stub``) the stub rig, and says so: the stub's ticks cost far less than
 simulated physics, so its ratio is the worst case.
@@ -92,6 +94,19 @@ def _foxglove_run(loaded, make_rig, out: Path, client: bool) -> tuple[float, flo
     return cpu, main_cpu, live.published, got, timed.ns / 1e9
 
 
+class _NoOp:
+    """A run observer that does nothing: timed like the recorder, it is the floor of ``inside``."""
+
+    def on_start(self, *args) -> None:  # noqa: ANN002
+        pass
+
+    def on_tick(self, *args) -> None:  # noqa: ANN002
+        pass
+
+    def on_finish(self, *args) -> None:  # noqa: ANN002
+        pass
+
+
 class _Timed:
     """Forwards the run observer hooks to ``inner``, adding up the thread CPU time they take."""
 
@@ -147,6 +162,7 @@ def main() -> int:
     recorded: list[float] = []
     live: list[float] = []
     inside: list[float] = []
+    floor: list[float] = []  # the same timer around a do-nothing observer's hooks
     sizes: list[tuple[int, float, int]] = []
     foxglove: list[tuple[float, float, int, int]] = []  # without a client
     watched: list[tuple[float, float, int, int]] = []  # with a client subscribed to every channel
@@ -160,6 +176,13 @@ def main() -> int:
                 result = run_task(loaded, rig=rig)
                 plain.append(time.process_time() - t0)
                 plain_main.append(time.thread_time() - m0)
+            finally:
+                rig.close()
+            rig = make_rig()
+            idle = _Timed(_NoOp())
+            try:
+                run_task(loaded, rig=rig, observers=[idle])
+                floor.append(idle.ns / 1e9)
             finally:
                 rig.close()
             rig = make_rig()
@@ -212,6 +235,9 @@ def main() -> int:
     own = min(inside)
     print(f"inside             {1e6 * own / ticks:7.1f} us per tick in the recorder's hooks "
           f"= {(base + own) / base:.3f}x of the run without recording")
+    idle = min(floor)
+    print(f"timer floor        {1e6 * idle / ticks:7.1f} us per tick in a do-nothing observer's hooks, timed alike "
+          f"(in inside; inside less it: {1e6 * (own - idle) / ticks:.1f} us = {(base + own - idle) / base:.3f}x)")
     print(f"+ live view        {min(live) / base:7.3f}x   (recording and --live together)")
     if foxglove:
         alone, seen = min(foxglove), min(watched)
