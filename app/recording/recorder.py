@@ -143,7 +143,7 @@ class Recorder:
         strict: bool = False,
         tree_status_hz: float = 1.0,
         flush_every_s: float = 1.0,
-        batch_ticks: int = 256,
+        batch_ticks: int = 128,
         chunk_size: int = 256 * 1024,
         compression: CompressionType = CompressionType.LZ4,
         live: LiveSink | None = None,
@@ -170,7 +170,6 @@ class Recorder:
         self._encoder: TickEncoder | None = None
         self._poses: PoseBatcher | None = None  # a simulated run's /tf (set in _scene_start)
         self._bt_changes: list[tuple[int, list, list]] = []
-        self._trees: list[tuple[int, bytes]] = []  # /graspapp/tree messages for the next batch
 
     @property
     def slow_messages(self) -> int:
@@ -206,8 +205,8 @@ class Recorder:
             summary = json.dumps(result.to_json(), indent=2)
             if self._writer is not None:
                 self._look_at_statuses(self._last_now)
-                self._tree_status(self._last_now, self._state_ref, final=True)
                 self._drain(final=True)
+                self._tree_status(self._last_now, self._state_ref, final=True)
                 # The file stands alone too: the result as metadata next to the task attachment.
                 self._writer.add_metadata("graspapp_result", {"outcome": result.outcome.value, "json": summary})
             (self.out_dir / RESULT_NAME).write_text(summary + "\n")
@@ -336,13 +335,14 @@ class Recorder:
         """Capture this tick: references to what the tree made new, copies of what may change.
 
         Everything else (timestamps, templates, encoding, writing) happens in ``_drain``, once
-        every ``batch_ticks`` and whenever a flush is due: between two ticks the simulation runs
-        its physics, and the same Python work done in one go for many ticks ran several times
-        faster than spread out (the interpreter's caches stay warm), and a topic's messages of a
-        batch are encoded together (``TickEncoder``): 256 ticks pay for its fixed numpy cost (the
-        columns hold about four objects the garbage collector tracks a tick: frames, commands, IMU
-        samples; a run of 5294 ticks has 25 young collections and no full one). A killed run loses
-        what it captured since the last flush (``flush_every_s``), as it loses the chunk not yet written.
+        every ``batch_ticks``: between two ticks the simulation runs its physics, and the same
+        Python work done in one go for many ticks ran several times faster than spread out
+        (the interpreter's caches stay warm), and a topic's messages of a batch are encoded
+        together (``TickEncoder``): 128 ticks pay for its fixed numpy cost, while what they hold
+        stays under the garbage collector's threshold of 700 new objects (the columns hold about
+        four a tick: frames, commands, IMU samples; with a tuple a tick it was 11, and at 128 ticks
+        a collection ran every batch). A killed run loses at most that batch (1.28 s of a paced
+        run), as it loses the chunk that ``flush_every_s`` had not yet written.
         """
         tick = self._tick
         self._tick += 1
@@ -412,12 +412,9 @@ class Recorder:
             self._tree_status(now_s, state)
         elif self._tree_every and tick % self._tree_every == 0:
             self._tree_status(now_s, state)
-        # A batch is written when full, and everything captured when a flush is due (a paced run
-        # then loses at most ``flush_every_s`` when killed, however large the batches).
-        flush = time.perf_counter() >= self._next_flush
-        if flush or tick % self.batch_ticks == 0:
-            self._drain(final=flush)
-            if flush:
+        if tick % self.batch_ticks == 0:
+            self._drain()
+            if time.perf_counter() >= self._next_flush:
                 self._next_flush = time.perf_counter() + self.flush_every_s
                 assert self._writer is not None
                 self._writer.flush()
@@ -440,10 +437,6 @@ class Recorder:
             poses = self._poses.records(ns.tolist(), self._channels["/tf"], final)
             if poses is not None:
                 batch.add_block(poses)
-        if self._trees:
-            trees, self._trees = self._trees, []
-            for t, data in trees:
-                batch.add(self._channels["/graspapp/tree"], t, data)
         if self._bt_changes:
             changes, self._bt_changes = self._bt_changes, []
             encode, channel = self._encoders[m.BT_LOG], self._channels["/behavior_tree_log"]
@@ -485,9 +478,9 @@ class Recorder:
         nodes = [{"name": n.name, "type": t, "parent": p, "status": n.status.value,
                   "feedback": n.feedback_message or ""}
                  for n, t, p in zip(self._nodes, self._node_types, self._parents, strict=True)]
-        self._trees.append((ns, self._tree_encoder.encode({
+        self._add(self._channels["/graspapp/tree"], ns, self._tree_encoder.encode({
             "header": self._header(ns, "final" if final else "tree"), "tick": max(self._tick - 1, 0),
-            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes})))
+            "phase": state.phase or "", "fault": state.fault or "", "nodes": nodes}))
 
     def _image(self, now_s: float, image: CameraImage) -> None:
         ns = self._ns(now_s)
@@ -504,7 +497,7 @@ class Recorder:
         if self.error is None:
             self.error = f"{type(exc).__name__}: {exc}"
             log.error("recording to %s stopped: %s", self.out_dir, self.error)
-        self._bt_changes, self._trees, self._poses = [], [], None
+        self._bt_changes, self._poses = [], None
         self._columns.clear()
         writer, self._writer = self._writer, None
         if writer is not None:

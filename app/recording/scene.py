@@ -214,7 +214,7 @@ class PoseBatcher:
     has one fixed layout (``TfEncoder``).
     """
 
-    BATCH = 256
+    BATCH = 128
     """Ticks gathered before the numpy work runs (its fixed cost is large against one tick's)."""
 
     def __init__(self, model: mujoco.MjModel, batch: int = BATCH) -> None:
