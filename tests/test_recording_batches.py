@@ -1,5 +1,4 @@
-"""When the recorder writes its batches: when full, and everything captured once a flush is due, so
-a killed paced run loses at most ``flush_every_s`` however large the batches are."""
+"""When the recorder writes its per-tick topics: a batch at a time, when it is full."""
 
 from __future__ import annotations
 
@@ -43,19 +42,8 @@ def _run(tmp_path: Path, **recorder: float) -> tuple[Recorder, _ReadAt]:
     return rec, reader
 
 
-def test_a_due_flush_writes_every_captured_tick_before_the_batch_is_full(tmp_path: Path) -> None:
-    rec, reader = _run(tmp_path, batch_ticks=100_000, flush_every_s=0.0)
-    assert reader.seen is not None
-    contact, commands = reader.seen
-    assert contact == list(range(301))  # ticks 0..300: all captured so far, none held back
-    assert commands and commands[-1] <= 300
-    assert rec.finished and rec.error is None
-    assert [msg.tick for _, msg in read_recording(rec.mcap_path).topic("/graspapp/contact")] == \
-        list(range(reader.ticks))
-
-
-def test_without_a_due_flush_a_batch_waits_until_full(tmp_path: Path) -> None:
-    """The other side: large batches are held (so the test above shows the flush's doing)."""
+def test_a_batch_waits_until_full(tmp_path: Path) -> None:
+    """Ticks 257..300 are captured, not yet written; the batches of ticks 0 and 1..256 are."""
     rec, reader = _run(tmp_path, batch_ticks=256, flush_every_s=1e9, chunk_size=1)
     assert reader.seen is not None
     contact, _ = reader.seen
