@@ -31,7 +31,7 @@ from drivers.hardware.ros_imu import yaw_pitch_from_quaternion
 from drivers.zenoh.camera import CAPTURE_SELECTOR, ZenohCamera
 from drivers.zenoh.imu import IMU_TOPIC, ZenohImu
 from drivers.zenoh.keys import parse_token, topic_key, unpack_attachment
-from drivers.zenoh.session import peer_config
+from drivers.zenoh.session import on_own_link, peer_config
 from drivers.zenoh.wire import CAMERA_INFO_TYPE as CAMERA_INFO
 from drivers.zenoh.wire import SCHEMAS
 from tests.loopback import free_port
@@ -176,9 +176,14 @@ def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedS
     from trees.state import GraspState
 
     clock = WallClock()
-    imu = open_imu(sensors.spec.imu, None, clock)
-    camera = open_camera(sensors.spec.camera)
-    assert isinstance(imu, ZenohImu) and isinstance(camera, ZenohCamera)
+    assert sensors.spec.imu is not None and sensors.spec.camera is not None
+    # The drivers the rig's openers build, with the tests' start deadline instead of the product's 10 s
+    # to find the server's token: on a loaded machine discovery alone has taken longer (the openers
+    # themselves are exercised by the other tests here).
+    imu = on_own_link(sensors.spec.imu.endpoints,
+                      lambda link: ZenohImu(link, clock, connect_timeout_s=START_DEADLINE_S))
+    camera = on_own_link(sensors.spec.camera.endpoints,
+                         lambda link: ZenohCamera(link, connect_timeout_s=START_DEADLINE_S))
     state = GraspState()
     health = DeviceHealth("device health", hand=_Healthy(), arm=_Healthy(), state=state, imu=imu)
     try:
@@ -187,7 +192,9 @@ def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedS
         os.kill(sensors.server.proc.pid, signal.SIGKILL)
         # The token's loss is the fault (its message says so); on a busy machine the 1 s staleness
         # limit may trip first, which is also a fault but not what this test is about.
-        wait_for(lambda: imu.gone is not None, what="the IMU's token gone after the kill")
+        # Each driver has a session of its own, and each sees the token go in its own time.
+        wait_for(lambda: imu.gone is not None and camera.gone is not None,
+                 what="the IMU's and the camera's tokens gone after the kill")
         assert f"served by {NODE_HOST}: its liveliness token is gone" in imu.fault(), imu.fault()
         assert health.update().name == "FAILURE"
         assert state.fault.startswith(f"imu: served by {NODE_HOST}"), state.fault

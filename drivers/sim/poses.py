@@ -6,9 +6,9 @@ fingers pointing away from the robot and the palm facing +y (the hand
 comes from the robot's side of the object, so the joint-space move from
 ``home`` never sweeps through it); ``lift`` is the same hand 15 cm higher;
 ``precision_pick_up`` / ``precision_lift`` are the precision pre-grasps' (fingertips only, the
-object held off the palm): the hand stands ``PRECISION_STANDOFF_H`` back from the power grasp's
-centre, so that the closing pads, not the links or the palm, meet an 80 mm object's faces
-first and at the smallest angle (``bench/probe_precision_pose.py`` scans this; docs/calibration.md);
+object held off the palm): they put the object's axis ``PRECISION_STANDOFF_H`` from the power
+grasp's centre, so that the closing pads, not the links or the palm, meet an 80 mm object's
+faces first (``bench/probe_precision_pose.py`` scans this; docs/calibration.md);
 ``drop_off`` sets the object down 25 cm to the left (+y) and 5 cm nearer, from 1 cm up;
 ``retreat`` backs the opened hand 10 cm away from it along the palm normal. The palm faces
 +y and ``home`` lies at −y of the drop-off, so backing off and going home both move the
