@@ -18,7 +18,7 @@ robot:
   poses:
     home: [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
     # pick_up / lift / drop_off / retreat / precision_*: computed by drivers.sim.poses (FK + IK of the
-    # side grasp at the simulated table's grasp region); tests/test_sim_poses.py
+    # side grasp at the simulated table's grasp region); tests/test_sim_rig.py
     # checks they still match. On the real robot, re-teach them for your table.
     pick_up: [0.1815, -0.044, -0.0083, 1.3536, 0.1874, -1.3125, 3.2762]
     lift: [0.2147, -0.3892, -0.0575, 1.6104, 0.2054, -1.2171, 3.2983]
