@@ -167,12 +167,15 @@ def test_the_precision_pose_brings_the_pads_to_the_cube_box_before_any_link(fing
     rig, w = open_world(rig_spec(loaded), arm_start="pick_up")
     scene = probe.Scene(w)
     pre, s_min = np.asarray(grasp.pre_shape, float), np.asarray(grasp.s_min, float)
+    gains = loaded.document.task.gains
+    assert gains is not None
+    kp = float(gains.kp1)  # the closing rate the tree drives
     scene.place(poses.PRECISION_STANDOFF_H[0], poses.PRECISION_STANDOFF_H[2])
-    first = probe.first_touches(scene, pre, s_min, 10.0)
+    first = probe.first_touches(scene, pre, s_min, kp)
     assert first is not None and [first[f][0] for f in FINGERS] == ["P", "P", "P"]
     assert max(first[f][1] for f in FINGERS) < 20.0  # degrees between each pad and its face
     scene.place(poses.PRECISION_STANDOFF_H[0], poses.PRECISION_STANDOFF_H[2] - 0.010)
-    first = probe.first_touches(scene, pre, s_min, 10.0)
+    first = probe.first_touches(scene, pre, s_min, kp)
     assert first is not None and first["index"][0] == "p"
     rig.close()
 
