@@ -7,8 +7,10 @@ the serial ones, and the workstation's real ``transport: zenoh`` drivers receivi
 
 from __future__ import annotations
 
+import math
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -91,17 +93,29 @@ def test_a_heard_frame_is_published_by_the_reader_and_a_queued_one_by_the_loop(s
     tips = open_zenoh_fingertips("wts_ft", [endpoint], WallClock())
     got: dict[str, list[FingertipFrame]] = {f: [] for f in FINGERS}
     try:
-        def arrived(finger: str) -> bool:
-            got[finger] += tips[finger].poll()
-            return bool(got[finger])
+        def heard_after_sending(finger: str, send: Callable[[], None]) -> Callable[[], bool]:
+            # Zenoh drops a sample put before the subscriber's declaration has reached the serving
+            # session (no history), so a single frame can be lost at start-up; a device streams, so the
+            # frame is sent again every 0.2 s until one arrives.
+            last = [-math.inf]
 
-        drivers["thumb"].receive(_frame("thumb", 1234))
-        wait_for(lambda: arrived("thumb"), what="the thumb's frame, published by its listener")
-        with drivers["index"].lock:
-            drivers["index"].queue.append(_frame("index", 777))
-        wait_for(lambda: arrived("index"), what="the index's frame, published by the serving loop")
-        assert [int(f.values[0]) for f in got["thumb"]] == [1234]
-        assert [int(f.values[0]) for f in got["index"]] == [777]
+            def heard() -> bool:
+                if time.monotonic() - last[0] >= 0.2:
+                    send()
+                    last[0] = time.monotonic()
+                got[finger] += tips[finger].poll()
+                return bool(got[finger])
+            return heard
+
+        def queue_index() -> None:
+            with drivers["index"].lock:
+                drivers["index"].queue.append(_frame("index", 777))
+
+        wait_for(heard_after_sending("thumb", lambda: drivers["thumb"].receive(_frame("thumb", 1234))),
+                 what="the thumb's frame, published by its listener")
+        wait_for(heard_after_sending("index", queue_index), what="the index's frame, published by the serving loop")
+        assert {int(f.values[0]) for f in got["thumb"]} == {1234}
+        assert {int(f.values[0]) for f in got["index"]} == {777}
         assert got["ring"] == [] and tips["ring"].poll() == []
     finally:
         for tip in tips.values():
