@@ -71,13 +71,16 @@ def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: Sawyer
     assert arm.motion_state() == MotionState.DONE, arm.failure_reason
     assert np.all(np.abs(emu.positions() - goal) < GOAL_TOLERANCE_RAD)
     assert np.all(np.abs(arm.joint_positions() - goal) < GOAL_TOLERANCE_RAD)
+    # The goal, sent once more as the motion ends, may still be on its way over the socket when DONE
+    # is seen (it failed once in CI): wait for it to arrive, with a deadline.
+    wait_for(lambda: len(emu.joint_commands) > 0 and np.allclose(commands(emu)[-1], goal),
+             what="the goal as the last command")
     sent = commands(emu)
     # The emulated arm drops a target after 0.2 s, so getting there at all needs a stream;
     # the stream is a ramp: j0 never goes back and ends on the goal.
     assert len(sent) > 10
     j0 = [c[0] for c in sent]
     assert all(b >= a - 1e-12 for a, b in zip(j0, j0[1:], strict=False))
-    assert np.allclose(sent[-1], goal)
     assert all(m["mode"] == 1 and m["names"] == list(ARM_JOINTS) for _, m in emu.joint_commands)
     # The ramp runs at half speed: right_j0's 0.3 rad at 0.5 x 1.74 rad/s takes ≥ 0.34 s
     # (a lower bound, so a slow machine cannot break it).
