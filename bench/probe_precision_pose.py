@@ -18,6 +18,13 @@ Each cell of the printed table is one placement:
 - ``*``: the palm or a finger already touches the object at the pre-shape.
 
 docs/calibration.md (issue 12, sixth step) reads the table for the cube box.
+
+With ``--at-standoff`` it looks instead at the placements the task really gets: the object at
+``precision_pick_up``'s standoff, moved by the world's seeded placement (± ``placement_offset_mm``
+along dx and dz, ± ``placement_yaw_deg``), and prints per finger the geom that touches first, the
+tick of that touch, and for a pad its signed pitch (about the pad's y: negative when the pad's tip
+end leads) and roll (about its x) to the face it meets (issue 12, seventh step). ``--pre-shape``
+and ``--s-min`` try another closing path.
 """
 
 from __future__ import annotations
@@ -53,11 +60,11 @@ class Scene:
         self._fromto = np.zeros(6)
         self.d.qpos[world.h.skin_qpos] = 0.0
 
-    def place(self, dx_m: float, dz_m: float) -> None:
+    def place(self, dx_m: float, dz_m: float, yaw_rad: float = 0.0) -> None:
         at = self.centre + self.rot @ np.array([dx_m, 0.0, dz_m])
         q = self.object_qpos
         self.d.qpos[q:q + 2] = at[:2]
-        self.d.qpos[q + 3:q + 7] = (1.0, 0.0, 0.0, 0.0)
+        self.d.qpos[q + 3:q + 7] = (np.cos(yaw_rad / 2.0), 0.0, 0.0, np.sin(yaw_rad / 2.0))
 
     def shape_hand(self, units: np.ndarray) -> None:
         self.d.qpos[self.w.h.hand_qpos] = self.w.hand.units_to_angle(units)
@@ -73,34 +80,64 @@ class Scene:
                 best, normal = dist, direction / (np.linalg.norm(direction) + 1e-12)
         return best, normal
 
-    def pad_angle_deg(self, finger: str, normal: np.ndarray) -> float:
-        pad = self.w.h.finger_geoms[finger][2]
-        face_normal = self.d.xmat[self.m.geom_bodyid[pad]].reshape(3, 3)[:, 2]
-        return float(np.degrees(np.arccos(min(1.0, abs(float(normal @ face_normal))))))
-
 
 def first_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: float
                   ) -> dict[str, tuple[str, float]] | None:
     """Per finger: which geom touches first along the closing path, and (for a pad) its angle.
     None when something already touches at the pre-shape."""
-    units = pre_shape.copy()
-    scene.shape_hand(units)
+    scene.shape_hand(pre_shape)
     geoms = [scene.palm, *(g for f in FINGERS for g in scene.w.h.finger_geoms[f])]
     if any(scene.gap(g)[0] < 0 for g in geoms):
         return None
-    first: dict[str, tuple[str, float]] = {}
+    return {finger: (kind, float(np.degrees(np.arccos(min(1.0, abs(float(local[2])))))) if kind == "P" else np.nan)
+            for finger, (kind, _, local) in closing_touches(scene, pre_shape, s_min, kp).items()}
+
+
+def closing_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: float
+                    ) -> dict[str, tuple[str, int, np.ndarray]]:
+    """Per finger: the first geom to touch along the closing path, the tick of that touch, and the
+    unit normal towards the object in the touching geom's body frame."""
+    units = pre_shape.copy()
+    scene.shape_hand(units)
+    first: dict[str, tuple[str, int, np.ndarray]] = {}
+    tick = 0
     while len(first) < len(FINGERS) and np.any(units > s_min):
         units = np.maximum(units - kp, s_min)
         scene.shape_hand(units)
+        tick += 1
         for finger in FINGERS:
             if finger in first:
                 continue
             for kind, geom in zip(FIRST, scene.w.h.finger_geoms[finger], strict=True):
                 dist, normal = scene.gap(geom)
                 if dist < 0:
-                    first[finger] = (kind, scene.pad_angle_deg(finger, normal) if kind == "P" else np.nan)
+                    first[finger] = (kind, tick, scene.d.xmat[scene.m.geom_bodyid[geom]].reshape(3, 3).T @ normal)
                     break
     return first
+
+
+def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.ndarray, kp: float) -> None:
+    offset = loaded_world.placement_offset_mm
+    yaw_max = loaded_world.placement_yaw_deg
+    standoff = PRECISION_STANDOFF_H * 1000.0
+    print(f"at precision_pick_up's standoff (dx {standoff[0]:+.0f}, dz {standoff[2]:+.0f} mm), moved by the seeded "
+          f"placement: per finger, first touch (P pad, p proximal, d distal link), tick, pad pitch / roll (°)")
+    for ddx in (-offset, 0.0, offset):
+        for ddz in (-offset, 0.0, offset):
+            for yaw in (-yaw_max, 0.0, yaw_max):
+                scene.place((standoff[0] + ddx) / 1000.0, (standoff[2] + ddz) / 1000.0, np.radians(yaw))
+                first = closing_touches(scene, pre, s_min, kp)
+                cells = []
+                for finger in FINGERS:
+                    if finger not in first:
+                        cells.append(f"{finger} -")
+                        continue
+                    kind, tick, local = first[finger]
+                    # Pitch about the pad's y (negative: the tip end leads), roll about its x.
+                    pitch, roll = (np.degrees(np.arctan2(local[i], abs(local[2]))) for i in (0, 1))
+                    angles = f" {pitch:+5.1f}/{roll:+4.1f}" if kind == "P" else ""
+                    cells.append(f"{finger} {kind} t{tick:<3d}{angles}")
+                print(f"dx {ddx:+4.0f} dz {ddz:+4.0f} yaw {yaw:+3.0f}:  " + "   ".join(cells))
 
 
 def cell(first: dict[str, tuple[str, float]] | None) -> str:
@@ -119,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pre-grasp", default="precision_disk")
     parser.add_argument("--dx-mm", type=float, nargs=3, default=(-20, 30, 5), metavar=("FROM", "TO", "STEP"))
     parser.add_argument("--dz-mm", type=float, nargs=3, default=(0, 50, 5), metavar=("FROM", "TO", "STEP"))
+    parser.add_argument("--at-standoff", action="store_true",
+                        help="the seeded placements around precision_pick_up's standoff, with signed pad angles")
+    parser.add_argument("--pre-shape", type=float, nargs=6, default=None, help="another pre-shape (Maestro units)")
+    parser.add_argument("--s-min", type=float, nargs=6, default=None, help="other closing limits (Maestro units)")
     args = parser.parse_args(argv)
     overrides = {"task.fingertip": args.fingertip} if args.fingertip else {}
     loaded = load_task(args.task, overrides)
@@ -127,7 +168,14 @@ def main(argv: list[str] | None = None) -> int:
     kp = float(doc.task.gains.kp1) if doc.task.gains is not None else 10.0
     rig, world = open_world(rig_spec(loaded), arm_start="pick_up")
     scene = Scene(world)
-    pre, s_min = np.asarray(grasp.pre_shape, float), np.asarray(grasp.s_min, float)
+    pre = np.asarray(args.pre_shape if args.pre_shape else grasp.pre_shape, float)
+    s_min = np.asarray(args.s_min if args.s_min else grasp.s_min, float)
+    if args.at_standoff:
+        print(f"{doc.task.object}, {doc.task.fingertip}, {args.pre_grasp} (pre-shape {pre.tolist()}, "
+              f"s_min {s_min.tolist()}, Kp1 {kp:g})")
+        at_standoff(scene, doc.sim.world, pre, s_min, kp)
+        rig.close()
+        return 0
     dxs = np.arange(args.dx_mm[0], args.dx_mm[1] + 1e-9, args.dx_mm[2])
     dzs = np.arange(args.dz_mm[0], args.dz_mm[1] + 1e-9, args.dz_mm[2])
     print(f"{doc.task.object}, {doc.task.fingertip}, {args.pre_grasp} (pre-shape {grasp.pre_shape}, Kp1 {kp:g}): "
