@@ -148,6 +148,36 @@ def table(readings: list[Reading], k: float) -> list[str]:
     return lines
 
 
+FINE_K = 4
+"""Taxels per cell side of the fine plate: 16 × 32 vertices, each cell the mean of its 4 × 4."""
+
+
+def press_fine(probes: list[Probe]) -> dict[tuple[str, float], np.ndarray]:
+    """Per (case, force) the fine plate's cell depths (32,) (m): the mean over each cell's taxels."""
+    out = {}
+    for probe in probes:
+        w = TactileWorld(probe, taxels_per_cell=FINE_K)
+        for f in FORCES_N:
+            w.press(f)
+            out[probe.label, f] = w.depth()
+    return out
+
+
+def fine_rows(readings: list[Reading], fine: dict[tuple[str, float], np.ndarray]) -> list[str]:
+    """Cells with any depth, the 4 × 8 plate against the fine one, per case at each force: does
+    finer sampling of the cell's area catch the thin footprints of the product's rigid contact?"""
+    forces = " / ".join(f"{f:g}" for f in FORCES_N)
+    fine_plate = f"{4 * FINE_K} × {8 * FINE_K} plate"
+    out = [f"| case | 4 × 8 plate: cells with depth ({forces} N) | {fine_plate}: cells with depth ({forces} N) "
+           f"| {fine_plate}: max cell depth at 10 N (µm) |", "|---|---|---|---|"]
+    for probe in list(dict.fromkeys(r.probe for r in readings)):
+        coarse = [int((r.depth_m > 0).sum()) for r in readings if r.probe == probe]
+        lit = [int((fine[probe.label, f] > 0).sum()) for f in FORCES_N]
+        out.append(f"| {probe.label} | {' / '.join(map(str, coarse))} | {' / '.join(map(str, lit))} | "
+                   f"{fine[probe.label, FORCES_N[-1]].max() * 1e6:.1f} |")
+    return out
+
+
 def mass_rows() -> list[str]:
     """Depth of the flat square face at 5 N for several masses of the pressing body."""
     probe = next(p for p in cases() if p.label == REFERENCE[0])
@@ -198,9 +228,32 @@ def cost_rows(labels: tuple[str, ...]) -> list[str]:
     ``WtsModel.frame``) and batched as the rig runs it (``SkinLog.capture`` each step,
     ``frames_from`` once a tick); one frame per step each. The four are timed in turns, ``ROUNDS``
     times, and each keeps its fastest round (the machine is shared)."""
-    out = ["| case (5 N) | bare mj_step (µs) | + tactile (µs) | tactile sensor alone (µs) | + cells, per frame (µs) | "
-           "+ cells, batched (µs) | tactile / bare | cells per frame / bare | cells batched / bare |", "|" + "---|" * 9]
+    out = ["| case (5 N) | bare mj_step (µs) | + tactile (µs) | tactile sensor alone (µs) | "
+           f"{4 * FINE_K} × {8 * FINE_K} plate alone (µs) | + cells, per frame (µs) | + cells, batched (µs) | "
+           "tactile / bare | cells per frame / bare | cells batched / bare |", "|" + "---|" * 10]
     return out + [_cost_row(label) for label in labels]
+
+
+def product_step_s() -> float:
+    """Seconds per bare mj_step of the product's own world (can_850g, WTS-FT, open hand over the
+    can on the table): what a per-pad cost is set against in a trial."""
+    from app.runner import rig_spec
+    from app.task_loader import load_task
+    from drivers.fingertips.wts_ft import WTS_FT
+    from drivers.sim.rig import open_world
+
+    loaded = load_task(REPO / "tasks" / "can_850g.yaml", {"task.fingertip": WTS_FT.name})
+    rig, world = open_world(rig_spec(loaded))
+    try:
+        m, d = world.model, world.data
+        best = float("inf")
+        for _ in range(ROUNDS):
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d, nstep=TIMED_STEPS)
+            best = min(best, (time.perf_counter() - t0) / TIMED_STEPS)
+        return best
+    finally:
+        rig.close()
 
 
 def _cost_row(label: str) -> str:
@@ -223,12 +276,15 @@ def _cost_row(label: str) -> str:
             best[name] = min(best[name], _time_steps(w, per_step, sensor))
     b = best["bare"]
     alone = _sensor_alone(w)
-    return (f"| {label} | {b * 1e6:.1f} | {best['tactile'] * 1e6:.1f} | {alone * 1e6:.2f} | "
+    fine = TactileWorld(w.probe, taxels_per_cell=FINE_K)
+    fine.press(5.0)
+    alone_fine = _sensor_alone(fine)
+    return (f"| {label} | {b * 1e6:.1f} | {best['tactile'] * 1e6:.1f} | {alone * 1e6:.2f} | {alone_fine * 1e6:.2f} | "
             f"{best['frame'] * 1e6:.1f} | {best['batched'] * 1e6:.1f} | {best['tactile'] / b:.2f} | "
             f"{best['frame'] / b:.2f} | {best['batched'] / b:.2f} |")
 
 
-def figure(readings: list[Reading], k: float, path: Path) -> None:
+def figure(readings: list[Reading], fine: dict[tuple[str, float], np.ndarray], k: float, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -236,11 +292,12 @@ def figure(readings: list[Reading], k: float, path: Path) -> None:
 
     at5 = [r for r in readings if r.force_n == 5.0]
     n = len(at5)
-    fig = plt.figure(figsize=(1.35 * n, 9.0))
-    grid = fig.add_gridspec(3, n, height_ratios=[1.0, 1.0, 1.1], hspace=0.45)
+    fig = plt.figure(figsize=(1.35 * n, 12.0))
+    grid = fig.add_gridspec(4, n, height_ratios=[1.0, 1.0, 1.0, 1.1], hspace=0.45)
     for i, r in enumerate(at5):
-        for row, values, cmap, vmax in ((0, r.counts, "viridis", 4095.0),
-                                        (1, r.depth_m * 1e6, "magma", max(1.0, float(r.depth_m.max() * 1e6)))):
+        fine_um = fine[r.probe.label, 5.0] * 1e6
+        for row, values, cmap in ((0, r.counts, "viridis"), (1, r.depth_m * 1e6, "magma"), (2, fine_um, "magma")):
+            vmax = 4095.0 if row == 0 else max(1.0, float(values.max()))
             ax = fig.add_subplot(grid[row, i])
             # Row 0 (the finger's base) at the bottom, as the pad is seen from its face, tip up.
             ax.imshow(values.reshape(WTS_ROWS, WTS_COLS), origin="lower", cmap=cmap, vmin=0.0, vmax=vmax)
@@ -248,11 +305,12 @@ def figure(readings: list[Reading], k: float, path: Path) -> None:
             ax.set_yticks([])
             if row == 0:
                 ax.set_title(r.probe.label.replace(", ", ",\n"), fontsize=7)
-            ax.set_xlabel(f"max {values.max():.0f}" + (" counts" if row == 0 else " µm"), fontsize=7)
+            ax.set_xlabel(f"max {values.max():.0f} counts" if row == 0 else f"max {values.max():.1f} µm", fontsize=7)
     fig.axes[0].set_ylabel("cell model\n(counts, 5 N)", fontsize=8)
-    fig.axes[1].set_ylabel("tactile sensor\n(depth, 5 N)", fontsize=8)
+    fig.axes[1].set_ylabel("tactile, 4 × 8 plate\n(depth, 5 N)", fontsize=8)
+    fig.axes[2].set_ylabel(f"tactile, {4 * FINE_K} × {8 * FINE_K} plate\n(cell mean depth, 5 N)", fontsize=8)
     labels = list(dict.fromkeys(r.probe.label for r in readings))
-    bottom = grid[2, :].subgridspec(1, 2, wspace=0.25)
+    bottom = grid[3, :].subgridspec(1, 2, wspace=0.25)
     left, right = fig.add_subplot(bottom[0]), fig.add_subplot(bottom[1])
     zeta = product().zeta_counts
     colours = matplotlib.colormaps["tab10"]
@@ -265,7 +323,8 @@ def figure(readings: list[Reading], k: float, path: Path) -> None:
         right.plot(f, [r.depth_m.max() * 1e6 for r in rs], marker="o", color=c, label=label)
     left.axhline(product().rule.psi, color="k", ls=":", lw=1)
     left.set_xlabel("pressing force (N)")
-    left.set_ylabel("cells ≥ ζ: cell model (o), tactile (x, dashed)")
+    left.set_ylabel("cells ≥ ζ")
+    left.set_title("cell model (o, solid), tactile 4 × 8 as a Winkler cover (x, dashed)", fontsize=8)
     right.set_xlabel("pressing force (N)")
     right.set_ylabel("tactile: max depth (µm)")
     right.legend(fontsize=6, loc="upper left", ncol=2)
@@ -296,9 +355,13 @@ def main(argv: list[str] | None = None) -> int:
           f"force in every case, the most off: {worst.probe.label} at {worst.force_n:g} N; skin slide at 10 N: "
           f"{max(r.slide_mm for r in readings):.3f} mm, travel {product().pad.skin_travel_mm} mm)")
     if not args.quick:
+        fine = press_fine(probes)
+        print("\n" + "\n".join(fine_rows(readings, fine)))
         print("\n" + "\n".join(mass_rows()))
         print("\n" + "\n".join(cost_rows(("sphere r10, on cell (2,1)", "flat wooden face, square"))))
-        figure(readings, k, args.figure)
+        print(f"\nthe product's world (can_850g, WTS-FT, open hand, can on the table): bare mj_step "
+              f"{product_step_s() * 1e6:.1f} µs")
+        figure(readings, fine, k, args.figure)
         print(f"\nfigure: {args.figure}")
     print(f"\ntime: {time.perf_counter() - t0:.1f} s")
     return 0

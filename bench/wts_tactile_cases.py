@@ -155,9 +155,10 @@ def _vec(v: np.ndarray) -> str:
     return " ".join(f"{float(c):.9g}" for c in v)
 
 
-def world_xml(p: Probe, with_tactile: bool = True, flip_plate: bool = False) -> str:
+def world_xml(p: Probe, with_tactile: bool = True, flip_plate: bool = False, taxels_per_cell: int = 1) -> str:
     """The MJCF of one case: the product's fingertip on a fixed finger, the probe, the plate
-    (``flip_plate``: turned over, its −z away from the object, the same vertices)."""
+    (``flip_plate``: turned over, its −z away from the object, the same vertices; ``taxels_per_cell``
+    k: k × k vertices tile each cell instead of one on its centre)."""
     prod = product()
     pad = prod.pad
     pitch = pad.cell_pitch_mm / 1000.0
@@ -178,7 +179,7 @@ def world_xml(p: Probe, with_tactile: bool = True, flip_plate: bool = False) -> 
     return (
         '<mujoco model="wts_tactile"><compiler angle="radian" autolimits="true"/>'
         f'{sim_world._option_xml(prod.sim.physics)}'
-        f'<asset><mesh name="plate" builtin="plate" params="{WTS_COLS} {WTS_ROWS}" '
+        f'<asset><mesh name="plate" builtin="plate" params="{WTS_COLS * taxels_per_cell} {WTS_ROWS * taxels_per_cell}" '
         f'scale="{WTS_COLS * pitch / 2} {WTS_ROWS * pitch / 2} {PLATE_THICKNESS_M}"/></asset>'
         # The finger's distal end at the origin: the skin body's frame is the world's.
         f'<worldbody><body name="finger" pos="{-sim_world.DISTAL_LEN} 0 0">{tip}</body>'
@@ -198,10 +199,12 @@ def _body_z(quat: np.ndarray) -> np.ndarray:
 class TactileWorld:
     """One case compiled: press it, read both models."""
 
-    def __init__(self, p: Probe, with_tactile: bool = True, flip_plate: bool = False) -> None:
+    def __init__(self, p: Probe, with_tactile: bool = True, flip_plate: bool = False,
+                 taxels_per_cell: int = 1) -> None:
         prod = product()
         self.probe = p
-        spec = mujoco.MjSpec.from_string(world_xml(p, with_tactile, flip_plate))
+        self._k = taxels_per_cell
+        spec = mujoco.MjSpec.from_string(world_xml(p, with_tactile, flip_plate, taxels_per_cell))
         spec.option.gravity = [0.0, 0.0, 0.0]
         physics = prod.sim.physics
         spec.option.o_solref = physics.contact_solref
@@ -228,7 +231,9 @@ class TactileWorld:
         self._order = self._vertex_order() if with_tactile else None
 
     def _vertex_order(self) -> np.ndarray:
-        """For each device cell (row-major, x across fastest), the plate vertex on its centre."""
+        """For each device cell (row-major, x across fastest), the plate vertices inside it: (32, k²).
+        With one vertex per cell it must sit on the cell's centre; with k × k they must tile the cell
+        symmetrically (their mean on its centre)."""
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         mesh, geom = m.mesh("plate").id, m.geom("plate").id
@@ -238,16 +243,19 @@ class TactileWorld:
         rot = d.xmat[self._skin_body].reshape(3, 3)
         local = (world - d.xpos[self._skin_body]) @ rot
         centres, face_z, _ = wts.pad_geometry(product().pad)
-        gap = np.linalg.norm(centres[:, None, :] - local[None, :, :2], axis=2)
-        order = gap.argmin(axis=1)
-        worst = float(gap[np.arange(len(order)), order].max())
-        if len(set(order.tolist())) != len(order) or worst > 1e-6 or np.abs(local[:, 2] - face_z).max() > 1e-6:
-            raise AssertionError(f"the plate's vertices are not on the cell centres (worst {worst * 1000:.3f} mm)")
+        nearest = np.linalg.norm(centres[:, None, :] - local[None, :, :2], axis=2).argmin(axis=0)
+        groups = [np.flatnonzero(nearest == c) for c in range(len(centres))]
+        if any(len(g) != self._k ** 2 for g in groups) or np.abs(local[:, 2] - face_z).max() > 1e-6:
+            raise AssertionError("the plate's vertices do not tile the cells evenly on the face")
+        order = np.array(groups)
+        worst = float(np.linalg.norm(local[order, :2].mean(axis=1) - centres, axis=1).max())
+        if worst > 1e-6:
+            raise AssertionError(f"the plate's vertices are not centred on the cells (worst {worst * 1000:.3f} mm)")
         return order
 
     @property
     def native_order_is_device_order(self) -> bool:
-        return self._order is not None and bool((self._order == np.arange(len(self._order))).all())
+        return self._order is not None and bool((self._order[:, 0] == np.arange(len(self._order))).all())
 
     def press(self, force_n: float) -> float:
         """Push the probe onto the face with ``force_n`` until it is still; returns the settle time (s)."""
@@ -271,11 +279,13 @@ class TactileWorld:
         return self.cells.frame(self.reader.read(self.data)[0]).astype(float)
 
     def depth(self) -> np.ndarray:
-        """MuJoCo's tactile sensor: (32,) penetration depth (m) at the cell centres, device order."""
+        """MuJoCo's tactile sensor: (32,) penetration depth (m) per cell, device order: at the cell's
+        centre, or with k × k vertices per cell their mean (a cell reads its whole area)."""
         if self._order is None:
             raise ValueError("this world was built without the tactile sensor")
         s = self.model.sensor("cells")
-        return self.data.sensordata[s.adr[0]:s.adr[0] + len(self._order)][self._order].copy()
+        depths = self.data.sensordata[s.adr[0]:s.adr[0] + self._order.size]
+        return depths[self._order].mean(axis=1)
 
     def contact_force_n(self) -> float:
         """Total normal force the skin feels (N): checks the press reached its force."""
