@@ -178,15 +178,29 @@ def fine_rows(readings: list[Reading], fine: dict[tuple[str, float], np.ndarray]
     return out
 
 
+def direct_solref() -> tuple[float, float]:
+    """The product's contact solref (time constant, damping ratio) in MuJoCo's direct form
+    (−stiffness, −damping) with the same stiffness and damping at the impedance's top (solimp[1])."""
+    physics = product().sim.physics
+    tc, ratio = physics.contact_solref
+    dmax = physics.contact_solimp[1]
+    return -1.0 / (dmax * tc * ratio) ** 2, -2.0 / (dmax * tc)
+
+
 def mass_rows() -> list[str]:
-    """Depth of the flat square face at 5 N for several masses of the pressing body."""
+    """Depth of the flat square face at 5 N for several masses of the pressing body, with the
+    product's solref and with the same stiffness given directly (which MuJoCo does not scale)."""
     probe = next(p for p in cases() if p.label == REFERENCE[0])
-    out = ["| pressing body's mass (kg) | felt force (N) | depth (µm) | skin slide (mm) |", "|---|---|---|---|"]
+    direct = direct_solref()
+    out = ["| pressing body's mass (kg) | felt force (N) | depth (µm) | skin slide (mm) | "
+           f"depth, solref in direct form [{direct[0]:.4g}, {direct[1]:.4g}] (µm) |", "|---|---|---|---|---|"]
     for mass in MASSES_KG:
         w = TactileWorld(replace(probe, mass_kg=mass))
         w.press(REFERENCE[1])
-        out.append(f"| {mass:g} | {w.contact_force_n():.2f} | {w.depth().max() * 1e6:.1f} | "
-                   f"{w.skin_slide_m() * 1000:.3f} |")
+        row = f"| {mass:g} | {w.contact_force_n():.2f} | {w.depth().max() * 1e6:.1f} | {w.skin_slide_m() * 1000:.3f} |"
+        w.model.pair_solref[:] = direct
+        w.press(REFERENCE[1])
+        out.append(row + f" {w.depth().max() * 1e6:.1f} |")
     return out
 
 
