@@ -24,12 +24,17 @@ With ``--at-standoff`` it looks instead at the placements the task really gets: 
 along dx and dz, ± ``placement_yaw_deg``), and prints per finger the geom that touches first, the
 tick of that touch, and for a pad its signed pitch (about the pad's y: negative when the pad's tip
 end leads) and roll (about its x) to the face it meets (issue 12, seventh step). ``--pre-shape``
-and ``--s-min`` try another closing path.
+and ``--s-min`` try another closing path. ``--opposition-scan`` tries every pre-shape on a grid
+(the thumb's two joints, the index's and ring's together, 7900 down to 5400 in steps of 500), with
+the box at the standoff, and prints those where all three pads touch first, ordered by the angle
+between the opposing pads (the thumb's pitch plus the index's or the ring's, whichever is larger);
+``--distal-fixed`` holds the distal joints at their pre-shape (only the proximal joints close).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 from pathlib import Path
 
@@ -140,6 +145,32 @@ def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.n
                 print(f"dx {ddx:+4.0f} dz {ddz:+4.0f} yaw {yaw:+3.0f}:  " + "   ".join(cells))
 
 
+def opposition_scan(scene: Scene, kp: float, distal_fixed: bool, show: int = 15) -> None:
+    standoff = PRECISION_STANDOFF_H
+    grid = np.arange(7900.0, 5399.0, -500.0)
+    found = []
+    for tp, td, ip, idd in itertools.product(grid, grid, grid, grid):
+        pre = np.array([tp, td, ip, idd, ip, idd])
+        s_min = np.array([4300.0, td, 4300.0, idd, 4300.0, idd]) if distal_fixed else np.full(6, 4300.0)
+        scene.place(standoff[0], standoff[2])
+        if first_touches(scene, pre, s_min, kp) is None:
+            continue  # something touches at the pre-shape
+        first = closing_touches(scene, pre, s_min, kp)
+        if len(first) < len(FINGERS) or any(first[f][0] != "P" for f in FINGERS):
+            continue
+        pitch = {f: float(np.degrees(np.arctan2(first[f][2][0], abs(first[f][2][2])))) for f in FINGERS}
+        opposition = max(abs(pitch["thumb"] + pitch["index"]), abs(pitch["thumb"] + pitch["ring"]))
+        ticks = [first[f][1] for f in FINGERS]
+        found.append((opposition, max(ticks) - min(ticks), pre, pitch))
+    found.sort(key=lambda row: (row[0], row[1]))
+    print(f"{len(found)} pre-shapes on the grid have all three pads touch first"
+          f"{' (distal joints held at their pre-shape)' if distal_fixed else ''}; the {min(show, len(found))} "
+          "with the smallest angle between the opposing pads:")
+    for opposition, spread, pre, pitch in found[:show]:
+        print(f"  {opposition:5.1f}°  pre-shape {pre.astype(int).tolist()}  pitch thumb {pitch['thumb']:+5.1f} "
+              f"index {pitch['index']:+5.1f} ring {pitch['ring']:+5.1f}  touches {spread} ticks apart")
+
+
 def cell(first: dict[str, tuple[str, float]] | None) -> str:
     if first is None:
         return "*"
@@ -160,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="the seeded placements around precision_pick_up's standoff, with signed pad angles")
     parser.add_argument("--pre-shape", type=float, nargs=6, default=None, help="another pre-shape (Maestro units)")
     parser.add_argument("--s-min", type=float, nargs=6, default=None, help="other closing limits (Maestro units)")
+    parser.add_argument("--opposition-scan", action="store_true",
+                        help="pre-shapes on a grid, ordered by the angle between the opposing pads")
+    parser.add_argument("--distal-fixed", action="store_true",
+                        help="with --opposition-scan: only the proximal joints close")
     args = parser.parse_args(argv)
     overrides = {"task.fingertip": args.fingertip} if args.fingertip else {}
     loaded = load_task(args.task, overrides)
@@ -170,6 +205,11 @@ def main(argv: list[str] | None = None) -> int:
     scene = Scene(world)
     pre = np.asarray(args.pre_shape if args.pre_shape else grasp.pre_shape, float)
     s_min = np.asarray(args.s_min if args.s_min else grasp.s_min, float)
+    if args.opposition_scan:
+        print(f"{doc.task.object}, {doc.task.fingertip}, Kp1 {kp:g}")
+        opposition_scan(scene, kp, args.distal_fixed)
+        rig.close()
+        return 0
     if args.at_standoff:
         print(f"{doc.task.object}, {doc.task.fingertip}, {args.pre_grasp} (pre-shape {pre.tolist()}, "
               f"s_min {s_min.tolist()}, Kp1 {kp:g})")
