@@ -23,10 +23,11 @@ With ``--at-standoff`` it looks instead at the placements the task really gets: 
 ``precision_pick_up``'s standoff, moved by the world's seeded placement (± ``placement_offset_mm``
 along dx and dz, ± ``placement_yaw_deg``), and prints per finger the geom that touches first, the
 tick of that touch, and for a pad its signed pitch (about the pad's y: negative when the pad's tip
-end leads) and roll (about its x) to the face it meets (issue 12, seventh step). ``--pre-shape``
+end leads) and roll (about its x) to the face it meets, or ``edge`` where the pad's long edge meets
+one of the box's vertical edges (issue 12, seventh step). ``--pre-shape``
 and ``--s-min`` try another closing path. ``--opposition-scan`` tries every pre-shape on a grid
 (the thumb's two joints, the index's and ring's together, 7900 down to 5400 in steps of 500), with
-the box at the standoff, and prints those where all three pads touch first, ordered by the angle
+the box at the standoff, and prints those where all three pads touch a face first, ordered by the angle
 between the opposing pads (the thumb's pitch plus the index's or the ring's, whichever is larger);
 ``--distal-fixed`` holds the distal joints at their pre-shape (only the proximal joints close).
 """
@@ -50,6 +51,9 @@ from drivers.sim.poses import PRECISION_STANDOFF_H  # noqa: E402
 from drivers.sim.rig import SimWorld, open_world  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
+EDGE_PITCH_DEG = 0.05
+"""A pad's first touch with no pitch at all is its long edge on one of the box's vertical edges (the
+contact normal is then square to both edges): not a face meeting a face."""
 FIRST = ("p", "d", "P")  # proximal link, distal link, pad: in the order of WorldHandles.finger_geoms
 
 
@@ -140,7 +144,9 @@ def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.n
                     kind, tick, local = first[finger]
                     # Pitch about the pad's y (negative: the tip end leads), roll about its x.
                     pitch, roll = (np.degrees(np.arctan2(local[i], abs(local[2]))) for i in (0, 1))
-                    angles = f" {pitch:+5.1f}/{roll:+4.1f}" if kind == "P" else ""
+                    angles = ""
+                    if kind == "P":
+                        angles = " edge" if abs(pitch) < EDGE_PITCH_DEG else f" {pitch:+5.1f}/{roll:+4.1f}"
                     cells.append(f"{finger} {kind} t{tick:<3d}{angles}")
                 print(f"dx {ddx:+4.0f} dz {ddz:+4.0f} yaw {yaw:+3.0f}:  " + "   ".join(cells))
 
@@ -159,11 +165,13 @@ def opposition_scan(scene: Scene, kp: float, distal_fixed: bool, show: int = 15)
         if len(first) < len(FINGERS) or any(first[f][0] != "P" for f in FINGERS):
             continue
         pitch = {f: float(np.degrees(np.arctan2(first[f][2][0], abs(first[f][2][2])))) for f in FINGERS}
+        if any(abs(p) < EDGE_PITCH_DEG for p in pitch.values()):
+            continue  # an edge meets an edge: no face to seat on
         opposition = max(abs(pitch["thumb"] + pitch["index"]), abs(pitch["thumb"] + pitch["ring"]))
         ticks = [first[f][1] for f in FINGERS]
         found.append((opposition, max(ticks) - min(ticks), pre, pitch))
     found.sort(key=lambda row: (row[0], row[1]))
-    print(f"{len(found)} pre-shapes on the grid have all three pads touch first"
+    print(f"{len(found)} pre-shapes on the grid have all three pads touch a face first"
           f"{' (distal joints held at their pre-shape)' if distal_fixed else ''}; the {min(show, len(found))} "
           "with the smallest angle between the opposing pads:")
     for opposition, spread, pre, pitch in found[:show]:
