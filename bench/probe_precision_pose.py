@@ -125,11 +125,12 @@ def closing_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: 
     return first
 
 
-def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.ndarray, kp: float) -> None:
+def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.ndarray, kp: float,
+                standoff_m: np.ndarray) -> None:
     offset = loaded_world.placement_offset_mm
     yaw_max = loaded_world.placement_yaw_deg
-    standoff = PRECISION_STANDOFF_H * 1000.0
-    print(f"at precision_pick_up's standoff (dx {standoff[0]:+.0f}, dz {standoff[2]:+.0f} mm), moved by the seeded "
+    standoff = standoff_m * 1000.0
+    print(f"at the standoff (dx {standoff[0]:+.0f}, dz {standoff[2]:+.0f} mm), moved by the seeded "
           f"placement: per finger, first touch (P pad, p proximal, d distal link), tick, pad pitch / roll (°)")
     for ddx in (-offset, 0.0, offset):
         for ddz in (-offset, 0.0, offset):
@@ -151,8 +152,7 @@ def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.n
                 print(f"dx {ddx:+4.0f} dz {ddz:+4.0f} yaw {yaw:+3.0f}:  " + "   ".join(cells))
 
 
-def opposition_scan(scene: Scene, kp: float, distal_fixed: bool, show: int = 15) -> None:
-    standoff = PRECISION_STANDOFF_H
+def opposition_scan(scene: Scene, kp: float, distal_fixed: bool, standoff: np.ndarray, show: int = 15) -> None:
     grid = np.arange(7900.0, 5399.0, -500.0)
     found = []
     for tp, td, ip, idd in itertools.product(grid, grid, grid, grid):
@@ -199,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the seeded placements around precision_pick_up's standoff, with signed pad angles")
     parser.add_argument("--pre-shape", type=float, nargs=6, default=None, help="another pre-shape (Maestro units)")
     parser.add_argument("--s-min", type=float, nargs=6, default=None, help="other closing limits (Maestro units)")
+    parser.add_argument("--standoff-mm", type=float, nargs=2, default=None, metavar=("DX", "DZ"),
+                        help="with --at-standoff / --opposition-scan: another standoff than precision_pick_up's")
     parser.add_argument("--opposition-scan", action="store_true",
                         help="pre-shapes on a grid, ordered by the angle between the opposing pads")
     parser.add_argument("--distal-fixed", action="store_true",
@@ -213,15 +215,17 @@ def main(argv: list[str] | None = None) -> int:
     scene = Scene(world)
     pre = np.asarray(args.pre_shape if args.pre_shape else grasp.pre_shape, float)
     s_min = np.asarray(args.s_min if args.s_min else grasp.s_min, float)
+    standoff = (np.array([args.standoff_mm[0], 0.0, args.standoff_mm[1]]) / 1000.0 if args.standoff_mm
+                else PRECISION_STANDOFF_H)
     if args.opposition_scan:
         print(f"{doc.task.object}, {doc.task.fingertip}, Kp1 {kp:g}")
-        opposition_scan(scene, kp, args.distal_fixed)
+        opposition_scan(scene, kp, args.distal_fixed, standoff)
         rig.close()
         return 0
     if args.at_standoff:
         print(f"{doc.task.object}, {doc.task.fingertip}, {args.pre_grasp} (pre-shape {pre.tolist()}, "
               f"s_min {s_min.tolist()}, Kp1 {kp:g})")
-        at_standoff(scene, doc.sim.world, pre, s_min, kp)
+        at_standoff(scene, doc.sim.world, pre, s_min, kp, standoff)
         rig.close()
         return 0
     dxs = np.arange(args.dx_mm[0], args.dx_mm[1] + 1e-9, args.dx_mm[2])
