@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.experiments.slip import SlipConfig, fit_slip, run_slip, summarise, write_outputs
+from app.experiments.slip import SlipConfig, fit_slip, pull_overrides, run_slip, summarise, write_outputs
 from app.experiments.trials import Trial, TrialRecord
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "water_bottle.yaml"
@@ -94,13 +94,23 @@ def test_bad_forces_are_rejected() -> None:
         run_slip(SlipConfig(task=TASK, forces_n=(2.0, 1.0), trial_fn=f"{__name__}:fake_pull"), progress=False)
 
 
-def test_the_pull_replaces_the_first_step_held_after_the_lift() -> None:
+def test_the_pull_runs_in_the_first_step_held_after_the_lift() -> None:
     from app.task_loader import load_task
     from trees.step_plan import plan_task
+    from trees.steps_model import StepKind
 
     tasks = TASK.parent
-    assert plan_task(load_task(TASK).document).pulled_from() == "shake"
-    assert plan_task(load_task(tasks / "pick_and_place.yaml").document).pulled_from() == "drop_off"
+    assert plan_task(load_task(TASK).document).pull_step().phase == "shake"
+    assert plan_task(load_task(tasks / "pick_and_place.yaml").document).pull_step().phase == "drop_off"
+    # A task without steps of its own is pulled in the slip_pull protocol's wait, the object held still.
+    pull = plan_task(load_task(TASK, overrides=pull_overrides(SlipConfig(task=TASK))).document).pull_step()
+    assert pull.kind is StepKind.WAIT and pull.holding and pull.wait_s > 21 * 0.75
+
+
+def test_a_task_whose_step_after_the_lift_moves_the_object_is_refused_naming_the_step() -> None:
+    with pytest.raises(ValueError, match=r"pick_and_place\.yaml: .*after its lift is 'move' \(drop_off\)"):
+        run_slip(SlipConfig(task=TASK.parent / "pick_and_place.yaml", reps=1, fingertips=("biotac_sp",),
+                            trial_fn=fake_pull), progress=False)
 
 
 def test_a_task_that_holds_nothing_after_its_lift_is_refused_naming_the_file(tmp_path: Path) -> None:

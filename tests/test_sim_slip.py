@@ -1,4 +1,5 @@
-"""One pull of the slip test in the simulated world: it starts where the task's lift left the object."""
+"""One pull of the slip test in the simulated world: it starts where the task's lift left the object,
+and the tree (its grasp guard) keeps running through it."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from app.experiments.slip_sim import run_trial  # noqa: E402
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
 
-@pytest.mark.parametrize("task", ["pick_and_place.yaml"])  # the study task: tests/test_experiment_sim.py
+@pytest.mark.parametrize("task", ["hold_30s.yaml"])  # the study task: tests/test_experiment_sim.py
 def test_a_light_pull_on_a_lifted_object_is_measured_at_every_level(task: str) -> None:
     config = SlipConfig(task=TASKS / task, reps=1, fingertips=("biotac_sp",), forces_n=(0.0, 0.5), hold_s=0.2)
     record = run_trial(trial_list(config)[0])

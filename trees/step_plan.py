@@ -131,12 +131,12 @@ class TaskPlan:
         held = [s.phase for s in self.steps() if s.holding]
         return shakes[-1] if shakes else (held[-1] if held else None)
 
-    def pulled_from(self) -> str | None:
-        """The phase the slip test's pull replaces: the first step held after the object is lifted
+    def pull_step(self) -> PlannedStep | None:
+        """The step in which the slip test pulls: the first step held after the object is lifted
         (None when the task never lifts it and then holds it on)."""
         held = [s for s in self.steps() if s.holding]
         lifts = [i for i, s in enumerate(held) if s.kind is StepKind.LIFT]
-        return held[lifts[0] + 1].phase if lifts and lifts[0] + 1 < len(held) else None
+        return held[lifts[0] + 1] if lifts and lifts[0] + 1 < len(held) else None
 
     def arm_path(self, grasp: PreGrasp) -> list[str]:
         """The named poses the arm visits, from home (where every task starts), with ``grasp`` chosen."""

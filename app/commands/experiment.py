@@ -85,7 +85,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "slip", help="slip distance against pull force, water bottle",
         description="Grasp the water bottle, then pull it out of the grasp with a rising force applied to the "
         "object; record slip distance against force and fit a 2nd-degree polynomial per fingertip.")
-    slip.add_argument("--task", default="tasks/water_bottle.yaml", help="task file (default tasks/water_bottle.yaml)")
+    slip.add_argument("--task", default="tasks/water_bottle.yaml", help=(
+        "task file (default tasks/water_bottle.yaml); a task with no steps of its own runs the slip_pull "
+        "protocol, one with its own steps must hold the object with a wait right after its lift"))
     slip.add_argument("--forces", type=float, nargs="+", metavar="N",
                       help="force staircase in N (default 0 0.5 1 ... 10)")
     slip.add_argument("--reps", type=int, default=5, help="pulls per fingertip (default 5)")

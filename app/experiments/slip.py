@@ -2,13 +2,17 @@
 
 The study pulled a grasped cylindrical bottle out of the grasp with a spring
 balance and read the slip off a millimetre scale. Here, per fingertip and
-repetition: the task runs through pick-up, grasp and lift; then the hand
-holds its last targets and an external force on the object body
+repetition: the task runs through pick-up, grasp and lift, then holds the
+object still (a ``wait`` step) while an external force on the object body
 (``data.xfrc_applied``) rises through the ``forces_n`` staircase (ramped to
 each level, held ``hold_s``), pulling along the world's −z (out of the grasp
 along the bottle's axis, the direction a spring balance below it pulls).
-The slip (the tracker's ground truth) is read at the end of each level; the
-pull ends when the object is dropped.
+The tree keeps running through the pull, so the grasp guard does what it does
+in every held step: a finger whose contact is lost closes again at Kp2. A task
+with no steps of its own runs the ``slip_pull`` protocol (library/protocols.yaml);
+a task with its own steps must hold the object with a ``wait`` right after its
+lift. The slip (the tracker's ground truth) is read at the end of each level;
+the pull ends when the object is dropped.
 
 Per fingertip a 2nd-degree least-squares polynomial slip(F) is fitted over
 every level reached before a drop (``numpy.polyfit``). The study publishes
@@ -31,11 +35,14 @@ from app.experiments.trials import Trial, TrialRecord, run_all, trial_seed
 from app.task_loader import load_task
 from drivers.fingertips.registry import study_fingertips
 from trees.step_plan import plan_task
+from trees.steps_model import StepKind
 
 DEFAULT_FORCES_N: tuple[float, ...] = tuple(round(0.5 * i, 2) for i in range(21))
 """0 to 10 N in 0.5 N steps."""
 ONSET_MM = 1.0
 """Slip beyond this (mm) counts as 'slipping' for the onset force."""
+PULL_PROTOCOL = "slip_pull"
+"""The protocol a task without steps of its own runs for the pull (library/protocols.yaml)."""
 
 
 @dataclass(frozen=True)
@@ -101,19 +108,23 @@ class SlipResult:
         return fs, ss
 
 
-def known_pre_grasp(config: SlipConfig) -> dict[str, Any]:
-    """With ``pre_grasp: auto``, the pre-grasp of the object's known shape class: this test is about
-    slip, not vision, so it does not depend on the camera."""
-    doc = load_task(config.task, overrides=config.overrides).document
-    if doc.task.pre_grasp != "auto" or "task.pre_grasp" in config.overrides:
-        return dict(config.overrides)
-    return {**config.overrides, "task.pre_grasp": doc.pre_grasp_for(doc.object.shape_class)}
+def pull_overrides(config: SlipConfig) -> dict[str, Any]:
+    """The task as the pull runs it: the ``slip_pull`` protocol when the task has no steps of its
+    own, and with ``pre_grasp: auto`` the pre-grasp of the object's known shape class (this test is
+    about slip, not vision, so it does not depend on the camera)."""
+    overrides = dict(config.overrides)
+    doc = load_task(config.task, overrides=overrides).document
+    if doc.task.steps is None and "task.protocol" not in overrides:
+        overrides["task.protocol"] = PULL_PROTOCOL
+    if doc.task.pre_grasp == "auto" and "task.pre_grasp" not in overrides:
+        overrides["task.pre_grasp"] = doc.pre_grasp_for(doc.object.shape_class)
+    return overrides
 
 
 def trial_list(config: SlipConfig) -> list[Trial]:
     params = (("forces_n", tuple(config.forces_n)), ("hold_s", config.hold_s), ("ramp_s", config.ramp_s))
     obj = load_task(config.task, overrides=config.overrides).document.task.object
-    overrides = tuple(sorted(known_pre_grasp(config).items()))
+    overrides = tuple(sorted(pull_overrides(config).items()))
     return [Trial("slip", str(config.task), obj, tip, max(config.forces_n), rep,
                   trial_seed(config.base_seed, obj, tip, 0.0, rep), overrides, params)
             for tip in config.fingertips for rep in range(config.reps)]
@@ -127,9 +138,14 @@ def run_slip(config: SlipConfig, *, progress: bool = True) -> SlipResult:
         raise ValueError("the forces must be non-negative and rising")
     for tip in config.fingertips:
         load_task(config.task, overrides={**config.overrides, "task.fingertip": tip})
-    if plan_task(load_task(config.task, overrides=config.overrides).document).pulled_from() is None:
+    pull = plan_task(load_task(config.task, overrides=pull_overrides(config)).document).pull_step()
+    if pull is None:
         raise ValueError(f"{config.task}: the slip test pulls on an object lifted and then held, and this task "
-                         "holds nothing after its lift (give it a step after the lift inside hold_object)")
+                         "holds nothing after its lift (give it a wait step after the lift inside hold_object)")
+    if pull.kind is not StepKind.WAIT:
+        raise ValueError(f"{config.task}: the slip test pulls while the object is held still, and this task's step "
+                         f"after its lift is {pull.kind.value!r} ({pull.phase}): make it a wait step, or give the task "
+                         f"no steps of its own (the test then runs the {PULL_PROTOCOL} protocol)")
     trials = trial_list(config)
     records, partial = run_all(trials, config.trial_fn, workers=config.workers, executor=config.executor,
                                description="slip", progress=progress)

@@ -1,15 +1,15 @@
 """One pull of the slip test in the simulated world (the worker's job).
 
-The task's tree runs pick-up, grasp and lift as usual. When the step after
-the lift would begin (the study's shake), the tree is no longer ticked: the arm is stopped where the lift left
-it and the hand keeps its last targets — the grasp as the controller
-latched it, squeezing through the fingertips' skin springs. From there the
+The task's tree runs pick-up, grasp and lift as usual, then the wait that
+holds the object still (``slip.pull_overrides``). When that wait begins the
 object is pulled down (world −z, along the bottle's axis) by an external
-force on its body (``data.xfrc_applied``): each level of the staircase is
-reached by a linear ramp of ``ramp_s`` and held ``hold_s``, and the slip is
-read at its end from the world's ground truth, taking the object's pose in
-the hand when the pull began as zero. The pull ends at the first level where
-the object is dropped or pulled ``PULLED_OUT_MM`` out of the grasp.
+force on its body (``data.xfrc_applied``), and the tree keeps ticking: the
+grasp guard acts as in any held step (a finger that loses contact closes
+again at Kp2). Each level of the staircase is reached by a linear ramp of
+``ramp_s`` and held ``hold_s``, and the slip is read at its end from the
+world's ground truth, taking the object's pose in the hand when the pull
+began as zero. The pull ends at the first level where the object is dropped
+or pulled ``PULLED_OUT_MM`` out of the grasp.
 """
 
 from __future__ import annotations
@@ -50,16 +50,15 @@ def run_trial(trial: Trial) -> TrialRecord:
     try:
         compiled = build_tree(loaded.document, rig, tick_s=spec.tick_s)
         root, state = compiled.root, compiled.state
-        pull_from = compiled.plan.pulled_from()
-        if pull_from is None:
+        pull = compiled.plan.pull_step()
+        if pull is None:
             return record("aborted", "the task holds nothing after its lift: the pull needs a lifted object", [], [],
                           None)
-        while state.phase != pull_from:
+        while state.phase != pull.phase:
             if state.fault is not None or rig.clock.now() > LIFT_TIMEOUT_S:
                 return record("aborted", state.fault or "the lift did not finish", [], [], None)
             rig.advance(spec.tick_s)
             root.tick_once()
-        rig.arm.stop()
         assert rig.tracker is not None
         truth = rig.tracker.read()
         if truth.dropped:
@@ -77,6 +76,10 @@ def run_trial(trial: Trial) -> TrialRecord:
                 world.data.xfrc_applied[body] = np.array([0.0, 0.0, -(previous + frac * (force - previous)),
                                                           0.0, 0.0, 0.0])
                 rig.advance(spec.tick_s)
+                root.tick_once()
+            if state.phase != pull.phase and state.fault is None:
+                return record("aborted", f"the task's {pull.phase} ended before the pull did (make it longer)",
+                              levels, slips, None)
             truth = rig.tracker.read()
             levels.append(force)
             if truth.dropped or truth.slip_mm > PULLED_OUT_MM:

@@ -17,3 +17,16 @@ protocols:
           - move: {pose: drop_off}
     - release
     - home
+  # The slip test's (`graspapp experiment slip`): the object lifted, then held still while it is
+  # pulled out of the grasp. The grasp guard acts through the pull (Kp2), as through every held
+  # step: a finger that loses contact closes again. The wait outlasts the force staircase.
+  slip_pull:
+    - idle
+    - pick_up
+    - grasp
+    - hold_object:
+        steps:
+          - lift
+          - wait: {s: 120}
+    - release
+    - home
