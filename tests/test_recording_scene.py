@@ -44,6 +44,20 @@ def _decoder(kind: str):
                                                       data=m.SCHEMAS[kind].encode()))
 
 
+def _messages(batcher: PoseBatcher, stamps: list[int], final: bool = False) -> list[tuple[int, bytes]]:
+    """(log time ns, CDR bytes) of the /tf messages ``batcher.records`` makes of these ticks."""
+    block = batcher.records(stamps, 0, final)
+    return [] if block is None else [(t, data) for _, t, data in block.messages()]
+
+
+def _world(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(xpos, xquat) for ``qpos`` by MuJoCo's forward kinematics."""
+    kin = mujoco.MjData(model)
+    kin.qpos[:] = qpos
+    mujoco.mj_kinematics(model, kin)
+    return kin.xpos, kin.xquat
+
+
 @pytest.fixture(scope="module")
 def arm() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(ARM)
@@ -104,9 +118,9 @@ def test_pose_batcher_writes_what_moved_and_decodes(arm: mujoco.MjModel) -> None
     for lo, hi in ((0, 70), (70, 150)):
         for _, q in ticks[lo:hi]:
             batcher.capture(q)
-        out += batcher.messages([t for t, _ in ticks[lo:hi]], final=hi == 150)
+        out += _messages(batcher, [t for t, _ in ticks[lo:hi]], final=hi == 150)
     tf = _decoder(m.TF_MESSAGE)
-    tfs = [(ns, tf(data)) for topic, ns, data in out if topic == "/tf"]
+    tfs = [(ns, tf(data)) for ns, data in out]
     names = {b: mujoco.mj_id2name(arm, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(arm.nbody)}
     link = [ns for ns, msg in tfs if "link" in {t.child_frame_id for t in msg.transforms}]
     # the first tick, then every tick the hinge turned
@@ -117,7 +131,7 @@ def test_pose_batcher_writes_what_moved_and_decodes(arm: mujoco.MjModel) -> None
     tip = [ns for ns, msg in tfs if "tip" in {t.child_frame_id for t in msg.transforms}]
     assert 150 * 0.3 - 3 <= len(tip) <= 150 * 0.3 + 3
     # the values are the exact relative poses of that tick
-    expected = batcher.poses(*batcher.world(ticks[120][1]))  # MuJoCo's kinematics, then relative
+    expected = batcher.poses(*_world(arm, ticks[120][1]))  # MuJoCo's kinematics, then relative
     msg = dict(tfs)[ticks[120][0]]
     for t in msg.transforms:
         body = [b for b, n in names.items() if n == t.child_frame_id][0]
@@ -138,7 +152,7 @@ def test_joints_come_back_from_the_poses(arm: mujoco.MjModel) -> None:
         mujoco.mj_normalizeQuat(arm, q)
         batcher._last = None  # a fresh start: every body written
         batcher.capture(q)
-        [(_, _, data)] = batcher.messages([0], final=True)
+        [(_, data)] = _messages(batcher, [0], final=True)
         back = np.zeros(arm.nq)
         for t in tf(data).transforms:
             r = t.transform
@@ -281,7 +295,7 @@ def test_closed_form_poses_equal_mujocos_kinematics_on_the_world(recorded) -> No
         mujoco.mj_normalizeQuat(model, row)
     closed = batcher._joint_poses(q)
     for i in range(len(q)):
-        expected = batcher.poses(*batcher.world(q[i]))[batcher.moving]
+        expected = batcher.poses(*_world(model, q[i]))[batcher.moving]
         assert np.abs(closed[i, :, :3] - expected[:, :3]).max() < 1e-12
         # a rotation and its negated quaternion are the same
         dq = np.minimum(np.abs(closed[i, :, 3:] - expected[:, 3:]).max(axis=1),

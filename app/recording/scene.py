@@ -189,10 +189,6 @@ class JointPoses:
         return out
 
 
-Written = tuple[str, int, bytes]
-"""One message for the recorder: topic, log time (ns) and CDR bytes."""
-
-
 _TF_HEAD_SIZE = 39
 """A ``/tf`` message record's first bytes: the MCAP message record header (31), the CDR header and
 the number of transforms."""
@@ -220,7 +216,6 @@ class PoseBatcher:
     def __init__(self, model: mujoco.MjModel, batch: int = BATCH) -> None:
         self.model = model
         self.batch = max(1, int(batch))
-        self._kin = mujoco.MjData(model)
         self.names = body_names(model)
         self.parent = np.asarray(model.body_parentid, dtype=np.intp)
         jointed = np.zeros(model.nbody, dtype=bool)
@@ -261,13 +256,6 @@ class PoseBatcher:
         self._pending: list[int] = []  # their stamps (ns), once known
         self._last: np.ndarray | None = None  # the previous tick's rounded poses, per moving body
 
-    def world(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(xpos, xquat) copies for ``qpos`` by forward kinematics (tests, and a model's rest pose)."""
-        kin = self._kin
-        kin.qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, kin)
-        return kin.xpos.copy(), kin.xquat.copy()
-
     def poses(self, xpos: np.ndarray, xquat: np.ndarray) -> np.ndarray:
         """(nbody, 7) relative poses (translation, x y z w quaternion) from world poses."""
         return relative_poses(xpos, xquat, self.parent)
@@ -285,19 +273,15 @@ class PoseBatcher:
         self._qpos[self._captured] = qpos
         self._captured += 1
 
-    def messages(self, stamps: list[int], final: bool = False) -> list[Written]:
-        """The stamps (ns) of the ticks captured since the last call, in order -> the messages of
-        what changed since the tick before, once ``batch`` ticks are pending (or ``final``).
+    def records(self, stamps: list[int], channel: int, final: bool = False) -> Block | None:
+        """The stamps (ns) of the ticks captured since the last call, in order -> the MCAP message
+        records on ``channel``, one after the other, of what changed since the tick before, once
+        ``batch`` ticks are pending (or ``final``); None: none yet.
 
         A pose counts as changed when its value rounded to ``RESOLUTION`` differs from the
         previous tick's: a slow drift still gets written each time it crosses a step, with its
         exact value, so nothing accumulates.
         """
-        block = self.records(stamps, 0, final)
-        return [] if block is None else [("/tf", t, data) for _, t, data in block.messages()]
-
-    def records(self, stamps: list[int], channel: int, final: bool = False) -> Block | None:
-        """``messages`` as MCAP message records on ``channel``, one after the other (None: none yet)."""
         self._pending += stamps
         if len(self._pending) != self._captured:
             raise ValueError(f"{len(self._pending)} stamps for {self._captured} captured ticks")
