@@ -65,17 +65,14 @@ class SimWorld:
     ``sim`` is ``config.sim``, passed once its presence is checked (``open_world``).
     """
 
-    def __init__(self, config: RigSpec, sim: SimSpec, extra_bodies: str = "",
-                 object_xy_yaw: tuple[np.ndarray, float] | None = None,
-                 arm_start: str = "home", hand_start: np.ndarray | None = None) -> None:
+    def __init__(self, config: RigSpec, sim: SimSpec, arm_start: str = "home",
+                 hand_start: np.ndarray | None = None) -> None:
         self.config = config
         self.kind = kind = config.fingertip
         streams = np.random.SeedSequence(config.seed).spawn(8)
         self._rng = [np.random.default_rng(s) for s in streams]
         self.cfg = sim
-        if object_xy_yaw is None:
-            object_xy_yaw = self._placement(sim.world, self._rng[0])
-        self.model, self.h, self.spec = build_world(config, object_xy_yaw, extra_bodies)
+        self.model, self.h, self.spec = build_world(config, self._placement(sim.world, self._rng[0]))
         self.data = mujoco.MjData(self.model)
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
         self._log = SkinLog(self._skins)
@@ -351,13 +348,13 @@ def _camera(world: SimWorld, seed: int) -> Any:
                         seed=seed, geom_groups=[0])
 
 
-def open_world(spec: RigSpec, extra_bodies: str = "", object_xy_yaw: tuple[np.ndarray, float] | None = None,
-               arm_start: str = "home", hand_start: np.ndarray | None = None) -> tuple[Rig, SimWorld]:
+def open_world(spec: RigSpec, arm_start: str = "home",
+               hand_start: np.ndarray | None = None) -> tuple[Rig, SimWorld]:
     """The rig and the world behind it (tests and benches look at the world). The arm
     starts at the pose named ``arm_start``, the hand at ``hand_start`` (default: open)."""
     if spec.sim is None:
         raise DriverError("sim backend: the task has no `sim` section (include library/sim.yaml)")
-    world = SimWorld(spec, spec.sim, extra_bodies, object_xy_yaw, arm_start, hand_start)
+    world = SimWorld(spec, spec.sim, arm_start, hand_start)
     clock = ManualClock()
 
     def advance(dt_s: float) -> None:

@@ -244,8 +244,8 @@ def friction_of(materials: MaterialsSpec, surface: str, material: str) -> float:
         raise DriverError(f"materials.friction has no value for {surface!r} against {material!r}") from None
 
 
-def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
-                extra_bodies: str = "") -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
+def build_world(config: RigSpec,
+                object_pose: tuple[np.ndarray, float]) -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
     """Compile the world for ``config`` with the object at ``object_pose`` =
     (xy position m in the arm base frame, yaw rad) on the table."""
     return_large_blocks_to_os()  # each trial's world is freed whole: its memory must go back (issue 11)
@@ -276,7 +276,6 @@ def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
         f'<body name="object" pos="{object_pose[0][0]} {object_pose[0][1]} {table_z}" '
         f'quat="{np.cos(object_pose[1] / 2)} 0 0 {np.sin(object_pose[1] / 2)}">'
         '<freejoint name="object"/></body>'
-        f'{extra_bodies}'
         '</worldbody>'
         f'{_actuators_xml(hand)}'
         '</mujoco>')
