@@ -1,4 +1,4 @@
-"""BioTac SP driver against the emulated Cheetah bus (drivers.hardware.cheetah_mock)."""
+"""BioTac SP driver against the emulated Cheetah bus (tests/cheetah_mock.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from drivers.errors import DeviceNotFound, DriverError
 from drivers.hardware import biotac_protocol as bp
 from drivers.hardware.biotac import BioTacFingertip, open_biotacs
 from drivers.hardware.cheetah import CheetahLibrary
-from drivers.hardware.cheetah_mock import MockCheetah, resting_signal
+from tests.cheetah_mock import MockCheetah, resting_signal
 from tests.waiting import wait_for
 
 SELECTS = {"thumb": 0x01, "index": 0x02, "ring": 0x04}

@@ -369,7 +369,7 @@ def test_a_dying_sawyer_command_stream_is_a_fault_naming_the_arm() -> None:
 def test_a_dying_biotac_reader_is_a_fault_naming_the_adapter_on_every_finger() -> None:
     from drivers.clock import WallClock
     from drivers.hardware.biotac import open_biotacs
-    from drivers.hardware.cheetah_mock import MockCheetah
+    from tests.cheetah_mock import MockCheetah
 
     api = MockCheetah()
     tips = open_biotacs("/nonexistent/cheetah.so", {"thumb": 1, "index": 2, "ring": 4}, WallClock(), api=api)

@@ -7,7 +7,7 @@ proprietary shared library (``cheetah.so`` / ``cheetah.dll``, from the
 from the hardware configuration.
 
 The methods keep the C names and return codes (negative = a ``CH_*`` status)
-so that ``drivers.hardware.cheetah_mock.MockCheetah`` can stand in for the
+so that a stand-in of the same API (the tests' ``MockCheetah``) can replace the
 library with the same semantics; only buffers are made Pythonic (bytes in,
 bytes out). ``check()`` turns a negative status into a ``DeviceFault``.
 """
