@@ -94,7 +94,8 @@ def detector_for(document: Document) -> ContactDetector:
     )
 
 
-def _per_joint(gain: float | list[float]) -> np.ndarray:
+def per_joint(gain: float | list[float]) -> np.ndarray:
+    """A gain of the task's steps (one for every joint, or one per joint) as six values."""
     return np.full(len(HAND_JOINTS), float(gain)) if isinstance(gain, int | float) else np.asarray(gain, float)
 
 
@@ -164,7 +165,7 @@ def build_tree(
                 ])]
         if kind is StepKind.GRASP:
             assert step.kp is not None
-            return [CloseGrasp("close with Kp1", hand=rig.hand, limits=limits, kp=_per_joint(step.kp),
+            return [CloseGrasp("close with Kp1", hand=rig.hand, limits=limits, kp=per_joint(step.kp),
                                timeout_s=robot.hand.move_timeout_s, on_closed=_mark_closed(rig), **shared)]
         if kind is StepKind.LIFT:
             lift_pose = step.pose
@@ -191,7 +192,7 @@ def build_tree(
         # The guard is a Parallel sibling ticked before the carry (module docstring).
         carry = py_trees.composites.Sequence(
             name=span.carry, memory=True, children=[phase(s.phase, *leaves(s)) for s in span.steps])
-        guard = AdaptiveGraspGuard("adaptive grasp guard", hand=rig.hand, limits=limits, kp=_per_joint(span.kp),
+        guard = AdaptiveGraspGuard("adaptive grasp guard", hand=rig.hand, limits=limits, kp=per_joint(span.kp),
                                    timeout_s=None, **shared)
         return py_trees.composites.Parallel(
             name=span.name, policy=ParallelPolicy.SuccessOnSelected([carry], synchronise=False),

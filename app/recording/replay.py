@@ -28,7 +28,7 @@ from app.task_loader import load_task
 from drivers.base import FINGER_OF_JOINT, FINGERS
 from drivers.fingertips.registry import fingertip_type
 from drivers.replay import open_replay
-from trees.builder import detector_for
+from trees.builder import detector_for, per_joint
 from trees.numerics.controller import GraspCommand, control_step, initial_command
 from trees.step_plan import HoldSpan, plan_task
 from trees.steps_model import StepKind
@@ -175,10 +175,6 @@ def _targets_text(v: np.ndarray) -> str:
     return "/".join(f"{x:.0f}" for x in v)
 
 
-def _kp(gain: Any) -> np.ndarray:
-    return np.full(6, float(gain)) if isinstance(gain, int | float) else np.asarray(gain, dtype=float)
-
-
 def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[str, Any] | None,
                        replayed_c: dict[int, np.ndarray], times: dict[int, float]) -> None:
     commands = rec.topic("/graspapp/grasp_command")
@@ -191,8 +187,8 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
     grasp = doc.pre_grasps[pre_grasp]
     s_min, s_max = np.asarray(grasp.s_min, float), np.asarray(grasp.s_max, float)
     plan = plan_task(doc)
-    closing = {s.phase: _kp(s.kp) for s in plan.steps() if s.kind is StepKind.GRASP and s.kp is not None}
-    holding = {s.phase: _kp(item.kp) for item in plan.items if isinstance(item, HoldSpan) for s in item.steps}
+    closing = {s.phase: per_joint(s.kp) for s in plan.steps() if s.kind is StepKind.GRASP and s.kp is not None}
+    holding = {s.phase: per_joint(item.kp) for item in plan.items if isinstance(item, HoldSpan) for s in item.steps}
     if not closing or not holding:
         report.problem = report.problem or "the task's steps hold nothing: the controller was not replayed"
         return
