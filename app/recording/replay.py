@@ -223,19 +223,17 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
         after_grasp = last_phase is None or last_phase in closing
         if phase in closing:
             close_kp = closing[phase]
-            if previous is None or not after_grasp:
-                previous = initial_command(start_targets(ns))
+            if not after_grasp:  # a new closing step starts from the targets, as the closing leaf does
+                previous = None
             steps = [(close_kp, True)]
         elif phase in holding:
             hold_kp = holding[phase]
-            if previous is None:
-                previous = initial_command(start_targets(ns))
             # The tick the grasp completed also runs the guard's first step.
             steps = [(close_kp, True), (hold_kp, False)] if after_grasp else [(hold_kp, False)]
         else:  # the step that ended in a safe-stop: closing (Kp1) or the guard's (Kp2)
-            if previous is None:
-                previous = initial_command(start_targets(ns))
             steps = [(close_kp, True)] if after_grasp else [(hold_kp, False)]
+        if previous is None:
+            previous = initial_command(start_targets(ns))
         for i, (kp, closes) in enumerate(steps):
             actual = reads[min(i, len(reads) - 1)]
             previous = control_step(previous, actual, contact, kp, s_min, s_max)
