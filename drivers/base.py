@@ -189,6 +189,23 @@ class QueuedFingertip(Fingertip):
         return self._last_receive
 
 
+def hand_targets(targets: np.ndarray) -> np.ndarray:
+    """Six finite Maestro values as floats (a hand driver's input), else ValueError naming the joints."""
+    t = np.asarray(targets, dtype=float).reshape(-1)
+    if t.shape != (6,) or not np.isfinite(t).all():
+        raise ValueError(f"a hand target needs 6 values, all finite ({', '.join(HAND_JOINTS)}), got {t.tolist()}")
+    return t
+
+
+def hand_limits(s_min: np.ndarray, s_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``Hand.set_limits``'s arguments checked (``hand_targets`` each, s_min <= s_max) and
+    intersected with MAESTRO_MIN..MAESTRO_MAX."""
+    lo, hi = hand_targets(s_min), hand_targets(s_max)
+    if np.any(lo > hi):
+        raise ValueError(f"hand limits need s_min <= s_max (got {lo.tolist()}, {hi.tolist()})")
+    return np.clip(lo, MAESTRO_MIN, MAESTRO_MAX), np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
+
+
 class Hand(ABC):
     """The AR10's six used joints, in Maestro units (``HAND_JOINTS`` order)."""
 

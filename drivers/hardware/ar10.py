@@ -7,7 +7,7 @@ import threading
 
 import numpy as np
 
-from drivers.base import AR10_JOINT_IDS, HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand
+from drivers.base import AR10_JOINT_IDS, MAESTRO_MAX, MAESTRO_MIN, Hand, hand_limits, hand_targets
 from drivers.errors import DeviceFault, DriverError
 from drivers.hardware import maestro_protocol as mp
 from drivers.hardware.ar10_calibration import SERVO_OFFSET, Ar10Calibration
@@ -66,23 +66,11 @@ class Ar10Hand(Hand):
     # --- Hand --------------------------------------------------------------
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
         """Per-joint target limits (Maestro units), intersected with 4200..7950."""
-        lo = np.asarray(s_min, dtype=float).reshape(-1)
-        hi = np.asarray(s_max, dtype=float).reshape(-1)
-        if lo.shape != (6,) or hi.shape != (6,):
-            raise ValueError(f"limits need 6 values each ({', '.join(HAND_JOINTS)})")
-        if np.any(lo > hi) or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise ValueError(f"limits must be finite with s_min <= s_max (got {lo.tolist()}, {hi.tolist()})")
-        self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
-        self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
+        self._lo, self._hi = hand_limits(s_min, s_max)
 
     def clamp(self, targets: np.ndarray) -> np.ndarray:
         """``targets`` clipped to the limits and rounded to whole ¼ µs."""
-        t = np.asarray(targets, dtype=float).reshape(-1)
-        if t.shape != (6,):
-            raise ValueError(f"a hand target needs 6 values ({', '.join(HAND_JOINTS)}), got {t.size}")
-        if not np.all(np.isfinite(t)):
-            raise ValueError(f"hand targets must be finite (got {t.tolist()})")
-        return np.rint(np.clip(t, self._lo, self._hi))
+        return np.rint(np.clip(hand_targets(targets), self._lo, self._hi))
 
     def set_targets(self, targets: np.ndarray) -> None:
         t = self.clamp(targets)

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drivers.base import MAESTRO_MAX, MAESTRO_MIN, Hand
+from drivers.base import MAESTRO_MAX, MAESTRO_MIN, Hand, hand_limits
 from drivers.errors import DriverError
 
 MAESTRO_UPDATE_S = 0.01
@@ -81,11 +81,7 @@ class SimHand(Hand):
         return self._targets.copy()
 
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
-        lo, hi = np.asarray(s_min, dtype=float), np.asarray(s_max, dtype=float)
-        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
-            raise DriverError(f"sim hand: limits must be two 6-vectors with s_min <= s_max, got {lo!r}, {hi!r}")
-        self._lo = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX)
-        self._hi = np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
+        self._lo, self._hi = hand_limits(s_min, s_max)
 
     def positions(self) -> np.ndarray:
         # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded and

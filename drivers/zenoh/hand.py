@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from drivers.base import HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand
+from drivers.base import HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand, hand_limits, hand_targets
 from drivers.errors import DriverError
 from drivers.zenoh.keys import pack_attachment, topic_key
 from drivers.zenoh.session import RemoteDevice, ZenohLink, on_own_link
@@ -77,16 +77,10 @@ class ZenohHand(RemoteDevice, Hand):
                 self._send(targets)
 
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
-        lo, hi = np.asarray(s_min, dtype=float).reshape(-1), np.asarray(s_max, dtype=float).reshape(-1)
-        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo > hi):
-            raise ValueError(f"limits need 6 values each with s_min <= s_max ({', '.join(HAND_JOINTS)})")
-        self._lo, self._hi = np.clip(lo, MAESTRO_MIN, MAESTRO_MAX), np.clip(hi, MAESTRO_MIN, MAESTRO_MAX)
+        self._lo, self._hi = hand_limits(s_min, s_max)
 
     def set_targets(self, targets: np.ndarray) -> None:
-        t = np.asarray(targets, dtype=float).reshape(-1)
-        if t.shape != (6,) or not np.all(np.isfinite(t)):
-            raise ValueError(f"a hand target needs 6 finite values ({', '.join(HAND_JOINTS)}), got {t.tolist()}")
-        t = np.round(np.clip(t, self._lo, self._hi))
+        t = np.round(np.clip(hand_targets(targets), self._lo, self._hi))
         self._targets = t
         self._send(t)
 
