@@ -172,19 +172,13 @@ class _Observers:
             self.state.note(problem)  # not the reason the run stops, still reported
         self.stop.request(problem)
 
-    def start(self, loaded: LoadedTask, rig: Rig, compiled: CompiledTask) -> None:
+    def call(self, hook: str, *args: Any) -> None:
+        """Every active observer's ``hook`` (``on_start``, ``on_tick``) with ``args``."""
         for observer in self.active:
             try:
-                observer.on_start(loaded, rig, compiled)
+                getattr(observer, hook)(*args)
             except Exception as exc:  # noqa: BLE001 - see _Observers
-                self._failed(observer, "on_start", exc)
-
-    def tick(self, now_s: float, state: GraspState) -> None:
-        for observer in self.active:
-            try:
-                observer.on_tick(now_s, state)
-            except Exception as exc:  # noqa: BLE001 - see _Observers
-                self._failed(observer, "on_tick", exc)
+                self._failed(observer, hook, exc)
 
     def finish(self, result: RunResult) -> None:
         for observer in self.active:
@@ -205,7 +199,7 @@ def _run(
     max_time_s = options.max_time_s if options.max_time_s is not None else (
         BASE_TIME_LIMIT_S + compiled.plan.planned_s())
     watchers = _Observers(observers, state, stop)
-    watchers.start(loaded, rig, compiled)
+    watchers.call("on_start", loaded, rig, compiled)
     wall0, clock0 = time.perf_counter(), rig.clock.now()
     max_slip: float | None = None
     dropped = False
@@ -238,7 +232,7 @@ def _run(
                 if truth is not None:
                     max_slip = truth.slip_mm if max_slip is None else max(max_slip, truth.slip_mm)
                     dropped = dropped or truth.dropped
-            watchers.tick(rig.clock.now(), state)
+            watchers.call("on_tick", rig.clock.now(), state)
             if options.end_after_phase is not None:
                 if state.phase == options.end_after_phase:
                     in_end_phase = True
