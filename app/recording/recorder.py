@@ -64,6 +64,7 @@ from app.recording.tree_xml import BT_STATUS, tree_xml
 from app.signals import uninterrupted
 from drivers.base import ARM_JOINTS, FINGERS, HAND_JOINTS, CameraImage
 from drivers.fingertips.registry import fingertip_type
+from drivers.zenoh.camera import image_messages
 from trees.leaves.sensing import SAMPLE_EVERY_TICKS
 
 log = logging.getLogger(__name__)
@@ -484,12 +485,9 @@ class Recorder:
 
     def _image(self, now_s: float, image: CameraImage) -> None:
         ns = self._ns(now_s)
-        for topic, pixels, encoding in (("color", np.ascontiguousarray(image.color_bgr, dtype=np.uint8), "bgr8"),
-                                        ("depth", np.ascontiguousarray(image.depth_m, dtype="<f4"), "32FC1")):
-            h, w = pixels.shape[:2]
-            self._write(f"/camera/{topic}/image_raw", m.IMAGE, {
-                "header": self._header(ns, "camera"), "height": h, "width": w, "encoding": encoding,
-                "is_bigendian": 0, "step": pixels.strides[0], "data": pixels.tobytes()}, ns)
+        for topic, (kind, msg) in image_messages(image, ns).items():
+            if topic in self._channels:  # the colour and depth images; the recording has no camera_info
+                self._write(topic, kind, msg, ns)
 
     def _fail(self, exc: Exception) -> None:
         if self.strict:
