@@ -24,8 +24,6 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-import numpy as np
-
 from app.recording import messages as m
 from app.recording.cdr import compile_encoder
 from app.recording.recorder import orientation_from_yaw_pitch
@@ -38,9 +36,6 @@ from drivers.zenoh.wire import CAMERA_INFO_TYPE, SCHEMAS, stamp
 
 log = logging.getLogger(__name__)
 
-_NO_COVARIANCE = np.array([-1.0] + [0.0] * 8)
-"""ROS's "not measured" covariance: the IMU's rates and accelerations are not served."""
-_ZERO3 = {"x": 0.0, "y": 0.0, "z": 0.0}
 CAPTURE_TOPICS = {COLOR_TOPIC: m.IMAGE, DEPTH_TOPIC: m.IMAGE, INFO_TOPIC: CAMERA_INFO_TYPE}
 """The topics a served capture is published on, and their ROS 2 types (colour first: its token is the camera's)."""
 
@@ -134,12 +129,8 @@ class ServedImu:
             return
         self._last = sample
         time_ns = origin_ns + round(sample.time_s * 1e9)
-        payload = self._encode({
-            "header": {"stamp": stamp(time_ns), "frame_id": "imu"},
-            "orientation": orientation_from_yaw_pitch(sample.yaw_rad, sample.pitch_rad),
-            "orientation_covariance": np.zeros(9), "angular_velocity": _ZERO3,
-            "angular_velocity_covariance": _NO_COVARIANCE, "linear_acceleration": _ZERO3,
-            "linear_acceleration_covariance": _NO_COVARIANCE})
+        payload = self._encode(m.imu_message({"stamp": stamp(time_ns), "frame_id": "imu"},
+                                             orientation_from_yaw_pitch(sample.yaw_rad, sample.pitch_rad)))
         self.publisher.put(bytes(payload), attachment=self._stamped.attachment(time_ns))
 
     def close(self) -> None:

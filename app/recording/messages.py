@@ -15,6 +15,10 @@ the run started.
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
+
 from drivers.base import FINGERS
 from drivers.replay.format import FINGERTIP_FRAME_MSG, FINGERTIP_FRAME_TYPE, IMAGE_MSG, IMU_MSG, fingertip_topic
 
@@ -217,6 +221,19 @@ TOPICS: dict[str, str] = {
     "/graspapp/tree_xml": STRING,
     "/behavior_tree_log": BT_LOG,
 }
+
+_NOT_MEASURED = np.array([-1.0] + [0.0] * 8)
+"""ROS's "not measured" covariance: the IMU's rates and accelerations are not recorded or served."""
+_ZERO3 = {"x": 0.0, "y": 0.0, "z": 0.0}
+_ZERO9 = np.zeros(9)
+
+
+def imu_message(header: dict[str, Any], orientation: dict[str, float]) -> dict[str, Any]:
+    """A ``sensor_msgs/Imu`` with only its orientation (x y z w): recorded on ``/imu/data``, served on ``/imu``."""
+    return {"header": header, "orientation": orientation, "orientation_covariance": _ZERO9,
+            "angular_velocity": _ZERO3, "angular_velocity_covariance": _NOT_MEASURED,
+            "linear_acceleration": _ZERO3, "linear_acceleration_covariance": _NOT_MEASURED}
+
 
 LATCHED = frozenset({"/tf_static", "/graspapp/scene", "/graspapp/tree_xml"})
 """Topics written once at the start that a late subscriber must still get (transient local)."""

@@ -191,9 +191,6 @@ class TickEncoder:
         self._templates: dict[Any, _Fast] = {}
         self._hand_names, self._arm_names = list(HAND_JOINTS), list(ARM_JOINTS)
         self._empty = np.zeros(0)
-        self._cov_none = np.array([-1.0] + [0.0] * 8)
-        self._cov_zero = np.zeros(9)
-        self._zero3 = {"x": 0.0, "y": 0.0, "z": 0.0}
         self.slow_messages = 0
         """Messages that missed their fast path (a value of another type): correct, but slower."""
 
@@ -358,7 +355,4 @@ class TickEncoder:
                 self._hand_names, "position": v[2], "velocity": self._empty, "effort": self._empty}
 
     def _imu_msg(self, v: tuple) -> dict[str, Any]:
-        return {"header": _hdr(v[0], v[1], "imu"), "orientation": {"x": v[2], "y": v[3], "z": v[4], "w": v[5]},
-                "orientation_covariance": self._cov_zero, "angular_velocity": self._zero3,
-                "angular_velocity_covariance": self._cov_none, "linear_acceleration": self._zero3,
-                "linear_acceleration_covariance": self._cov_none}
+        return m.imu_message(_hdr(v[0], v[1], "imu"), {"x": v[2], "y": v[3], "z": v[4], "w": v[5]})
