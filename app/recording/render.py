@@ -29,7 +29,7 @@ import numpy as np
 from app.cli_io import InputError
 from app.recording.reader import Recording
 from app.recording.recorder import WORLD_NAME
-from app.recording.scene import JointsFromTf
+from app.recording.scene import JointsFromTf, free_bodies
 
 GL_BACKENDS = ("egl", "osmesa")
 RENDER_TOPICS = ["/tf", "/graspapp/phase", "/graspapp/contact"]
@@ -159,12 +159,6 @@ class RunScene:
         self.data.qpos[:] = self._qpos
         self._mj.mj_forward(self.model, self.data)
 
-    @property
-    def free_bodies(self) -> list[str]:
-        m = self._mj
-        return [m.mj_id2name(self.model, m.mjtObj.mjOBJ_BODY, int(self.model.jnt_bodyid[j]))
-                for j in range(self.model.njnt) if int(self.model.jnt_type[j]) == int(m.mjtJoint.mjJNT_FREE)]
-
     def caption(self, t_ns: int) -> list[str]:
         contact = self._contact.at(t_ns)
         c = "-" if contact is None else "".join("1" if v else "0" for v in contact)
@@ -190,8 +184,8 @@ def frames(scene: RunScene, width: int, height: int, fps: float) -> Iterator[np.
     camera = mujoco.MjvCamera()
     scene.set_time(scene.start_ns)
     # A fixed view of the table, the arm's reach and the object, from the front and above.
-    obj = scene.free_bodies or ["world"]
-    camera.lookat[:] = scene.data.xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, obj[0])]
+    free = free_bodies(m)
+    camera.lookat[:] = scene.data.xpos[free[0] if free else 0]  # body 0: the world
     camera.lookat[2] += 0.15
     camera.distance, camera.azimuth, camera.elevation = 1.5, 200.0, -25.0
     scale = height / 480
