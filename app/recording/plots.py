@@ -139,6 +139,21 @@ def _time_axes(ax: Axes, spans: list[tuple[str, float, float]], window: Window) 
     ax.grid(alpha=0.3)
 
 
+def _finger_axes(kind: str, t: dict[str, Table], window: Window | None) -> tuple[Figure, list[Axes]]:
+    """A figure of one time axes per finger, over ``window`` (default: the run), the phases shaded
+    on each and named above the first."""
+    window = window or run_window(t)
+    fig = _figure(kind)
+    axes = list(fig.subplots(3, 1, sharex=True))
+    fig.subplots_adjust(left=0.08, right=_DATA_RIGHT, top=0.86, bottom=0.07, hspace=0.12)
+    spans = _phase_spans(t, _end(t))
+    for ax in axes:
+        _time_axes(ax, spans, window)
+    _label_phases(axes[0], spans, window)
+    axes[-1].set_xlabel("time (s)")
+    return fig, axes
+
+
 # -- units ------------------------------------------------------------------------------------------
 
 def _tip(rec: Recording) -> FingertipType | None:
@@ -212,13 +227,8 @@ def _groups(rec: Recording, names: list[str]) -> list[tuple[str, list[int]]]:
 # -- figures ----------------------------------------------------------------------------------------
 
 def amplitude_figure(rec: Recording, t: dict[str, Table], window: Window | None = None) -> Figure:
-    window = window or run_window(t)
-    fig = _figure("amplitude")
-    axes = fig.subplots(3, 1, sharex=True)
-    fig.subplots_adjust(left=0.08, right=_DATA_RIGHT, top=0.86, bottom=0.07, hspace=0.12)
-    spans = _phase_spans(t, _end(t))
-    for k, (ax, finger) in enumerate(zip(axes, FINGERS, strict=True)):
-        _time_axes(ax, spans, window)
+    fig, axes = _finger_axes("amplitude", t, window)
+    for ax, finger in zip(axes, FINGERS, strict=True):
         data = activation_percent(rec, t, finger)
         if data is None:
             ax.text(0.5, 0.5, "no activations recorded", ha="center", va="center", transform=ax.transAxes)
@@ -238,9 +248,6 @@ def amplitude_figure(rec: Recording, t: dict[str, Table], window: Window | None 
         ax.set_ylim(-2, 108)
         ax.set_ylabel(f"{finger}\n% of range")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-        if k == 0:
-            _label_phases(ax, spans, window)
-    axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"sensor activation per finger, % of each sensor's range (rest to saturation)\n{_title(rec)}",
                  fontsize=10)
     return fig
@@ -400,17 +407,12 @@ def hand_targets(t: dict[str, Table]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hand_figure(rec: Recording, t: dict[str, Table], window: Window | None = None) -> Figure:
-    window = window or run_window(t)
-    fig = _figure("hand")
-    axes = fig.subplots(3, 1, sharex=True)
-    fig.subplots_adjust(left=0.08, right=_DATA_RIGHT, top=0.86, bottom=0.07, hspace=0.12)
-    spans = _phase_spans(t, _end(t))
+    fig, axes = _finger_axes("hand", t, window)
     hand = t.get("hand")
     tt, targets = hand_targets(t)
     if len(tt):  # a target holds until the next one: draw the last to the end of the run
         tt, targets = np.append(tt, max(_end(t), tt[-1])), np.vstack([targets, targets[-1]])
     for k, (ax, finger) in enumerate(zip(axes, FINGERS, strict=True)):
-        _time_axes(ax, spans, window)
         for j in (2 * k, 2 * k + 1):
             joint = HAND_JOINTS[j]
             colour = "C0" if j % 2 == 0 else "C1"
@@ -420,9 +422,6 @@ def hand_figure(rec: Recording, t: dict[str, Table], window: Window | None = Non
                 ax.step(tt, targets[:, j], where="post", color=colour, ls="--", lw=0.9, label=f"{joint} target")
         ax.set_ylabel(f"{finger}\nMaestro units")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
-        if k == 0:
-            _label_phases(ax, spans, window)
-    axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"hand joint targets vs positions (quarter-us; smaller = more closed)\n{_title(rec)}", fontsize=10)
     return fig
 
