@@ -2,9 +2,9 @@
 
 Every recorded frame carries the control tick whose contact detection
 consumed it, so a replay hands the detector exactly the batches the run
-did: ``ReplaySession.seek(tick)`` moves the shared cursor (and the clock)
-to a tick, and each fingertip's ``poll()`` then returns the frames of every
-tick up to it not returned yet. Reading stops quietly at the end of a file
+did: ``ReplaySession.seek(tick)`` moves the shared cursor to a tick, and
+each fingertip's ``poll()`` then returns the frames of every tick up to it
+not returned yet. Reading stops quietly at the end of a file
 cut short by a killed run.
 """
 
@@ -23,7 +23,6 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from drivers.base import FINGERS, Fingertip, FingertipFrame
-from drivers.clock import ManualClock
 from drivers.errors import DriverError
 from drivers.fingertips.registry import find_fingertip, fingertip_names
 from drivers.replay.format import finger_of_topic
@@ -60,11 +59,10 @@ class ReplayFingertip(Fingertip):
 
 
 class ReplaySession:
-    """The recorded frames of one run: a fingertip per finger, a cursor and a clock."""
+    """The recorded frames of one run: a fingertip per finger and a cursor."""
 
     def __init__(self, tracks: dict[str, _Track], kind: str, problem: str | None) -> None:
         self.kind = kind
-        self.clock = ManualClock()
         self.tick = -1
         self.problem = problem
         """Why reading stopped early (a file cut short), or None."""
@@ -72,17 +70,14 @@ class ReplaySession:
             f: ReplayFingertip(self, f, kind, tracks.get(f, _Track())) for f in FINGERS
         }
 
-    def seek(self, tick: int, time_s: float | None = None) -> None:
-        """Move to ``tick`` (forwards only; ``rewind`` to start again) and the clock to ``time_s``."""
+    def seek(self, tick: int) -> None:
+        """Move to ``tick`` (forwards only; ``rewind`` to start again)."""
         if tick < self.tick:
             raise ValueError(f"replay cannot go back from tick {self.tick} to {tick}; rewind first")
         self.tick = tick
-        if time_s is not None and time_s >= self.clock.now():
-            self.clock.set(time_s)
 
     def rewind(self) -> None:
         self.tick = -1
-        self.clock = ManualClock()
         for tip in self.fingertips.values():
             tip.rewind()
 
