@@ -106,7 +106,7 @@ class SpongeScene:
         xs = (np.arange(nx) - (nx - 1) / 2.0) * pitch
         ys = (np.arange(ny) - (ny - 1) / 2.0) * pitch
         pins, pairs = [], []
-        solref, solimp = _vec(physics.contact_solref), _vec(physics.contact_solimp)
+        solref, solimp = sim_world._vec(physics.contact_solref), sim_world._vec(physics.contact_solimp)
         for i, x in enumerate(xs):
             for j, y in enumerate(ys):
                 name = f"pin_{i}_{j}"
@@ -191,10 +191,6 @@ class SpongeScene:
             if depth >= SPONGE_THICKNESS_MM - 0.05:
                 break  # fully compressed: what the plate pushes now is not a sponge's press
         return PushResult(False, None, None, steps * dt, peak)
-
-
-def _vec(values: Any) -> str:
-    return " ".join(f"{float(v):.6g}" for v in values)
 
 
 def _tilt_matrix(ax: float, ay: float) -> np.ndarray:
