@@ -1,8 +1,9 @@
-"""Per-frame skin contacts packed the way ``SkinLog.take`` hands them over, for ``wts.frames_from``.
+"""Per-frame skin contacts packed the way ``SkinLog.take`` hands them over, for ``wts.frames_from``,
+and back (``batches``).
 
-The inverse of ``FlatContacts.batches``: the batched WTS-FT frames are checked against the
-per-frame model on synthetic contacts (tests/test_sim_batched_frames.py), and bench/bench_twins.py
-feeds per-frame reads (no ``SkinLog``) to the batch.
+The batched WTS-FT frames are checked against the per-frame model on synthetic contacts
+(tests/test_sim_batched_frames.py), and bench/bench_twins.py feeds per-frame reads (no
+``SkinLog``) to the batch.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drivers.sim.skin import FlatContacts, SkinContacts
+from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts
 
 
 def flat_contacts(batches: Sequence[Sequence[SkinContacts]]) -> FlatContacts:
@@ -28,3 +29,20 @@ def flat_contacts(batches: Sequence[Sequence[SkinContacts]]) -> FlatContacts:
     return FlatContacts(n_frames, len(batches), rows, joined("pos", np.zeros((0, 3))),
                         joined("normal", np.zeros((0, 3))), joined("force_n", np.zeros(0)),
                         joined("slip_m_s", np.zeros(0)), joined("other", np.zeros(0, dtype=int)))
+
+
+def batches(contacts: FlatContacts) -> list[list[SkinContacts]]:
+    """Per skin, one ``SkinContacts`` per frame (views of the flat arrays): ``flat_contacts`` undone."""
+    out = [[EMPTY] * contacts.n_frames for _ in range(contacts.n_skins)]
+    if contacts.row.size == 0:
+        return out
+    counts = np.bincount(contacts.row, minlength=contacts.n_frames * contacts.n_skins).tolist()
+    lo = 0
+    for r, n in enumerate(counts):
+        if n:
+            hi = lo + n
+            out[r // contacts.n_frames][r % contacts.n_frames] = SkinContacts(
+                contacts.pos[lo:hi], contacts.normal[lo:hi], contacts.force_n[lo:hi], contacts.slip_m_s[lo:hi],
+                contacts.other[lo:hi])
+            lo = hi
+    return out

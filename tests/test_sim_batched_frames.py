@@ -25,7 +25,7 @@ from drivers.base import FINGERS
 from drivers.sim import wts
 from drivers.sim.config import SimWts
 from drivers.sim.skin import EMPTY, FlatContacts, SkinContacts, SkinLog, SkinReader
-from tests.flat_contacts import flat_contacts
+from tests.flat_contacts import batches, flat_contacts
 from tests.tolerance import assert_close, assert_counts_close
 
 _FIELDS = ("pos", "normal", "force_n", "slip_m_s", "other")
@@ -64,7 +64,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
 
     def wts_frames_from(models: list[Any], contacts: FlatContacts) -> list[np.ndarray]:
         got = wts_from(models, contacts)
-        for m, batch, g in zip(models, contacts.batches(), got, strict=True):
+        for m, batch, g in zip(models, batches(contacts), got, strict=True):
             _compare(g, twins.get(id(m)), batch, (), seen)
         return got
 
@@ -78,7 +78,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
 
     def checked_take(self: SkinLog) -> FlatContacts:
         got = take(self)
-        per_skin = got.batches()
+        per_skin = batches(got)
         assert got.n_frames == len(expected)
         for frame, want in enumerate(expected):
             for skin, r in enumerate(want):
@@ -93,7 +93,7 @@ def test_batched_frames_equal_the_per_frame_models_on_a_scripted_grasp(kind: str
         got = read(self, data, with_slip)
         log = SkinLog(self)  # and a batch of one through the collecting path, with slip speeds
         capture(log, data, with_slip)
-        logged = [b[0] for b in take(log).batches()]
+        logged = [b[0] for b in batches(take(log))]
         for g, lg in zip(got, logged, strict=True):
             for field in _FIELDS:
                 assert_close(getattr(lg, field), getattr(g, field))
@@ -147,11 +147,11 @@ def test_batched_frames_equal_the_per_frame_models_on_random_contacts() -> None:
     for _ in range(60):
         # Three fingers in one pass, each with its own generator (one finger often untouched).
         n_frames = int(rng.integers(1, 7))
-        batches = [[EMPTY if rng.uniform() < 0.2 + 0.5 * (finger == 1)
+        per_skin = [[EMPTY if rng.uniform() < 0.2 + 0.5 * (finger == 1)
                     else _contacts(rng, tips.wts_ft, int(rng.integers(1, 9))) for _ in range(n_frames)]
                    for finger in range(3)]
-        got = wts.frames_from(three, flat_contacts(batches))
-        for g, m_ref, batch in zip(got, three_ref, batches, strict=True):
+        got = wts.frames_from(three, flat_contacts(per_skin))
+        for g, m_ref, batch in zip(got, three_ref, per_skin, strict=True):
             assert_counts_close(g, np.array([m_ref.frame(c) for c in batch], dtype=np.uint16).reshape(n_frames, 32))
             lit += int(np.count_nonzero(g))
     assert lit > 100

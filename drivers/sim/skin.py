@@ -111,21 +111,6 @@ class FlatContacts:
     slip_m_s: np.ndarray
     other: np.ndarray
 
-    def batches(self) -> list[list[SkinContacts]]:
-        """Per skin, one ``SkinContacts`` per frame (views of the flat arrays)."""
-        out = [[EMPTY] * self.n_frames for _ in range(self.n_skins)]
-        if self.row.size == 0:
-            return out
-        counts = np.bincount(self.row, minlength=self.n_frames * self.n_skins).tolist()
-        lo = 0
-        for r, n in enumerate(counts):
-            if n:
-                hi = lo + n
-                out[r // self.n_frames][r % self.n_frames] = SkinContacts(
-                    self.pos[lo:hi], self.normal[lo:hi], self.force_n[lo:hi], self.slip_m_s[lo:hi], self.other[lo:hi])
-                lo = hi
-        return out
-
 
 class SkinLog:
     """Collects the skins' contacts frame by frame and hands them over all at once.
