@@ -55,11 +55,8 @@ CH_TARGET_POWER_ON = 0x01
 # ch_spi_configure arguments: SPI mode 0 is polarity "rising/falling" (clock idles
 # low, CPOL 0) with phase "sample/setup" (sample on the leading edge, CPHA 0).
 CH_SPI_POL_RISING_FALLING = 0
-CH_SPI_POL_FALLING_RISING = 1
 CH_SPI_PHASE_SAMPLE_SETUP = 0
-CH_SPI_PHASE_SETUP_SAMPLE = 1
 CH_SPI_BITORDER_MSB = 0
-CH_SPI_BITORDER_LSB = 1
 SS_ACTIVE_LOW = 0x00
 """``ss_polarity`` bits: 0 = that slave select is active low (the BioTac's)."""
 
