@@ -58,7 +58,6 @@ PALM_HALF = (0.05, 0.035, 0.01)
 PALM_CENTRE_X = 0.08
 PROXIMAL_LEN, DISTAL_LEN = 0.045, 0.028
 PROXIMAL_R, DISTAL_R = 0.009, 0.008
-FINGER_BASES: dict[str, tuple[tuple[float, float, float], np.ndarray]] = {}
 THUMB_LEAN_RAD = np.deg2rad(40.0)
 
 
@@ -72,7 +71,7 @@ def _finger_bases() -> dict[str, tuple[tuple[float, float, float], np.ndarray]]:
     }
 
 
-FINGER_BASES.update(_finger_bases())
+FINGER_BASES = _finger_bases()
 GRASP_CENTRE_H = np.array([0.095, 0.0, 0.038])
 """Where the open hand wants an object's axis, in H (m): 38 mm in front of the palm. The
 pick-up pose is a power grasp's: the palm meets the side of an 80 mm large-diameter object
