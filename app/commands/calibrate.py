@@ -71,7 +71,6 @@ def _register_sim(which: argparse._SubParsersAction) -> None:
     sim.add_argument("--trials", type=int, default=20,
                      help="parameter sets the study should hold completed at the end (default 20; "
                           "a resumed study counts the ones it has)")
-    sim.add_argument("--workers", type=int, default=1, help="trials at a time (default 1)")
     add_executor_options(sim)
     sim.add_argument("--sampler", choices=SAMPLERS, default="tpe", help="Optuna sampler (default tpe)")
     sim.add_argument("--seed", type=int, default=0,

@@ -104,7 +104,6 @@ def _study_task_options(p: argparse.ArgumentParser) -> None:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fingertips", nargs="+", choices=fingertip_names(), default=list(study_fingertips()),
                    help="fingertip types (default both)")
-    p.add_argument("--workers", type=int, default=1, help="trials at a time (default 1)")
     add_executor_options(p)
     p.add_argument("--seed", type=int, default=0, help="base seed of every trial's seed (default 0)")
     p.add_argument("--out", type=Path, help="output directory (default results/<experiment>-<UTC time>/)")

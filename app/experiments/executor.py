@@ -186,7 +186,8 @@ class RayCluster(Backend):
 
 
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
-    """``--executor local|ray`` and ``--address ADDR`` on a command that runs trials."""
+    """``--workers N``, ``--executor local|ray`` and ``--address ADDR`` on a command that runs trials."""
+    parser.add_argument("--workers", type=int, default=1, help="trials at a time (default 1)")
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="where trials run: local processes (default) or a Ray cluster "
                         "(pip install -e '.[cluster]')")
