@@ -28,7 +28,7 @@ from app.task_loader import load_task
 from drivers.base import FINGER_OF_JOINT, FINGERS
 from drivers.fingertips.registry import fingertip_type
 from drivers.replay import open_replay
-from trees.builder import detector_for
+from trees.builder import detector_for, per_joint
 from trees.numerics.controller import GraspCommand, control_step, initial_command
 from trees.step_plan import HoldSpan, plan_task
 from trees.steps_model import StepKind
@@ -175,10 +175,6 @@ def _targets_text(v: np.ndarray) -> str:
     return "/".join(f"{x:.0f}" for x in v)
 
 
-def _kp(gain: Any) -> np.ndarray:
-    return np.full(6, float(gain)) if isinstance(gain, int | float) else np.asarray(gain, dtype=float)
-
-
 def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[str, Any] | None,
                        replayed_c: dict[int, np.ndarray], times: dict[int, float]) -> None:
     commands = rec.topic("/graspapp/grasp_command")
@@ -191,8 +187,8 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
     grasp = doc.pre_grasps[pre_grasp]
     s_min, s_max = np.asarray(grasp.s_min, float), np.asarray(grasp.s_max, float)
     plan = plan_task(doc)
-    closing = {s.phase: _kp(s.kp) for s in plan.steps() if s.kind is StepKind.GRASP and s.kp is not None}
-    holding = {s.phase: _kp(item.kp) for item in plan.items if isinstance(item, HoldSpan) for s in item.steps}
+    closing = {s.phase: per_joint(s.kp) for s in plan.steps() if s.kind is StepKind.GRASP and s.kp is not None}
+    holding = {s.phase: per_joint(item.kp) for item in plan.items if isinstance(item, HoldSpan) for s in item.steps}
     if not closing or not holding:
         report.problem = report.problem or "the task's steps hold nothing: the controller was not replayed"
         return
@@ -227,19 +223,17 @@ def _replay_controller(report: ReplayReport, rec: Any, doc: Any, result: dict[st
         after_grasp = last_phase is None or last_phase in closing
         if phase in closing:
             close_kp = closing[phase]
-            if previous is None or not after_grasp:
-                previous = initial_command(start_targets(ns))
+            if not after_grasp:  # a new closing step starts from the targets, as the closing leaf does
+                previous = None
             steps = [(close_kp, True)]
         elif phase in holding:
             hold_kp = holding[phase]
-            if previous is None:
-                previous = initial_command(start_targets(ns))
             # The tick the grasp completed also runs the guard's first step.
             steps = [(close_kp, True), (hold_kp, False)] if after_grasp else [(hold_kp, False)]
         else:  # the step that ended in a safe-stop: closing (Kp1) or the guard's (Kp2)
-            if previous is None:
-                previous = initial_command(start_targets(ns))
             steps = [(close_kp, True)] if after_grasp else [(hold_kp, False)]
+        if previous is None:
+            previous = initial_command(start_targets(ns))
         for i, (kp, closes) in enumerate(steps):
             actual = reads[min(i, len(reads) - 1)]
             previous = control_step(previous, actual, contact, kp, s_min, s_max)

@@ -58,7 +58,6 @@ PALM_HALF = (0.05, 0.035, 0.01)
 PALM_CENTRE_X = 0.08
 PROXIMAL_LEN, DISTAL_LEN = 0.045, 0.028
 PROXIMAL_R, DISTAL_R = 0.009, 0.008
-FINGER_BASES: dict[str, tuple[tuple[float, float, float], np.ndarray]] = {}
 THUMB_LEAN_RAD = np.deg2rad(40.0)
 
 
@@ -72,7 +71,7 @@ def _finger_bases() -> dict[str, tuple[tuple[float, float, float], np.ndarray]]:
     }
 
 
-FINGER_BASES.update(_finger_bases())
+FINGER_BASES = _finger_bases()
 GRASP_CENTRE_H = np.array([0.095, 0.0, 0.038])
 """Where the open hand wants an object's axis, in H (m): 38 mm in front of the palm. The
 pick-up pose is a power grasp's: the palm meets the side of an 80 mm large-diameter object
@@ -244,8 +243,8 @@ def friction_of(materials: MaterialsSpec, surface: str, material: str) -> float:
         raise DriverError(f"materials.friction has no value for {surface!r} against {material!r}") from None
 
 
-def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
-                extra_bodies: str = "") -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
+def build_world(config: RigSpec,
+                object_pose: tuple[np.ndarray, float]) -> tuple[mujoco.MjModel, WorldHandles, mujoco.MjSpec]:
     """Compile the world for ``config`` with the object at ``object_pose`` =
     (xy position m in the arm base frame, yaw rad) on the table."""
     return_large_blocks_to_os()  # each trial's world is freed whole: its memory must go back (issue 11)
@@ -276,7 +275,6 @@ def build_world(config: RigSpec, object_pose: tuple[np.ndarray, float],
         f'<body name="object" pos="{object_pose[0][0]} {object_pose[0][1]} {table_z}" '
         f'quat="{np.cos(object_pose[1] / 2)} 0 0 {np.sin(object_pose[1] / 2)}">'
         '<freejoint name="object"/></body>'
-        f'{extra_bodies}'
         '</worldbody>'
         f'{_actuators_xml(hand)}'
         '</mujoco>')
