@@ -24,3 +24,9 @@ def test_a_light_pull_on_a_lifted_object_is_measured_at_every_level(task: str) -
     slips = record.extra["slip_mm"]
     assert all(s is not None and 0.0 <= s < 5.0 for s in slips), slips  # half a newton does not pull it out
     assert record.extra["dropped_at_n"] is None
+
+
+def test_a_pull_during_a_step_that_moves_the_arm_is_not_measured() -> None:
+    config = SlipConfig(task=TASKS / "pick_and_place.yaml", reps=1, fingertips=("biotac_sp",), forces_n=(0.0,))
+    record = run_trial(trial_list(config)[0])
+    assert record.outcome == "aborted" and "'move'" in record.reason and record.extra["forces_n"] == []

@@ -22,6 +22,7 @@ from app.experiments.trials import Trial, TrialRecord
 from app.runner import rig_spec
 from app.task_loader import load_task
 from trees.builder import build_tree
+from trees.steps_model import StepKind
 
 PULLED_OUT_MM = 40.0
 """Slip beyond this (mm) means the object has been pulled out of the grasp."""
@@ -54,6 +55,9 @@ def run_trial(trial: Trial) -> TrialRecord:
         if pull is None:
             return record("aborted", "the task holds nothing after its lift: the pull needs a lifted object", [], [],
                           None)
+        if pull.kind is not StepKind.WAIT:
+            return record("aborted", f"the task's step after its lift is {pull.kind.value!r}: the pull needs the "
+                          "object held still (a wait)", [], [], None)
         while state.phase != pull.phase:
             if state.fault is not None or rig.clock.now() > LIFT_TIMEOUT_S:
                 return record("aborted", state.fault or "the lift did not finish", [], [], None)
