@@ -55,6 +55,9 @@ def commands(emu: RosbridgeEmulator) -> list[np.ndarray]:
 
 
 def test_connect_enables_and_reads_joint_states(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
+    # The enable goes out before the constructor waits for the first joint state, but the emulator
+    # publishes states from the moment the subscription is in: it may read the enable later.
+    wait_for(lambda: emu.enable_messages, what="the enable at the emulator")
     assert emu.enable_messages == [{"data": True}]
     assert emu.enabled
     assert np.allclose(arm.joint_positions(), NEUTRAL)
@@ -65,6 +68,7 @@ def test_connect_enables_and_reads_joint_states(emu: RosbridgeEmulator, arm: Saw
 
 def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
     goal = NEUTRAL + np.array([0.3, -0.2, 0.0, 0.25, 0.0, -0.3, 0.4])
+    asked_at = emu.now()
     arm.move_to(goal, speed_fraction=0.5)
     assert arm.motion_state() == MotionState.MOVING
     wait_for(lambda: arm.motion_state() != MotionState.MOVING)
@@ -82,11 +86,13 @@ def test_move_streams_until_within_tolerance(emu: RosbridgeEmulator, arm: Sawyer
     j0 = [c[0] for c in sent]
     assert all(b >= a - 1e-12 for a, b in zip(j0, j0[1:], strict=False))
     assert all(m["mode"] == 1 and m["names"] == list(ARM_JOINTS) for _, m in emu.joint_commands)
-    # The ramp runs at half speed: right_j0's 0.3 rad at 0.5 x 1.74 rad/s takes ≥ 0.34 s
-    # (a lower bound, so a slow machine cannot break it).
+    # The ramp runs at half speed: right_j0's 0.3 rad at 0.5 x 1.74 rad/s takes ≥ 0.34 s. Timed from
+    # the request, so a lower bound that no delay can break: the emulator stamps a command when it
+    # reads it, never before it was sent (from the first command's stamp it failed whenever that
+    # command was read late and the goal on time).
     stamps = [t for t, m in emu.joint_commands]
     first_at_goal = next(i for i, c in enumerate(sent) if np.allclose(c, goal))
-    assert stamps[first_at_goal] - stamps[0] >= 0.3
+    assert stamps[first_at_goal] - asked_at >= 0.3
     assert emu.errors == []
 
 
@@ -162,8 +168,11 @@ def test_stop_holds_where_the_arm_is(emu: RosbridgeEmulator, arm: SawyerArm) -> 
 
 def test_emergency_stop_disables(emu: RosbridgeEmulator, arm: SawyerArm) -> None:
     arm.emergency_stop()
-    wait_for(lambda: not emu.enabled)
+    # Waiting for `not emu.enabled` could pass before the emulator has even read the enable sent at
+    # connect: wait for the stop itself.
+    wait_for(lambda: emu.stop_messages, what="the stop at the emulator")
     assert emu.stop_messages == [{}]
+    assert not emu.enabled and emu.enable_messages == [{"data": True}]
 
 
 def test_move_that_never_arrives_fails(emu: RosbridgeEmulator) -> None:
