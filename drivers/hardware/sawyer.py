@@ -299,9 +299,13 @@ class SawyerArm(Arm):
     def _fail_now(self, reason: str) -> None:
         LOG.warning("Sawyer: %s", reason)
         with self._lock:
-            self._motion = None
-            self._idle_state = MotionState.FAILED
-            self.failure_reason = reason
+            self._failed_locked(reason)
+
+    def _failed_locked(self, reason: str) -> None:
+        """No motion, FAILED for ``reason``; the caller holds the lock."""
+        self._motion = None
+        self._idle_state = MotionState.FAILED
+        self.failure_reason = reason
 
     def _begin(self, motion: _Motion) -> None:
         fault = self.fault()
@@ -309,6 +313,9 @@ class SawyerArm(Arm):
             self._fail_now(f"cannot start a motion: {fault}")
             return
         with self._lock:
+            if self._stream_died is not None:  # died since the check above: nothing would stream it
+                self._failed_locked(f"cannot start a motion: {self._stream_died}")
+                return
             self._motion = motion
             self.failure_reason = None
         self._wake.set()
@@ -327,11 +334,13 @@ class SawyerArm(Arm):
         except Exception as exc:  # noqa: BLE001 - whatever it was, the arm is no longer commanded
             reason = f"Sawyer command stream to {self._where} died ({describe(exc)})"
             LOG.exception("%s", reason)
-            self._stream_died = reason
             with self._lock:
                 m = self._motion
                 if m is not None and m.state == MotionState.MOVING:
                     m.state, self.failure_reason = MotionState.FAILED, f"motion aborted: {reason}"
+                # Told after the motion failed (``fault()`` reads it unlocked): whoever sees the fault
+                # finds the motion FAILED, never still MOVING; under the lock, so ``_begin`` sees it.
+                self._stream_died = reason
 
     def _stream_loop(self) -> None:
         period = 1.0 / self._rate_hz
