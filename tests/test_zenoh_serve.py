@@ -185,9 +185,11 @@ def test_serve_without_a_served_device_is_bad_input(capsys) -> None:
     assert len(err) == 1 and "nothing to serve" in err[0] and "emulated.yaml" in err[0]
 
 
-def listen(endpoint: str, key: str, count: int) -> tuple[list[tuple[str, bytes, bytes, int]], list[str]]:
+def listen(endpoint: str, key: str, count: int,
+           publishers: set[str]) -> tuple[list[tuple[str, bytes, bytes, int]], list[str]]:
     """The first ``count`` samples on ``key`` at ``endpoint`` (key, payload, attachment, arrival ns on the
-    Unix clock), and the liveliness tokens seen meanwhile, as a ROS 2 node on the same network would."""
+    Unix clock), and the liveliness tokens seen meanwhile, as a ROS 2 node on the same network would,
+    once they include the node's token and a publisher token for each of the ``publishers`` topics."""
     samples: queue.Queue = queue.Queue()
     tokens: list[str] = []
     with zenoh.open(peer_config(connect=[endpoint])) as session:
@@ -196,9 +198,16 @@ def listen(endpoint: str, key: str, count: int) -> tuple[list[tuple[str, bytes, 
         lv = session.liveliness().declare_subscriber("@ros2_lv/**", lambda s: tokens.append(str(s.key_expr)),
                                                      history=True)
         got = [samples.get(timeout=START_DEADLINE_S) for _ in range(count)]
+        # The tokens come on their own path (the liveliness history), so the samples having arrived
+        # says nothing about them: wait for the ones asked for.
+        def announced() -> bool:
+            parsed = [parse_token(k) for k in list(tokens)]
+            return any(t.kind == "NN" for t in parsed) and publishers <= {t.topic for t in parsed if t.kind == "MP"}
+
+        wait_for(announced, START_DEADLINE_S, f"the node's token and publisher tokens for {sorted(publishers)}")
         sub.undeclare()
         lv.undeclare()
-    return got, tokens
+    return got, list(tokens)
 
 
 class _KillServerDuringShake:
@@ -272,7 +281,7 @@ def test_keys_payloads_and_tokens_decode_with_the_ros2_types(served) -> None:
     key = topic_key(fingertip_topic("index"), m.FINGERTIP_FRAME)
     assert key == ("0/graspapp/fingertip/index/raw/graspapp_msgs::msg::dds_::FingertipFrame_/"
                    + type_hash(m.FINGERTIP_FRAME))
-    got, tokens = listen(f"tcp/127.0.0.1:{served.port}", key, 5)
+    got, tokens = listen(f"tcp/127.0.0.1:{served.port}", key, 5, {fingertip_topic(f) for f in FINGERS})
     sequences = []
     for sample_key, payload, attachment, arrived_ns in got:
         assert sample_key == key

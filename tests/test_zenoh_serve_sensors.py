@@ -12,6 +12,7 @@ import math
 import os
 import queue
 import signal
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -99,10 +100,22 @@ def test_a_served_capture_equals_the_same_source_read_here(sensors: ServedSensor
     published: queue.Queue = queue.Queue()
     try:
         assert isinstance(camera, ZenohCamera) and camera.hosts == [NODE_HOST]
-        # A ROS 2 node on the same network, subscribed to the camera's topics.
+        # A ROS 2 node on the same network, subscribed to the camera's topics. Zenoh drops a sample put
+        # before the subscriber's declaration has reached the server, and a capture is published once:
+        # one subscriber takes the IMU's stream too (served from the same session), and an IMU sample
+        # heard says that this very declaration is in, before the first capture.
+        imu_heard = threading.Event()
+
+        def on_sample(sample: Any) -> None:
+            key = str(sample.key_expr)
+            if zenoh.KeyExpr(CAPTURE_SELECTOR).intersects(zenoh.KeyExpr(key)):
+                published.put((key, bytes(sample.payload.to_bytes())))
+            else:
+                imu_heard.set()
+
         with zenoh.open(peer_config(connect=sensors.spec.camera.endpoints)) as onlooker:
-            sub = onlooker.declare_subscriber(CAPTURE_SELECTOR, lambda sample: published.put(
-                (str(sample.key_expr), bytes(sample.payload.to_bytes()))))
+            sub = onlooker.declare_subscriber("0/**", on_sample)
+            assert imu_heard.wait(START_DEADLINE_S), "no IMU sample on the onlooker's subscriber"
             # As the tree takes it: a device action on a thread.
             served = [camera.start_capture().result(timeout=START_DEADLINE_S) for _ in range(2)]
             seen = [published.get(timeout=START_DEADLINE_S) for _ in range(6)]
@@ -141,7 +154,8 @@ def _decode(ros_type: str, payload: bytes) -> Any:
 def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors) -> None:
     key = topic_key(IMU_TOPIC, m.IMU)
     assert key == "0/imu/sensor_msgs::msg::dds_::Imu_/" + IMU_RIHS01
-    got, tokens = listen(sensors.spec.imu.endpoints[0], key, 5)
+    camera_topics = {"/camera/color/image_raw", "/camera/depth/image_raw", "/camera/color/camera_info"}
+    got, tokens = listen(sensors.spec.imu.endpoints[0], key, 5, {IMU_TOPIC, *camera_topics})
     sequences = []
     for sample_key, payload, attachment, arrived_ns in got:
         assert sample_key == key
@@ -155,7 +169,7 @@ def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors
         assert 0 <= arrived_ns - stamp_ns < 5e9
     assert sequences == sorted(sequences) and len(set(sequences)) == len(sequences)
     parsed = {parse_token(k).topic: parse_token(k) for k in tokens if parse_token(k).kind == "MP"}
-    assert set(parsed) == {IMU_TOPIC, "/camera/color/image_raw", "/camera/depth/image_raw", "/camera/color/camera_info"}
+    assert set(parsed) == {IMU_TOPIC, *camera_topics}
     assert {t.host for t in parsed.values()} == {NODE_HOST}
     # The workstation's driver: the same orientation, as yaw and pitch.
     imu = open_imu(sensors.spec.imu, None, WallClock())
@@ -267,6 +281,9 @@ def test_a_capture_the_server_does_not_answer_ends_at_its_timeout_naming_the_hos
             with pytest.raises(DriverError, match=rf"camera \(served by {NODE_HOST}\): no /camera/color/image_raw"):
                 camera.capture()
             assert time.monotonic() - t0 < 5.0
+            # The query reaches the queryable on Zenoh's threads: the client's timeout does not say
+            # it has arrived yet (on a busy machine it may arrive after).
+            wait_for(lambda: held, what="the query at the server")
             assert len(held) == 1
             camera.close()
         finally:
