@@ -166,6 +166,8 @@ def test_a_late_subscriber_gets_the_latched_topics_only() -> None:
             assert client.poll_until(lambda: len(client.channels) == 2, 10.0)
             client.subscribe()
             assert client.poll_until(lambda: client.messages["/graspapp/tree_xml"], 10.0)
+            # The latched message can come as the first subscription is in, before the second one is.
+            wait_for(lambda: live.subscriptions == 2, what="both subscriptions at the server")
             live.publish([(2, 12, bytearray(b"new joints"))])  # the recorder's fast paths give bytearrays
             assert client.poll_until(lambda: client.messages["/hand/joint_states"], 10.0)
         assert client.messages["/graspapp/tree_xml"] == [(10, b"tree")]  # transient local: kept and resent
