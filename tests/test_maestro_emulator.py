@@ -10,13 +10,13 @@ import serial
 
 from drivers.emulators.maestro_emulator import MaestroEmulator
 from drivers.hardware import maestro_protocol as mp
-from tests.waiting import wait_until
+from tests.waiting import DEADLINE_S, wait_until
 
 
 @pytest.fixture
 def port() -> Iterator[tuple[MaestroEmulator, serial.Serial]]:
     em = MaestroEmulator(calibration={j: (8250.0, -6.25) for j in range(10)}, noise_raw=0.0)
-    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    link = serial.serial_for_url(em.device_path, timeout=DEADLINE_S)
     yield em, link
     link.close()
     em.close()
@@ -69,10 +69,12 @@ def test_malformed_packets_set_the_protocol_bit_and_send_servos_home(
 
 def test_speed_limited_motion_and_moving_state(port: tuple[MaestroEmulator, serial.Serial]) -> None:
     em, link = port
-    link.write(mp.set_speed(11, 100) + mp.set_target(11, 4950))  # 3000 units at 100 / 10 ms: 0.3 s
-    link.write(mp.get_moving_state())
+    # 3000 units at 100 / 10 ms: 0.3 s. One write, so the emulator reads the queries with the target
+    # (motion runs on its clock: a test thread starved for 0.3 s between writes saw it done).
+    link.write(mp.set_speed(11, 100) + mp.set_target(11, 4950) + mp.get_moving_state() + mp.get_position(11))
     assert link.read(1) == b"\x01"
-    assert 4950 < _u16(link, mp.get_position(11)) <= 7950
+    reply = link.read(2)
+    assert len(reply) == 2 and 4950 < struct.unpack("<H", reply)[0] <= 7950
     assert wait_until(lambda: em.servo_positions()[11] == 4950)
     link.write(mp.get_moving_state())
     assert link.read(1) == b"\x00"
@@ -88,7 +90,7 @@ def test_acceleration_limited_motion_arrives_without_overshoot(port: tuple[Maest
 
 def test_dead_feedback_and_contact_hooks() -> None:
     em = MaestroEmulator(dead_feedback=[2], noise_raw=0.0, calibration={j: (8250.0, -6.25) for j in range(10)})
-    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    link = serial.serial_for_url(em.device_path, timeout=DEADLINE_S)
     try:
         first = _u16(link, mp.get_position(2))
         link.write(mp.set_target(12, 4500))
@@ -105,7 +107,7 @@ def test_dead_feedback_and_contact_hooks() -> None:
 
 def test_serial_timeout_sends_servos_home() -> None:
     em = MaestroEmulator(serial_timeout_s=0.05)
-    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    link = serial.serial_for_url(em.device_path, timeout=DEADLINE_S)
     try:
         link.write(mp.set_target(10, 5000))
         assert wait_until(lambda: em.errors & mp.ERR_TIMEOUT)

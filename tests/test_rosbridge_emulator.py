@@ -16,7 +16,7 @@ from drivers.emulators.rosbridge_server import (
     SAWYER_NEUTRAL,
     RosbridgeEmulator,
 )
-from tests.waiting import holds_for, settled, wait_for
+from tests.waiting import DEADLINE_S, holds_for, settled, wait_for
 
 
 def _send(ws, **message) -> None:
@@ -41,7 +41,7 @@ def emu():
 def test_subscribe_gets_joint_states_with_names(emu: RosbridgeEmulator) -> None:
     with connect(f"ws://127.0.0.1:{emu.port}") as ws:
         _send(ws, op="subscribe", topic=JOINT_STATES_TOPIC, type="sensor_msgs/JointState", id="s1")
-        msg = json.loads(ws.recv(timeout=2))
+        msg = json.loads(ws.recv(timeout=DEADLINE_S))
         assert msg["op"] == "publish" and msg["topic"] == JOINT_STATES_TOPIC
         assert msg["msg"]["name"] == ["head_pan", *ARM_JOINTS]
         assert msg["msg"]["position"][1:] == pytest.approx(list(SAWYER_NEUTRAL))
@@ -85,7 +85,7 @@ def test_the_imu_can_follow_the_arm_as_it_turns_the_hand() -> None:
     def imu_yaw_pitch(ws, after_s: float = 0.0) -> tuple[float, float]:  # noqa: ANN001
         """From the first IMU sample stamped at or after ``after_s`` (emulator time)."""
         while True:
-            msg = json.loads(ws.recv(timeout=2))
+            msg = json.loads(ws.recv(timeout=DEADLINE_S))
             stamp = msg["msg"]["header"]["stamp"]
             if msg["topic"] == "/imu" and stamp["secs"] + stamp["nsecs"] * 1e-9 >= after_s:
                 q = msg["msg"]["orientation"]

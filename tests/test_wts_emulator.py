@@ -11,13 +11,13 @@ import serial
 
 from drivers.emulators.wts_emulator import WtsEmulator, named_pattern
 from drivers.hardware import wts_protocol as wp
-from tests.waiting import wait_until
+from tests.waiting import DEADLINE_S, wait_until
 
 
 @pytest.fixture
 def port() -> Iterator[tuple[WtsEmulator, serial.Serial]]:
     em = WtsEmulator(pattern=np.full(32, 5), tag="ring", serial_number=0x01020304)
-    link = serial.serial_for_url(em.device_path, timeout=1.0)
+    link = serial.serial_for_url(em.device_path, timeout=DEADLINE_S)
     yield em, link
     link.close()
     em.close()
