@@ -97,12 +97,14 @@ def test_contact_holds_the_measured_position(emulator: MaestroEmulator, hand: Ar
 
 
 def test_speed_limit_makes_motion_take_time(emulator: MaestroEmulator, hand: Ar10Hand) -> None:
-    hand.set_speed(40, 0)
-    hand.set_targets(np.full(6, 4200.0))  # 3750 units at 40 per 10 ms: about 0.9 s
+    # 3750 units at 10 per 10 ms: about 3.7 s, on the emulator's clock; the checks that it is still
+    # moving must come before that, so the motion is long enough for a starved test thread.
+    hand.set_speed(10, 0)
+    hand.set_targets(np.full(6, 4200.0))
     assert hand.is_moving()
     partway = emulator.servo_positions()[list(CHANNELS)]
     assert np.all(partway > 4200)
-    assert wait_until(lambda: not hand.is_moving(), timeout_s=5)
+    assert wait_until(lambda: not hand.is_moving())
     np.testing.assert_array_equal(emulator.servo_positions()[list(CHANNELS)], np.full(6, 4200))
 
 
