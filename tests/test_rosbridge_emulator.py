@@ -105,3 +105,23 @@ def test_the_imu_can_follow_the_arm_as_it_turns_the_hand() -> None:
         yaw, pitch = imu_yaw_pitch(ws, after_s=emu.now())  # a sample taken after the arm settled
     assert yaw == pytest.approx(turned[0] - SAWYER_NEUTRAL[0], abs=1e-6)
     assert pitch == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_late_step_moves_the_arm_only_while_the_command_was_fresh() -> None:
+    """Simulation steps made late by a stall, around one command: the arm moves from the command's
+    arrival to its 0.2 s timeout, not for the time before it came nor after it went stale."""
+    emu = RosbridgeEmulator(command_timeout_s=0.2)  # not started: the steps are driven by hand
+    emu.enabled = True
+    goal = list(np.array(SAWYER_NEUTRAL) + 1.0)
+    emu._on_publish(JOINT_COMMAND_TOPIC, {"mode": 1, "names": list(ARM_JOINTS), "position": goal})
+    at = emu._target_time  # when the emulator took the command
+
+    def moved() -> np.ndarray:
+        return emu.positions() - np.array(SAWYER_NEUTRAL)
+
+    emu._move(at - 0.7, at + 0.1)  # a step from before the command
+    assert moved() == pytest.approx(emu._max_speed * 0.1)
+    emu._move(at + 0.1, at + 0.5)  # a step past its timeout
+    assert moved() == pytest.approx(emu._max_speed * 0.2)
+    emu._move(at + 0.5, at + 1.0)  # long stale: the arm holds
+    assert moved() == pytest.approx(emu._max_speed * 0.2)

@@ -120,6 +120,8 @@ class RosbridgeEmulator:
         self._threads: list[threading.Thread] = []
         self._target: np.ndarray | None = None
         self._target_time = -math.inf
+        self._commanded_since = -math.inf
+        """When the current run of fresh commands began (emulator time): the arm moves from then on."""
         self._t0 = time.monotonic()
         self._seq = 0
         self.port = 0
@@ -257,25 +259,24 @@ class RosbridgeEmulator:
         target = self._positions.copy() if self._target is None else self._target.copy()
         for n, p in zip(names, position, strict=True):
             target[ARM_JOINTS.index(n)] = float(p)
+        now = self.now()
+        if now - self._target_time > self._command_timeout_s:
+            self._commanded_since = now  # the arm was holding: it starts moving now, not at the last step
         self._target = target
-        self._target_time = self.now()
+        self._target_time = now
 
     # -- simulation --------------------------------------------------------------------------------
     def _simulate(self) -> None:
         period = 1.0 / self._rate_hz
-        last = time.monotonic()
+        last = self.now()
         while not self._stop.wait(period):
-            now_m = time.monotonic()
-            if now_m - self._t0 > self._max_lifetime_s:
+            if self.now() > self._max_lifetime_s:
                 LOG.warning("rosbridge emulator reached its %.0f s lifetime; stopping", self._max_lifetime_s)
                 threading.Thread(target=self.stop, daemon=True).start()
                 return
-            dt, last = now_m - last, now_m
             with self._lock:
-                fresh = self.now() - self._target_time <= self._command_timeout_s
-                if self.enabled and self._target is not None and fresh:
-                    step = np.clip(self._target - self._positions, -self._max_speed * dt, self._max_speed * dt)
-                    self._positions += step
+                start, last = last, self.now()
+                self._move(start, last)
                 positions = self._positions.tolist()
                 clients = list(self._clients)
             t = self.now()
@@ -301,6 +302,18 @@ class RosbridgeEmulator:
                 "linear_acceleration_covariance": [0.0] * 9,
             }
             self._publish(clients, self.imu_topic, imu)
+
+    def _move(self, start: float, end: float) -> None:
+        """Move the arm over the step from ``start`` to ``end`` (emulator time; the lock held).
+
+        Only while a command is fresh: from the start of the run of commands to the command timeout.
+        A step made late by a stall would otherwise move the arm for time before the command came,
+        or after it went stale.
+        """
+        dt = min(end, self._target_time + self._command_timeout_s) - max(start, self._commanded_since)
+        if self.enabled and self._target is not None and dt > 0:
+            step = np.clip(self._target - self._positions, -self._max_speed * dt, self._max_speed * dt)
+            self._positions += step
 
     def _header(self, t: float) -> dict[str, Any]:
         self._seq += 1
