@@ -12,6 +12,9 @@ from pathlib import Path
 
 START_DEADLINE_S = 60.0
 """Generous: Python processes importing MuJoCo, numpy and zenoh on a busy 2-core machine."""
+STOP_DEADLINE_S = 30.0
+"""How long ``stop()`` lets SIGTERM work before SIGKILL: a clean stop (sessions closed, devices
+released) can take seconds on a starved machine, and tests assert its exit code."""
 
 _MAIN = "import sys; from app.cli import main; sys.exit(main(sys.argv[1:]))"
 
@@ -48,11 +51,19 @@ class Child:
                 f"no {needle!r} from {self.proc.args}: {self.seen}"
         return next(line for line in self.seen if needle in line)
 
+    def output(self) -> list[str]:
+        """Every line read so far, for a failure message."""
+        while True:
+            try:
+                self.seen.append(self.lines.get_nowait())
+            except queue.Empty:
+                return self.seen
+
     def stop(self) -> None:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
-                self.proc.wait(10)
+                self.proc.wait(STOP_DEADLINE_S)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(10)

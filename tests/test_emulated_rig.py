@@ -57,5 +57,5 @@ def test_the_emulated_rig_task_runs_end_to_end_against_graspapp_emulate_all(tmp_
                                                       "release", "home"]
     assert {e["finger"] for e in result["contact_events"] if e["made"]} == {"thumb", "index", "ring"}
     # SIGTERM stopped the emulators as Ctrl-C does: exit 0, their links gone.
-    assert emulators.proc.returncode == 0
+    assert emulators.proc.returncode == 0, (emulators.proc.returncode, emulators.output())
     assert not any(emu.glob("wts_*")) and not (emu / "maestro").exists()

@@ -305,4 +305,4 @@ def test_keys_payloads_and_tokens_decode_with_the_ros2_types(served) -> None:
         zenoh.KeyExpr(index_token))
     # SIGTERM stops the server cleanly (sessions closed, devices released): exit 0, not a kill.
     served.server.stop()
-    assert served.server.proc.returncode == 0
+    assert served.server.proc.returncode == 0, (served.server.proc.returncode, served.server.output())

@@ -182,7 +182,7 @@ def test_imu_samples_arrive_and_decode_with_the_ros2_type(sensors: ServedSensors
         imu.close()
     # SIGTERM stops the server cleanly (the camera's query thread ends, sessions close): exit 0.
     sensors.server.stop()
-    assert sensors.server.proc.returncode == 0
+    assert sensors.server.proc.returncode == 0, (sensors.server.proc.returncode, sensors.server.output())
 
 
 def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedSensors) -> None:
