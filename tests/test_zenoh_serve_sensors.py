@@ -202,6 +202,10 @@ def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedS
     health = DeviceHealth("device health", hand=_Healthy(), arm=_Healthy(), state=state, imu=imu)
     try:
         camera.capture()
+        # A fault is sticky in the tree's state: first see the IMU's stream fresh (the driver's 1 s
+        # limit; the first sample, which the constructor waited for, may be old by now on a starved
+        # machine), then run the device check once.
+        wait_for(lambda: imu.fault() is None, what="the served IMU's stream fresh")
         assert health.update().name == "RUNNING" and state.fault is None
         os.kill(sensors.server.proc.pid, signal.SIGKILL)
         # The token's loss is the fault (its message says so); on a busy machine the 1 s staleness
