@@ -30,6 +30,8 @@ OBJECT_AT = 6000.0
 NEUTRAL = [0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161]
 STALE_AFTER_S = 1.0
 """The emulated rig's fingertip staleness limit (s): see the task's comment."""
+HAND_MOVE_TIMEOUT_S = 60.0
+"""The hand's open/close phase limit on these rigs (the library's is 10 s): see the task's comment."""
 
 
 def _pose(offset: float) -> str:
@@ -62,6 +64,10 @@ fingertips:
   wts_ft: {{stale_after_s: {stale_after_s}}}
 robot:
   arm: {{speed_fraction: 0.5}}
+  # The hand's phases are bounded on the wall clock: a grasp closes in a number of ticks, and a starved
+  # machine stretches each tick (a served hand's take 20 ms at load 5, so its grasp ran 4 s of the
+  # library's 10 s limit, and timed out at load 10). A deadline here, not a timing claim.
+  hand: {{move_timeout_s: {HAND_MOVE_TIMEOUT_S:g}}}
   poses:
     home: {_pose(0.0)}
     pick_up: {_pose(0.05)}
