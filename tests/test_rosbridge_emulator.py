@@ -16,7 +16,7 @@ from drivers.emulators.rosbridge_server import (
     SAWYER_NEUTRAL,
     RosbridgeEmulator,
 )
-from tests.waiting import holds_for, settled, wait_for
+from tests.waiting import DEADLINE_S, holds_for, settled, wait_for
 
 
 def _send(ws, **message) -> None:
@@ -41,7 +41,7 @@ def emu():
 def test_subscribe_gets_joint_states_with_names(emu: RosbridgeEmulator) -> None:
     with connect(f"ws://127.0.0.1:{emu.port}") as ws:
         _send(ws, op="subscribe", topic=JOINT_STATES_TOPIC, type="sensor_msgs/JointState", id="s1")
-        msg = json.loads(ws.recv(timeout=2))
+        msg = json.loads(ws.recv(timeout=DEADLINE_S))
         assert msg["op"] == "publish" and msg["topic"] == JOINT_STATES_TOPIC
         assert msg["msg"]["name"] == ["head_pan", *ARM_JOINTS]
         assert msg["msg"]["position"][1:] == pytest.approx(list(SAWYER_NEUTRAL))
@@ -85,7 +85,7 @@ def test_the_imu_can_follow_the_arm_as_it_turns_the_hand() -> None:
     def imu_yaw_pitch(ws, after_s: float = 0.0) -> tuple[float, float]:  # noqa: ANN001
         """From the first IMU sample stamped at or after ``after_s`` (emulator time)."""
         while True:
-            msg = json.loads(ws.recv(timeout=2))
+            msg = json.loads(ws.recv(timeout=DEADLINE_S))
             stamp = msg["msg"]["header"]["stamp"]
             if msg["topic"] == "/imu" and stamp["secs"] + stamp["nsecs"] * 1e-9 >= after_s:
                 q = msg["msg"]["orientation"]
@@ -105,3 +105,23 @@ def test_the_imu_can_follow_the_arm_as_it_turns_the_hand() -> None:
         yaw, pitch = imu_yaw_pitch(ws, after_s=emu.now())  # a sample taken after the arm settled
     assert yaw == pytest.approx(turned[0] - SAWYER_NEUTRAL[0], abs=1e-6)
     assert pitch == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_late_step_moves_the_arm_only_while_the_command_was_fresh() -> None:
+    """Simulation steps made late by a stall, around one command: the arm moves from the command's
+    arrival to its 0.2 s timeout, not for the time before it came nor after it went stale."""
+    emu = RosbridgeEmulator(command_timeout_s=0.2)  # not started: the steps are driven by hand
+    emu.enabled = True
+    goal = list(np.array(SAWYER_NEUTRAL) + 1.0)
+    emu._on_publish(JOINT_COMMAND_TOPIC, {"mode": 1, "names": list(ARM_JOINTS), "position": goal})
+    at = emu._target_time  # when the emulator took the command
+
+    def moved() -> np.ndarray:
+        return emu.positions() - np.array(SAWYER_NEUTRAL)
+
+    emu._move(at - 0.7, at + 0.1)  # a step from before the command
+    assert moved() == pytest.approx(emu._max_speed * 0.1)
+    emu._move(at + 0.1, at + 0.5)  # a step past its timeout
+    assert moved() == pytest.approx(emu._max_speed * 0.2)
+    emu._move(at + 0.5, at + 1.0)  # long stale: the arm holds
+    assert moved() == pytest.approx(emu._max_speed * 0.2)
