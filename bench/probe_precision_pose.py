@@ -94,12 +94,24 @@ def first_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: fl
                   ) -> dict[str, tuple[str, float]] | None:
     """Per finger: which geom touches first along the closing path, and (for a pad) its angle.
     None when something already touches at the pre-shape."""
-    scene.shape_hand(pre_shape)
-    geoms = [scene.palm, *(g for f in FINGERS for g in scene.w.h.finger_geoms[f])]
-    if any(scene.gap(g)[0] < 0 for g in geoms):
+    if touching_at(scene, pre_shape):
         return None
     return {finger: (kind, float(np.degrees(np.arccos(min(1.0, abs(float(local[2])))))) if kind == "P" else np.nan)
             for finger, (kind, _, local) in closing_touches(scene, pre_shape, s_min, kp).items()}
+
+
+def touching_at(scene: Scene, pre_shape: np.ndarray) -> bool:
+    """Whether the palm or a finger already touches the object with the hand at ``pre_shape``."""
+    scene.shape_hand(pre_shape)
+    geoms = [scene.palm, *(g for f in FINGERS for g in scene.w.h.finger_geoms[f])]
+    return any(scene.gap(g)[0] < 0 for g in geoms)
+
+
+def pitch_roll_deg(local_normal: np.ndarray) -> tuple[float, float]:
+    """A pad's signed angles to the face it meets, from the contact normal in the pad's frame: pitch
+    about the pad's y (negative: the tip end leads), roll about its x."""
+    z = abs(float(local_normal[2]))
+    return (float(np.degrees(np.arctan2(local_normal[0], z))), float(np.degrees(np.arctan2(local_normal[1], z))))
 
 
 def closing_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: float
@@ -143,8 +155,7 @@ def at_standoff(scene: Scene, loaded_world: object, pre: np.ndarray, s_min: np.n
                         cells.append(f"{finger} -")
                         continue
                     kind, tick, local = first[finger]
-                    # Pitch about the pad's y (negative: the tip end leads), roll about its x.
-                    pitch, roll = (np.degrees(np.arctan2(local[i], abs(local[2]))) for i in (0, 1))
+                    pitch, roll = pitch_roll_deg(local)
                     angles = ""
                     if kind == "P":
                         angles = " edge" if abs(pitch) < EDGE_PITCH_DEG else f" {pitch:+5.1f}/{roll:+4.1f}"
@@ -159,12 +170,12 @@ def opposition_scan(scene: Scene, kp: float, distal_fixed: bool, standoff: np.nd
         pre = np.array([tp, td, ip, idd, ip, idd])
         s_min = np.array([4300.0, td, 4300.0, idd, 4300.0, idd]) if distal_fixed else np.full(6, 4300.0)
         scene.place(standoff[0], standoff[2])
-        if first_touches(scene, pre, s_min, kp) is None:
-            continue  # something touches at the pre-shape
+        if touching_at(scene, pre):
+            continue
         first = closing_touches(scene, pre, s_min, kp)
         if len(first) < len(FINGERS) or any(first[f][0] != "P" for f in FINGERS):
             continue
-        pitch = {f: float(np.degrees(np.arctan2(first[f][2][0], abs(first[f][2][2])))) for f in FINGERS}
+        pitch = {f: pitch_roll_deg(first[f][2])[0] for f in FINGERS}
         if any(abs(p) < EDGE_PITCH_DEG for p in pitch.values()):
             continue  # an edge meets an edge: no face to seat on
         opposition = max(abs(pitch["thumb"] + pitch["index"]), abs(pitch["thumb"] + pitch["ring"]))
