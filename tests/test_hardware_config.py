@@ -53,6 +53,7 @@ def test_defaults_are_the_drivers_defaults() -> None:
     assert spec.wts_ft.rate_hz == hw.WTS_RATE_HZ and spec.wts_ft.mode == hw.WTS_MODE
     assert spec.ar10.error_poll_s == hw.AR10_ERROR_POLL_S
     assert spec.sawyer.command_rate_hz == hw.SAWYER_COMMAND_RATE_HZ
+    assert spec.sawyer.stale_after_s == hw.SAWYER_STALE_AFTER_S
     assert spec.biotac.selects.model_dump() == hw.BIOTAC_SELECTS
     assert spec.biotac.bitrate_khz == hw.BIOTAC_BITRATE_KHZ
 
@@ -68,6 +69,8 @@ def test_defaults_are_the_drivers_defaults() -> None:
         ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 3}}}, "thumb"),
         ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 1, "index": 1}}}, "own chip select"),
         ({"sawyer": {"rosbridge_host": "h", "rosbridge_port": 70000}}, "rosbridge_port"),
+        ({"sawyer": {"rosbridge_host": "h", "stale_after_s": 0}}, "stale_after_s"),
+        ({"imu": {"topic": "/imu", "stale_after_s": 11}}, "stale_after_s"),
         ({"camera": {"kind": "kinect"}}, "kind"),
         ({"camera": {"kind": "opencv", "intrinsics": [600, 600, 320]}}, "intrinsics"),
         ({"camera": {"kind": "realsense", "fps": 0}}, "fps"),
@@ -112,3 +115,28 @@ def test_a_misspelt_hardware_key_names_file_line_and_allowed_keys(tmp_path: Path
     assert f"{tmp_path / 'hw.yaml'}:5" in message
     assert "hardware.ar10.speeed" in message
     assert "allowed: port, calibration_file, speed" in message
+
+
+def test_the_staleness_limits_reach_the_drivers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A slow ROS network can be given more time: the hardware file's limits, not the drivers' own."""
+    import types
+
+    from drivers.clock import WallClock
+    from drivers.hardware import rig
+
+    made: dict[str, dict] = {}
+
+    def fake(name: str) -> types.SimpleNamespace:
+        return types.SimpleNamespace(**{name: lambda *args, **kwargs: made.setdefault(name, kwargs)})
+
+    monkeypatch.setattr(rig, "import_driver", lambda module, what: fake("SawyerArm"))
+    monkeypatch.setattr(rig.importlib, "import_module", lambda module: fake("RosImu"))
+    spec = HardwareSpec.model_validate({"sawyer": {"rosbridge_host": "robot", "stale_after_s": 2.0},
+                                        "imu": {"topic": "/imu", "stale_after_s": 1.5}})
+    rig.open_sawyer(spec.sawyer, None, WallClock())
+    rig.open_local_imu(spec.imu, spec.sawyer, WallClock())
+    assert made["SawyerArm"]["stale_after_s"] == 2.0
+    assert made["RosImu"]["stale_after_s"] == 1.5
+    made.clear()
+    rig.open_local_imu(HardwareSpec.model_validate({"imu": {"topic": "/imu"}}).imu, spec.sawyer, WallClock())
+    assert "stale_after_s" not in made["RosImu"]  # unset: the driver's own default

@@ -34,8 +34,10 @@ class FakeArm(Arm):
 
     instances: list[FakeArm] = []
 
-    def __init__(self, host: str, port: int, clock: Any, command_rate_hz: float, arm: Any) -> None:
+    def __init__(self, host: str, port: int, clock: Any, command_rate_hz: float, arm: Any,
+                 stale_after_s: float = 0.5) -> None:
         self.args = (host, port, command_rate_hz, arm)
+        self.stale_after_s = stale_after_s
         self.closed = False
         FakeArm.instances.append(self)
 

@@ -127,6 +127,12 @@ class BiotacHardware(Servable):
     endpoints: Endpoints
 
 
+SAWYER_STALE_AFTER_S = 0.5
+"""Seconds without a joint state before the Sawyer is at fault (Intera publishes them at 100 Hz)."""
+StaleAfter = Annotated[float, Field(gt=0, le=10, description=(
+    "seconds without a new message before the device is at fault (the task stops safely); (0, 10]"))]
+
+
 class SawyerHardware(Strict):
     rosbridge_host: Annotated[str, Field(min_length=1)]
     rosbridge_port: Annotated[int, Field(ge=1, le=65535, description="a TCP port, 1..65535")] = SAWYER_ROSBRIDGE_PORT
@@ -134,6 +140,7 @@ class SawyerHardware(Strict):
         "joint commands per second; positive, at most 1000 (Intera's own loop runs at 100 Hz)"))] = (
         SAWYER_COMMAND_RATE_HZ
     )
+    stale_after_s: StaleAfter = SAWYER_STALE_AFTER_S
 
 
 class ImuHardware(Servable):
@@ -143,6 +150,9 @@ class ImuHardware(Servable):
     topic: Annotated[str, Field(min_length=1, description="ROS topic of the hand's IMU (on the rosbridge)")]
     transport: Transport = "local"
     endpoints: Endpoints
+    stale_after_s: StaleAfter | None = Field(None, description=(
+        "seconds without a new sample before the IMU is at fault; default 0.5 over rosbridge, 1.0 served "
+        "(a served sample crosses one more computer)"))
 
 
 Pixels = Annotated[int, Field(ge=1, le=8192, description="pixels, 1..8192 (larger than any supported camera)")]

@@ -117,7 +117,8 @@ def open_biotacs(biotac: BiotacHardware, clock: Clock) -> dict[str, Fingertip]:
 def open_sawyer(sawyer: SawyerHardware, arm: ArmSpec, clock: Clock) -> Arm:
     """The Sawyer from ``hardware.sawyer`` and the task's ``robot.arm`` limits and speeds."""
     module = import_driver("drivers.hardware.sawyer", "the Sawyer driver")
-    return module.SawyerArm(sawyer.rosbridge_host, sawyer.rosbridge_port, clock, sawyer.command_rate_hz, arm)
+    return module.SawyerArm(sawyer.rosbridge_host, sawyer.rosbridge_port, clock, sawyer.command_rate_hz, arm,
+                            stale_after_s=sawyer.stale_after_s)
 
 
 def open_local_camera(camera: CameraHardware) -> Camera:
@@ -135,7 +136,8 @@ def open_camera(camera: CameraHardware) -> Camera:
 def open_imu(imu: ImuHardware, sawyer: SawyerHardware | None, clock: Clock) -> Imu | None:
     """The hand's IMU: over rosbridge, or served over Zenoh (``transport: zenoh``)."""
     if imu.transport == "zenoh":
-        return import_driver("drivers.zenoh.imu", "the Zenoh transport driver").open_zenoh_imu(imu.endpoints, clock)
+        return import_driver("drivers.zenoh.imu", "the Zenoh transport driver").open_zenoh_imu(
+            imu.endpoints, clock, imu.stale_after_s)
     return open_local_imu(imu, sawyer, clock)
 
 
@@ -150,7 +152,8 @@ def open_local_imu(imu: ImuHardware, sawyer: SawyerHardware | None, clock: Clock
         return None
     if sawyer is None:
         raise DriverError("hardware.imu is read over the Sawyer's rosbridge: set hardware.sawyer.rosbridge_host")
-    return module.RosImu(host=sawyer.rosbridge_host, port=sawyer.rosbridge_port, topic=imu.topic, clock=clock)
+    stale = {} if imu.stale_after_s is None else {"stale_after_s": imu.stale_after_s}
+    return module.RosImu(host=sawyer.rosbridge_host, port=sawyer.rosbridge_port, topic=imu.topic, clock=clock, **stale)
 
 
 def open_fingertips(kind: str, section: Any, open_local: Callable[[], dict[str, Fingertip]],

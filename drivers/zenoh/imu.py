@@ -71,6 +71,7 @@ class ZenohImu(RemoteDevice, Imu):
         return None
 
 
-def open_zenoh_imu(endpoints: list[str], clock: Clock) -> ZenohImu:
+def open_zenoh_imu(endpoints: list[str], clock: Clock, stale_after_s: float | None = None) -> ZenohImu:
     """The IMU served at ``endpoints``, on a session of its own."""
-    return on_own_link(endpoints, lambda link: ZenohImu(link, clock))
+    stale = STALE_AFTER_S if stale_after_s is None else stale_after_s
+    return on_own_link(endpoints, lambda link: ZenohImu(link, clock, stale_after_s=stale))

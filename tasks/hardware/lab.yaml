@@ -27,8 +27,10 @@ hardware:
     rosbridge_host: 192.168.1.10   # the ROS machine running rosbridge_server
     rosbridge_port: 9090
     command_rate_hz: 100        # joint commands are re-sent at this rate (Intera's own loop: 100 Hz)
+    stale_after_s: 0.5          # no joint state for this long: the arm is at fault, the task stops safely
   imu:
     topic: /hand_imu/data
+    # stale_after_s: 0.5        # no sample for this long: at fault (default 0.5 s; 1.0 s when served over Zenoh)
   camera:
     kind: realsense             # or opencv with device: 0 (index) or a /dev/video path
     device: 0                   # RealSense: serial number, 0 = the first one found
