@@ -49,6 +49,7 @@ from drivers.base import ARM_JOINTS, Arm, JointTrajectory, MotionState
 from drivers.clock import Clock
 from drivers.errors import describe
 from drivers.hardware import ros_connection
+from drivers.hardware.config import SAWYER_STALE_AFTER_S
 from drivers.model import ArmSpec
 
 LOG = logging.getLogger(__name__)
@@ -87,7 +88,7 @@ class SawyerArm(Arm):
         arm: ArmSpec,
         *,
         connect_timeout_s: float = 5.0,
-        stale_after_s: float = 0.5,
+        stale_after_s: float = SAWYER_STALE_AFTER_S,
         settle_timeout_s: float = 3.0,
     ) -> None:
         self._clock = clock
