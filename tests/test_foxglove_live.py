@@ -178,6 +178,60 @@ def test_a_late_subscriber_gets_the_latched_topics_only() -> None:
         live.close()  # twice: safe
 
 
+class _FakeSdk:
+    """The SDK as far as ``FoxgloveLive`` uses it: channels whose ``log`` delivers to the
+    subscribed clients (``sink_id`` None) or to one; the server's subscription set and its
+    listener call are two steps, as in the SDK, so a test can publish between them."""
+
+    def __init__(self) -> None:
+        self.subscribed: set[tuple[int, int]] = set()  # (client id, SDK channel id)
+        self.delivered: list[tuple[int, int, bytes, int]] = []  # (client, SDK channel, data, ns)
+        self.Schema = lambda **kw: kw
+        sdk = self
+
+        class Channel:
+            count = 0
+
+            def __init__(self, topic, **kw) -> None:  # noqa: ANN001, ANN003
+                Channel.count += 1
+                self._id = Channel.count
+                self.base = self
+
+            def id(self) -> int:
+                return self._id
+
+            def log(self, data: bytes, ns: int, sink_id: int | None) -> None:
+                for client, channel in sorted(sdk.subscribed):
+                    if channel == self._id and sink_id in (None, client):
+                        sdk.delivered.append((client, channel, data, ns))
+
+        self.Channel = Channel
+
+
+@pytest.mark.parametrize("order", ["subscribed, published, told", "published, subscribed, told",
+                                   "subscribed, told, published"])
+def test_a_client_gets_a_latched_message_once_whenever_it_subscribes(order) -> None:
+    """CI once saw the tree's XML twice: published while a client's subscription was in the
+    server but before the listener was told of it (the broadcast and the resend both reached it)."""
+    sdk = _FakeSdk()
+    live = FoxgloveLive(context=None, foxglove=sdk, host="127.0.0.1")
+    live.add_channels([(7, "/graspapp/tree_xml", m.STRING, {})])
+    client = type("Client", (), {"id": 3})()
+    channel = type("ChannelView", (), {"id": 1})()
+    from app.recording.foxglove_live import _Listener
+    listener = _Listener(live)
+    steps = {"subscribed": lambda: sdk.subscribed.add((3, 1)),
+             "published": lambda: live.publish([(7, 42, bytearray(b"<root/>"))]),
+             "told": lambda: listener.on_subscribe(client, channel)}
+    for step in order.split(", "):
+        steps[step]()
+    assert sdk.delivered == [(3, 1, b"<root/>", 42)]
+    listener.on_unsubscribe(client, channel)
+    sdk.subscribed.clear()
+    live.publish([(7, 43, b"<root2/>")])  # nobody subscribed: kept, sent to no one
+    assert sdk.delivered == [(3, 1, b"<root/>", 42)] and live.error is None
+
+
 _COUNTING_CLIENT = """
 import subprocess
 import sys

@@ -59,7 +59,7 @@ class _Listener:
         self._live._subscribed(client.id, channel.id)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:  # noqa: ANN401
-        self._live._unsubscribed()
+        self._live._unsubscribed(client.id, channel.id)
 
 
 class FoxgloveLive:
@@ -75,8 +75,9 @@ class FoxgloveLive:
         self._notice = notice
         self._log: dict[int, Any] = {}  # recorder channel id -> the SDK channel's log(data, time, sink)
         self._fg_ids: dict[int, int] = {}  # SDK channel id -> recorder channel id
-        self._latched_ids: set[int] = set()
-        self._latched: dict[int, tuple[bytes, int]] = {}
+        self._latched: dict[int, tuple[bytes, int] | None] = {}  # latched channel id -> its last message
+        self._latched_clients: dict[int, set[int]] = {}  # latched channel id -> the clients subscribed to it
+        self._latched_lock = threading.Lock()  # the recorder's thread and the SDK's callbacks
         self._first_subscription = threading.Event()
         self.subscriptions = 0
         """Subscriptions open now, over all clients (the SDK's threads count them)."""
@@ -125,7 +126,8 @@ class FoxgloveLive:
                 self._log[channel_id] = channel.base.log  # the SDK's own call, without the wrapper's checks
                 self._fg_ids[channel.id()] = channel_id
                 if topic in m.LATCHED:
-                    self._latched_ids.add(channel_id)
+                    self._latched[channel_id] = None
+                    self._latched_clients[channel_id] = set()
         except Exception as exc:  # noqa: BLE001 - the recording goes on without the live server
             self._fail(exc)
 
@@ -134,29 +136,50 @@ class FoxgloveLive:
         if self.error is not None:
             return
         try:
-            send, latched, n = self._log, self._latched_ids, 0
+            send, latched, n = self._log, self._latched, 0
             for channel_id, ns, data in messages:
-                if channel_id in latched:  # kept first: a subscriber from now on gets it either way
-                    self._latched[channel_id] = (data, ns)
-                send[channel_id](_as_bytes(data), ns, None)
+                if channel_id in latched:
+                    self._publish_latched(channel_id, _as_bytes(data), ns)
+                else:
+                    send[channel_id](_as_bytes(data), ns, None)
                 n += 1
             self.published += n
         except Exception as exc:  # noqa: BLE001 - the run and its recording go on (module docstring)
             self._fail(exc)
 
+    def _publish_latched(self, channel_id: int, data: bytes, ns: int) -> None:
+        """Keep a latched message and send it to each client subscribed to it, one by one.
+
+        Not broadcast: a client subscribing while it is published would get it twice, once from
+        the broadcast and once from ``_subscribed`` (seen in CI). Under the lock, each client is
+        sent it exactly once: here if its subscription came first, there if it came after."""
+        with self._latched_lock:
+            self._latched[channel_id] = (data, ns)
+            for client_id in self._latched_clients[channel_id]:
+                self._log[channel_id](data, ns, client_id)  # a client's id is its sink id
+
     def _subscribed(self, client_id: int, fg_channel_id: int) -> None:
         self.subscriptions += 1  # the GIL makes it one step; only the SDK's callbacks change it
         self._first_subscription.set()
         channel_id = self._fg_ids.get(fg_channel_id)
-        kept = self._latched.get(channel_id) if channel_id is not None else None
-        if kept is not None and self.error is None:
+        if channel_id not in self._latched:
+            return
+        with self._latched_lock:
+            self._latched_clients[channel_id].add(client_id)
+            kept = self._latched[channel_id]
+            if kept is None or self.error is not None:
+                return
             try:
-                self._log[channel_id](_as_bytes(kept[0]), kept[1], client_id)  # a client's id is its sink id
+                self._log[channel_id](kept[0], kept[1], client_id)
             except Exception as exc:  # noqa: BLE001 - called on the SDK's thread: never raise into it
                 self._fail(exc)
 
-    def _unsubscribed(self) -> None:
+    def _unsubscribed(self, client_id: int, fg_channel_id: int) -> None:
         self.subscriptions -= 1
+        channel_id = self._fg_ids.get(fg_channel_id)
+        if channel_id in self._latched:
+            with self._latched_lock:
+                self._latched_clients[channel_id].discard(client_id)
 
     def _fail(self, exc: Exception) -> None:
         if self.error is None:
