@@ -71,6 +71,12 @@ def test_defaults_are_the_drivers_defaults() -> None:
         ({"sawyer": {"rosbridge_host": "h", "rosbridge_port": 70000}}, "rosbridge_port"),
         ({"sawyer": {"rosbridge_host": "h", "stale_after_s": 0}}, "stale_after_s"),
         ({"imu": {"topic": "/imu", "stale_after_s": 11}}, "stale_after_s"),
+        ({"ar10": {"port": "p", "calibration_file": "c", "connect_timeout_s": 5}},
+         "connect_timeout_s is for transport: zenoh"),
+        ({"camera": {"kind": "opencv", "transport": "zenoh", "endpoints": ["tcp/h:7447"], "connect_timeout_s": 0}},
+         "connect_timeout_s"),
+        ({"imu": {"topic": "/imu", "transport": "zenoh", "endpoints": ["tcp/h:7447"], "connect_timeout_s": 301}},
+         "connect_timeout_s"),
         ({"camera": {"kind": "kinect"}}, "kind"),
         ({"camera": {"kind": "opencv", "intrinsics": [600, 600, 320]}}, "intrinsics"),
         ({"camera": {"kind": "realsense", "fps": 0}}, "fps"),
@@ -140,3 +146,50 @@ def test_the_staleness_limits_reach_the_drivers(monkeypatch: pytest.MonkeyPatch)
     made.clear()
     rig.open_local_imu(HardwareSpec.model_validate({"imu": {"topic": "/imu"}}).imu, spec.sawyer, WallClock())
     assert "stale_after_s" not in made["RosImu"]  # unset: the driver's own default
+
+
+def test_the_zenoh_connect_timeout_reaches_every_served_device(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A slow network can be given longer to find `graspapp serve`: each section's own setting, or 10 s."""
+    import types
+
+    from drivers.clock import WallClock
+    from drivers.hardware import rig
+
+    given: dict[str, float] = {}
+
+    def opener(name: str, at: int):  # noqa: ANN202 - records the timeout, the positional argument at ``at``
+        return lambda *args: given.setdefault(name, args[at])
+
+    served = types.SimpleNamespace(open_zenoh_camera=opener("camera", 1), open_zenoh_imu=opener("imu", 3),
+                                   open_zenoh_fingertips=opener("fingertips", 3), open_zenoh_hand=opener("hand", 1))
+    monkeypatch.setattr(rig, "import_driver", lambda module, what: served)
+    zenoh = {"transport": "zenoh", "endpoints": ["tcp/192.168.1.20:7447"]}
+    spec = HardwareSpec.model_validate({
+        "wts_ft": {"ports": {"thumb": "a", "index": "b", "ring": "c"}, **zenoh, "connect_timeout_s": 30},
+        "ar10": {"port": "p", "calibration_file": "c", **zenoh, "connect_timeout_s": 2.5},
+        "camera": {"kind": "opencv", **zenoh, "connect_timeout_s": 60},
+        "imu": {"topic": "/imu", **zenoh},
+    })
+    rig.open_camera(spec.camera)
+    rig.open_imu(spec.imu, None, WallClock())
+    rig.open_fingertips("wts_ft", spec.wts_ft, dict, WallClock())
+    rig.open_hand(spec.ar10)
+    assert given == {"camera": 60, "imu": hw.ZENOH_CONNECT_TIMEOUT_S, "fingertips": 30, "hand": 2.5}
+
+
+def test_a_served_fingertip_nobody_serves_fails_after_the_hardware_files_timeout() -> None:
+    pytest.importorskip("zenoh")
+    import socket
+
+    from drivers.clock import WallClock
+    from drivers.errors import DriverError
+    from drivers.hardware import rig
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    section = HardwareSpec.model_validate({"wts_ft": {
+        "ports": {"thumb": "a", "index": "b", "ring": "c"}, "transport": "zenoh",
+        "endpoints": [f"tcp/127.0.0.1:{port}"], "connect_timeout_s": 0.3}}).wts_ft
+    with pytest.raises(DriverError, match=r"fingertip thumb: no graspapp serve announces .* within 0\.3 s"):
+        rig.open_fingertips("wts_ft", section, dict, WallClock())

@@ -207,12 +207,12 @@ def check_ar10(section: Ar10Hardware) -> Status:
     return _attempt("ar10", action)
 
 
-def check_served_fingertips(kind: str, endpoints: list[str]) -> list[Status]:
+def check_served_fingertips(kind: str, endpoints: list[str], connect_timeout_s: float) -> list[Status]:
     """Fingertips served over Zenoh (``transport: zenoh``): announced, and frames arriving."""
     from drivers.zenoh.fingertip import open_zenoh_fingertips
 
     try:
-        tips = open_zenoh_fingertips(kind, endpoints, WallClock())
+        tips = open_zenoh_fingertips(kind, endpoints, WallClock(), connect_timeout_s)
     except DriverError as exc:
         return [Status(f"{kind}.{f}", False, str(exc)) for f in FINGERS]
 
@@ -229,12 +229,12 @@ def check_served_fingertips(kind: str, endpoints: list[str]) -> list[Status]:
             tip.close()
 
 
-def check_served_hand(endpoints: list[str]) -> Status:
+def check_served_hand(endpoints: list[str], connect_timeout_s: float) -> Status:
     """The hand served over Zenoh: announced, and its positions read through the server."""
     from drivers.zenoh.hand import open_zenoh_hand
 
     def action() -> str:
-        hand = open_zenoh_hand(endpoints)
+        hand = open_zenoh_hand(endpoints, connect_timeout_s)
         try:
             positions = hand.positions()
             return f"served at {', '.join(endpoints)}: positions " + ", ".join(
@@ -255,15 +255,16 @@ def run_check(args: argparse.Namespace) -> int:
     statuses: list[Status] = []
     clock = WallClock()
     if spec.wts_ft is not None and spec.wts_ft.transport == "zenoh":
-        statuses += check_served_fingertips(WTS_FT.name, spec.wts_ft.endpoints)
+        statuses += check_served_fingertips(WTS_FT.name, spec.wts_ft.endpoints,
+                                            spec.wts_ft.zenoh_connect_timeout_s)
     elif spec.wts_ft is not None:
         statuses += [check_wts(f, spec.wts_ft) for f in FINGERS]
     if spec.ar10 is not None and spec.ar10.transport == "zenoh":
-        statuses.append(check_served_hand(spec.ar10.endpoints))
+        statuses.append(check_served_hand(spec.ar10.endpoints, spec.ar10.zenoh_connect_timeout_s))
     elif spec.ar10 is not None:
         statuses.append(check_ar10(spec.ar10))
     if (biotac := spec.biotac) is not None and biotac.transport == "zenoh":
-        statuses += check_served_fingertips(BIOTAC_SP.name, biotac.endpoints)
+        statuses += check_served_fingertips(BIOTAC_SP.name, biotac.endpoints, biotac.zenoh_connect_timeout_s)
     elif biotac is not None:
         statuses.append(_attempt("biotac", lambda: _check_biotac(biotac, clock)))
     if (sawyer := spec.sawyer) is not None:

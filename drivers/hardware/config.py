@@ -48,6 +48,8 @@ class FingerPorts(Strict):
 ZENOH_ENDPOINT = r"^(tcp|udp|tls|quic)/(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):[0-9]{1,5}$"
 ZENOH_PORT = 7447
 """Zenoh's usual port (``tcp/<host>:7447``)."""
+ZENOH_CONNECT_TIMEOUT_S = 10.0
+"""Seconds the workstation waits, as the run starts, for ``graspapp serve`` to announce a served device."""
 
 
 Transport = Annotated[Literal["local", "zenoh"], Field(description=(
@@ -58,7 +60,12 @@ Endpoints = Annotated[list[Annotated[str, Field(pattern=ZENOH_ENDPOINT)]], Field
     f"tcp/192.168.1.20:{ZENOH_PORT} (transport: zenoh only)")]
 
 
-def check_transport(transport: str, endpoints: list[str]) -> None:
+ConnectTimeout = Annotated[float | None, Field(gt=0, le=300, description=(
+    f"seconds to wait at the start for `graspapp serve` to announce the device (transport: zenoh only); "
+    f"(0, 300], default {ZENOH_CONNECT_TIMEOUT_S:g}"))]
+
+
+def check_transport(transport: str, endpoints: list[str], connect_timeout_s: float | None = None) -> None:
     """A device served over Zenoh names its endpoints; a local one names none. Where a device's frames
     come from: its own port on this computer (``local``), or a ``graspapp serve`` on the computer it is
     plugged into, reached at ``endpoints`` (that computer listens there; the workstation connects)."""
@@ -66,17 +73,27 @@ def check_transport(transport: str, endpoints: list[str]) -> None:
         raise ValueError(f"transport: zenoh needs endpoints: [tcp/<serving host>:{ZENOH_PORT}]")
     if transport == "local" and endpoints:
         raise ValueError("endpoints are for transport: zenoh (this device is local)")
+    if transport == "local" and connect_timeout_s is not None:
+        raise ValueError("connect_timeout_s is for transport: zenoh (this device is local)")
 
 
 class Servable(Strict):
     """A device that ``graspapp serve`` can serve from the computer it is plugged into. Each such
-    section declares ``transport: Transport = "local"`` and ``endpoints: Endpoints`` after its own
-    keys (so that a misspelt key's list of allowed keys starts with the device's own)."""
+    section declares ``transport: Transport = "local"``, ``endpoints: Endpoints`` and
+    ``connect_timeout_s: ConnectTimeout = None`` after its own keys (so that a misspelt key's list of
+    allowed keys starts with the device's own)."""
 
     @model_validator(mode="after")
     def _transport(self) -> Self:
-        check_transport(getattr(self, "transport"), getattr(self, "endpoints"))  # noqa: B009 - declared by each
+        check_transport(getattr(self, "transport"), getattr(self, "endpoints"),  # noqa: B009 - declared by each
+                        getattr(self, "connect_timeout_s"))  # noqa: B009
         return self
+
+    @property
+    def zenoh_connect_timeout_s(self) -> float:
+        """How long to wait for the device's server: ``connect_timeout_s``, or the default."""
+        given = getattr(self, "connect_timeout_s")  # noqa: B009 - declared by each
+        return ZENOH_CONNECT_TIMEOUT_S if given is None else given
 
 
 class WtsFtHardware(Servable):
@@ -86,6 +103,7 @@ class WtsFtHardware(Servable):
     mode: Literal["stream", "poll"] = WTS_MODE
     transport: Transport = "local"
     endpoints: Endpoints
+    connect_timeout_s: ConnectTimeout = None
 
 
 class Ar10Hardware(Servable):
@@ -99,6 +117,7 @@ class Ar10Hardware(Servable):
         "seconds between error-bit polls; positive, at most 5 (a fault must be seen quickly)"))] = AR10_ERROR_POLL_S
     transport: Transport = "local"
     endpoints: Endpoints
+    connect_timeout_s: ConnectTimeout = None
 
 
 Select = Literal[0x01, 0x02, 0x04]
@@ -125,6 +144,7 @@ class BiotacHardware(Servable):
     )
     transport: Transport = "local"
     endpoints: Endpoints
+    connect_timeout_s: ConnectTimeout = None
 
 
 SAWYER_STALE_AFTER_S = 0.5
@@ -150,6 +170,7 @@ class ImuHardware(Servable):
     topic: Annotated[str, Field(min_length=1, description="ROS topic of the hand's IMU (on the rosbridge)")]
     transport: Transport = "local"
     endpoints: Endpoints
+    connect_timeout_s: ConnectTimeout = None
     stale_after_s: StaleAfter | None = Field(None, description=(
         "seconds without a new sample before the IMU is at fault; default 0.5 over rosbridge, 1.0 served "
         "(a served sample crosses one more computer)"))
@@ -177,6 +198,7 @@ class CameraHardware(Servable):
     hfov_deg: Annotated[float | None, Field(gt=1, lt=179, description="opencv only, when no intrinsics")] = None
     transport: Transport = "local"
     endpoints: Endpoints
+    connect_timeout_s: ConnectTimeout = None
 
     @model_validator(mode="after")
     def _keys_of_its_kind(self) -> CameraHardware:

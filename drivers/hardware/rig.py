@@ -129,7 +129,8 @@ def open_local_camera(camera: CameraHardware) -> Camera:
 def open_camera(camera: CameraHardware) -> Camera:
     """The camera on this computer, or served over Zenoh (``transport: zenoh``)."""
     if camera.transport == "zenoh":
-        return import_driver("drivers.zenoh.camera", "the Zenoh transport driver").open_zenoh_camera(camera.endpoints)
+        return import_driver("drivers.zenoh.camera", "the Zenoh transport driver").open_zenoh_camera(
+            camera.endpoints, camera.zenoh_connect_timeout_s)
     return open_local_camera(camera)
 
 
@@ -137,7 +138,7 @@ def open_imu(imu: ImuHardware, sawyer: SawyerHardware | None, clock: Clock) -> I
     """The hand's IMU: over rosbridge, or served over Zenoh (``transport: zenoh``)."""
     if imu.transport == "zenoh":
         return import_driver("drivers.zenoh.imu", "the Zenoh transport driver").open_zenoh_imu(
-            imu.endpoints, clock, imu.stale_after_s)
+            imu.endpoints, clock, imu.stale_after_s, imu.zenoh_connect_timeout_s)
     return open_local_imu(imu, sawyer, clock)
 
 
@@ -162,14 +163,15 @@ def open_fingertips(kind: str, section: Any, open_local: Callable[[], dict[str, 
     (``transport: zenoh``) by ``graspapp serve`` on the computer they are plugged into."""
     if getattr(section, "transport", "local") == "zenoh":
         served = import_driver("drivers.zenoh.fingertip", "the Zenoh transport driver")
-        return served.open_zenoh_fingertips(kind, section.endpoints, clock)
+        return served.open_zenoh_fingertips(kind, section.endpoints, clock, section.zenoh_connect_timeout_s)
     return open_local()
 
 
 def open_hand(ar10: Ar10Hardware) -> Hand:
     """The hand on this computer's Maestro port, or served over Zenoh (``transport: zenoh``)."""
     if ar10.transport == "zenoh":
-        return import_driver("drivers.zenoh.hand", "the Zenoh transport driver").open_zenoh_hand(ar10.endpoints)
+        return import_driver("drivers.zenoh.hand", "the Zenoh transport driver").open_zenoh_hand(
+            ar10.endpoints, ar10.zenoh_connect_timeout_s)
     return open_ar10(ar10)
 
 

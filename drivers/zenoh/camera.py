@@ -21,6 +21,7 @@ import numpy as np
 
 from drivers.base import Camera, CameraImage
 from drivers.errors import DriverError
+from drivers.hardware.config import ZENOH_CONNECT_TIMEOUT_S
 from drivers.zenoh.keys import DOMAIN_ID
 from drivers.zenoh.session import RemoteDevice, ZenohLink, on_own_link, zenoh_module
 from drivers.zenoh.wire import CAMERA_INFO_TYPE, IMAGE_TYPE, decoder, stamp
@@ -32,7 +33,6 @@ CAPTURE_SELECTOR = f"{DOMAIN_ID}/camera/**"
 """Where captures are asked for: it matches the three topics' keys the replies come on."""
 CAPTURE_TIMEOUT_S = 8.0
 """Longer than a RealSense's default wait for a frame (5 s), shorter than the tree's detect timeout (10 s)."""
-CONNECT_TIMEOUT_S = 10.0
 _COLOR, _DEPTH = ("bgr8", np.dtype(np.uint8), 3), ("32FC1", np.dtype("<f4"), 1)
 
 
@@ -73,7 +73,7 @@ def _pixels(msg: Any, topic: str, encoding: str, dtype: np.dtype, channels: int)
 class ZenohCamera(RemoteDevice, Camera):
     capture_blocks = True  # a round trip to the server, and its wait for the device
 
-    def __init__(self, link: ZenohLink, connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    def __init__(self, link: ZenohLink, connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S,
                  capture_timeout_s: float = CAPTURE_TIMEOUT_S) -> None:
         self._timeout_s = capture_timeout_s
         self._decode_image, self._decode_info = decoder(IMAGE_TYPE), decoder(CAMERA_INFO_TYPE)
@@ -124,6 +124,6 @@ class ZenohCamera(RemoteDevice, Camera):
         return CameraImage(color_bgr=color, depth_m=depth, intrinsics=(k[0], k[4], k[2], k[5]))
 
 
-def open_zenoh_camera(endpoints: list[str]) -> ZenohCamera:
+def open_zenoh_camera(endpoints: list[str], connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> ZenohCamera:
     """The camera served at ``endpoints``, on a session of its own."""
-    return on_own_link(endpoints, ZenohCamera)
+    return on_own_link(endpoints, lambda link: ZenohCamera(link, connect_timeout_s))

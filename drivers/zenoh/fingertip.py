@@ -17,12 +17,11 @@ import numpy as np
 
 from drivers.base import FINGERS, Fingertip, FingertipFrame, QueuedFingertip
 from drivers.clock import Clock
+from drivers.hardware.config import ZENOH_CONNECT_TIMEOUT_S
 from drivers.replay.format import FINGERTIP_FRAME_TYPE, fingertip_topic
 from drivers.zenoh.session import RemoteDevice, ZenohLink
 from drivers.zenoh.wire import decoder
 
-CONNECT_TIMEOUT_S = 10.0
-"""How long opening waits for the server's liveliness token before saying it is not there."""
 MAX_QUEUED = 4096
 """Frames kept between polls (seconds of a 400 Hz stream); older ones are dropped, counted."""
 
@@ -30,7 +29,7 @@ MAX_QUEUED = 4096
 class ZenohFingertip(RemoteDevice, QueuedFingertip):
 
     def __init__(self, finger: str, kind: str, link: ZenohLink, clock: Clock,
-                 connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+                 connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> None:
         self.finger, self.kind = finger, kind
         self._clock = clock
         self._decode = decoder(FINGERTIP_FRAME_TYPE)
@@ -56,14 +55,15 @@ class ZenohFingertip(RemoteDevice, QueuedFingertip):
     def fault(self) -> str | None:
         return self.gone or self._problem
 
-def open_zenoh_fingertips(kind: str, endpoints: Sequence[str], clock: Clock) -> dict[str, Fingertip]:
+def open_zenoh_fingertips(kind: str, endpoints: Sequence[str], clock: Clock,
+                          connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> dict[str, Fingertip]:
     """The three fingertips of ``kind`` served at ``endpoints``, sharing one session."""
     link = ZenohLink(endpoints)
     out: dict[str, Fingertip] = {}
     link.hold()  # held while opening, so that a failed finger does not close the others' session
     try:
         for finger in FINGERS:
-            out[finger] = ZenohFingertip(finger, kind, link, clock)
+            out[finger] = ZenohFingertip(finger, kind, link, clock, connect_timeout_s)
     except BaseException:
         for tip in out.values():
             tip.close()

@@ -24,6 +24,7 @@ import numpy as np
 
 from drivers.base import HAND_JOINTS, MAESTRO_MAX, MAESTRO_MIN, Hand, hand_limits, hand_targets
 from drivers.errors import DriverError
+from drivers.hardware.config import ZENOH_CONNECT_TIMEOUT_S
 from drivers.zenoh.keys import pack_attachment, topic_key
 from drivers.zenoh.session import RemoteDevice, ZenohLink, on_own_link
 from drivers.zenoh.wire import JOINT_STATE_TYPE, decoder, encoder, stamp
@@ -33,7 +34,6 @@ STATE_TOPIC = "/hand/joint_states"
 HEARTBEAT_S = 0.05
 """The command stream's period while no new target is set (20 Hz)."""
 QUERY_TIMEOUT_S = 1.0
-CONNECT_TIMEOUT_S = 10.0
 
 
 def joint_state(position: Any = (), velocity: Any = (), effort: Any = ()) -> dict[str, Any]:
@@ -44,7 +44,7 @@ def joint_state(position: Any = (), velocity: Any = (), effort: Any = ()) -> dic
 
 
 class ZenohHand(RemoteDevice, Hand):
-    def __init__(self, link: ZenohLink, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    def __init__(self, link: ZenohLink, connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> None:
         self._encode, self._decode = encoder(JOINT_STATE_TYPE), decoder(JOINT_STATE_TYPE)
         self._state_key = topic_key(STATE_TOPIC, JOINT_STATE_TYPE)
         self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
@@ -119,6 +119,6 @@ class ZenohHand(RemoteDevice, Hand):
         super().close()
 
 
-def open_zenoh_hand(endpoints: list[str]) -> ZenohHand:
+def open_zenoh_hand(endpoints: list[str], connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> ZenohHand:
     """The hand served at ``endpoints``, on a session of its own."""
-    return on_own_link(endpoints, ZenohHand)
+    return on_own_link(endpoints, lambda link: ZenohHand(link, connect_timeout_s))

@@ -16,12 +16,12 @@ from typing import Any
 from drivers.base import Imu, ImuSample
 from drivers.clock import Clock
 from drivers.errors import DriverError
+from drivers.hardware.config import ZENOH_CONNECT_TIMEOUT_S
 from drivers.hardware.ros_imu import yaw_pitch_from_quaternion
 from drivers.zenoh.session import RemoteDevice, ZenohLink, on_own_link
 from drivers.zenoh.wire import IMU_TYPE, decoder
 
 IMU_TOPIC = "/imu"
-CONNECT_TIMEOUT_S = 10.0
 """How long opening waits for the server's token and its first sample."""
 STALE_AFTER_S = 1.0
 """Samples older than this are a fault (the server's own rosbridge IMU faults after 0.5 s, and its
@@ -29,7 +29,7 @@ token goes; this catches a network that is silent while the lease has not yet ru
 
 
 class ZenohImu(RemoteDevice, Imu):
-    def __init__(self, link: ZenohLink, clock: Clock, connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    def __init__(self, link: ZenohLink, clock: Clock, connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S,
                  stale_after_s: float = STALE_AFTER_S) -> None:
         self._clock, self._stale_after_s = clock, stale_after_s
         self._decode = decoder(IMU_TYPE)
@@ -71,7 +71,8 @@ class ZenohImu(RemoteDevice, Imu):
         return None
 
 
-def open_zenoh_imu(endpoints: list[str], clock: Clock, stale_after_s: float | None = None) -> ZenohImu:
+def open_zenoh_imu(endpoints: list[str], clock: Clock, stale_after_s: float | None = None,
+                   connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> ZenohImu:
     """The IMU served at ``endpoints``, on a session of its own."""
     stale = STALE_AFTER_S if stale_after_s is None else stale_after_s
-    return on_own_link(endpoints, lambda link: ZenohImu(link, clock, stale_after_s=stale))
+    return on_own_link(endpoints, lambda link: ZenohImu(link, clock, connect_timeout_s, stale_after_s=stale))

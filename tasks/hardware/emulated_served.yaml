@@ -20,6 +20,7 @@ hardware:
       ring: /tmp/graspapp-emu/wts_ring
     rate_hz: 200
     mode: stream
+    # connect_timeout_s: 10       # how long a run waits for graspapp serve to announce them (default 10 s)
   ar10:
     transport: zenoh
     endpoints: [tcp/127.0.0.1:7447]
