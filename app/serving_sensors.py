@@ -9,7 +9,10 @@
 - The IMU is read where it is (over the Sawyer's rosbridge, ``drivers.hardware.ros_imu``) and
   every new sample is published on ``/imu`` as a ``sensor_msgs/Imu``, roll 0, as the recordings
   write it. When the local driver reports a fault (rosbridge lost, no sample for 0.5 s) its
-  token goes, so the workstation's tree stops naming the IMU and this host.
+  token goes, so the workstation's tree stops naming the IMU and this host. A stream that was
+  only late comes back: once its samples are fresh again the token is declared again, so the
+  next run finds the IMU without a restart of ``graspapp serve`` (a run that saw the token go
+  has stopped; a lost rosbridge connection stays a fault).
 
 Payloads are encoded with the recordings' encoder (``app.recording.cdr``), each with
 rmw_zenoh's attachment, and each device holds a liveliness token while it is served.
@@ -111,19 +114,28 @@ class ServedImu:
         self._stamped = _Stamped()
         self._last: ImuSample | None = None
         self.publisher = session.declare_publisher(self.key, express=True)
-        self.token = session.liveliness().declare_token(publisher_token(zid, 0, entity, host, IMU_TOPIC, m.IMU))
+        self._token_key = publisher_token(zid, 0, entity, host, IMU_TOPIC, m.IMU)
+        self._liveliness = session.liveliness()
+        self.token: Any = self._liveliness.declare_token(self._token_key)
+        self._closed = False
 
     def publish(self, origin_ns: int) -> None:
-        """The driver's latest sample, if it is new; the token goes on the driver's fault."""
-        if self.token is None:
+        """The driver's latest sample, if it is new. The token goes on the driver's fault, and
+        comes back when the fault clears (a stale stream fresh again)."""
+        if self._closed:
             return
         fault = self.driver.fault()
         if fault:
-            log.error("imu: %s - no longer served", fault)
-            self.fault = fault
-            undeclare(self.token)
-            self.token = None
+            if self.token is not None:
+                log.error("imu: %s - no longer served (served again if fresh samples come)", fault)
+                self.fault = fault
+                undeclare(self.token)
+                self.token = None
             return
+        if self.token is None:
+            log.warning("imu: fresh samples again after: %s - served again", self.fault)
+            self.fault = None
+            self.token = self._liveliness.declare_token(self._token_key)
         sample = self.driver.read()
         if sample is self._last:  # the driver keeps its latest sample: the same object until a new one
             return
@@ -134,5 +146,6 @@ class ServedImu:
         self.publisher.put(bytes(payload), attachment=self._stamped.attachment(time_ns))
 
     def close(self) -> None:
+        self._closed = True
         undeclare(self.token, self.publisher)
         self.token = None

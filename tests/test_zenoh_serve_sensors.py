@@ -224,6 +224,30 @@ def test_kill_9_of_the_server_is_a_fault_naming_device_and_host(sensors: ServedS
         camera.close()
 
 
+def test_an_imu_that_went_stale_is_served_again_when_fresh_samples_come(sensors: ServedSensors) -> None:
+    """A late IMU stream is withdrawn (the workstation's run stops), then announced again once its
+    samples are fresh: the next run finds it without a restart of the server."""
+    assert sensors.spec.imu is not None
+    imu = on_own_link(sensors.spec.imu.endpoints,
+                      lambda link: ZenohImu(link, WallClock(), connect_timeout_s=START_DEADLINE_S))
+    try:
+        wait_for(lambda: imu.fault() is None, what="the served IMU's stream fresh")
+        sensors.ros.imu_frozen = True  # the rosbridge stays connected; its IMU stops publishing
+        wait_for(lambda: imu.gone is not None, START_DEADLINE_S, "the IMU's token gone while it is silent")
+        assert f"served by {NODE_HOST}" in imu.fault()
+        sensors.ros.imu_frozen = False
+        wait_for(lambda: imu.gone is None and imu.fault() is None, START_DEADLINE_S,
+                 "the IMU announced again, with fresh samples")
+        sample = imu.read()
+        assert np.allclose((sample.yaw_rad, sample.pitch_rad), (YAW, PITCH), atol=1e-9)
+    finally:
+        imu.close()
+    sensors.server.stop()
+    output = "\n".join(sensors.server.output())
+    assert "no longer served" in output and "served again" in output, output
+    assert sensors.server.proc.returncode == 0, output  # served again: nothing lost at the stop
+
+
 def test_devices_check_reaches_the_served_camera_and_imu(sensors: ServedSensors, capsys) -> None:  # noqa: ANN001
     from app.cli import main
 

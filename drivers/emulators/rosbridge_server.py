@@ -127,6 +127,8 @@ class RosbridgeEmulator:
         self.port = 0
         self.enabled = False
         self.joint_states_frozen = False
+        self.imu_frozen = False
+        """Tests: no IMU samples while set (a stalled sensor, the connection kept)."""
         # Records for tests.
         self.joint_commands: list[tuple[float, dict[str, Any]]] = []
         self.enable_messages: list[dict[str, Any]] = []
@@ -301,7 +303,8 @@ class RosbridgeEmulator:
                 "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
                 "linear_acceleration_covariance": [0.0] * 9,
             }
-            self._publish(clients, self.imu_topic, imu)
+            if not self.imu_frozen:
+                self._publish(clients, self.imu_topic, imu)
 
     def _move(self, start: float, end: float) -> None:
         """Move the arm over the step from ``start`` to ``end`` (emulator time; the lock held).
