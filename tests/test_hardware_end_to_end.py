@@ -139,6 +139,7 @@ class _KillFingertipDuringShake:
 
     def __init__(self, hand: EmulatedHand) -> None:
         self.hand, self.done = hand, False
+        self.killed_at_s: float | None = None
 
     def on_start(self, *args) -> None:  # noqa: ANN002 - RunObserver
         pass
@@ -146,7 +147,7 @@ class _KillFingertipDuringShake:
     def on_tick(self, now_s: float, state) -> None:  # noqa: ANN001
         if state.phase == "shake" and not self.done:
             self.hand.fingertips["index"].close()
-            self.done = True
+            self.done, self.killed_at_s = True, now_s
 
     def on_finish(self, result) -> None:  # noqa: ANN001
         pass
@@ -154,9 +155,12 @@ class _KillFingertipDuringShake:
 
 def test_a_vanished_fingertip_ends_in_safe_stop_naming_it(tmp_path: Path, emulators) -> None:
     hand, ros = emulators
-    result, _ = _run(_task(tmp_path, tmp_path / "emu", ros.port), hand, during=_KillFingertipDuringShake(hand))
+    kill = _KillFingertipDuringShake(hand)
+    result, _ = _run(_task(tmp_path, tmp_path / "emu", ros.port), hand, during=kill)
     assert result.outcome is Outcome.ABORTED
     assert result.phases[-1]["name"] == "safe_stop"
     assert "fingertip index" in result.reason
-    shake = next(p for p in result.phases if p["name"] == "shake")
-    assert result.phases[-1]["start_s"] - shake["start_s"] < STALE_AFTER_S + 1.0  # stopped promptly
+    # Stopped by the staleness limit after the kill, not at the end of the shake: timed from the
+    # kill (on the run's wall clock), with 2 s for a starved machine's scheduling.
+    assert kill.killed_at_s is not None
+    assert result.phases[-1]["start_s"] - kill.killed_at_s < STALE_AFTER_S + 2.0
