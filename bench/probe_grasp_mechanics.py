@@ -200,8 +200,8 @@ def _latched(state: Any) -> np.ndarray:
 
 def _source_of(geom: str) -> str:
     for f in FINGERS:
-        if geom == f"{f}_skin" or geom.startswith(f"{f}_cover_"):  # the pad, or its cover's elements
-            return f"{f}_skin"
+        if geom == f"{f}_skin":
+            return geom
         if geom.startswith(f"{f}_") and geom.endswith("_link"):
             return f"{f}_links"
     return geom if geom in ("palm", "table") else ""

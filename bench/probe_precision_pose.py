@@ -55,7 +55,6 @@ EDGE_PITCH_DEG = 0.05
 """A pad's first touch with no pitch at all is its long edge on one of the box's vertical edges (the
 contact normal is then square to both edges): not a face meeting a face."""
 FIRST = ("p", "d", "P")  # proximal link, distal link, pad: in the order of WorldHandles.finger_geoms
-"""(The pad's cover elements, after the pad in ``finger_geoms``, count as the pad.)"""
 
 
 class Scene:
@@ -130,8 +129,7 @@ def closing_touches(scene: Scene, pre_shape: np.ndarray, s_min: np.ndarray, kp: 
         for finger in FINGERS:
             if finger in first:
                 continue
-            for i, geom in enumerate(scene.w.h.finger_geoms[finger]):
-                kind = FIRST[min(i, len(FIRST) - 1)]
+            for kind, geom in zip(FIRST, scene.w.h.finger_geoms[finger], strict=True):
                 dist, normal = scene.gap(geom)
                 if dist < 0:
                     first[finger] = (kind, tick, scene.d.xmat[scene.m.geom_bodyid[geom]].reshape(3, 3).T @ normal)

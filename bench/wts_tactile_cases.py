@@ -69,10 +69,8 @@ class Product:
 
 @cache
 def product() -> Product:
-    # The rigid pad's cell model (no cover elements): the comparison this bench was built for.
-    rigid = {"task.fingertip": WTS_FT.name, "sim.fingertips.wts_ft.cover_grid": [0, 0]}
-    can = load_task(REPO / "tasks" / "can_850g.yaml", rigid).document
-    box = load_task(REPO / "tasks" / "cube_box.yaml", rigid).document
+    can = load_task(REPO / "tasks" / "can_850g.yaml", {"task.fingertip": WTS_FT.name}).document
+    box = load_task(REPO / "tasks" / "cube_box.yaml", {"task.fingertip": WTS_FT.name}).document
     skin = box.sim.fingertips.wts_ft.skin
     friction = {m: box.materials.friction[skin][m].mu for m in box.materials.friction[skin]}
     return Product(box.sim, box.fingertip, friction, can.object.shape.diameter_mm / 2000.0,

@@ -31,22 +31,13 @@ class FingertipBench:
 
     def __init__(self, sim: SimSpec, kind: str, *, seed: int = 0, side: bool = False,
                  friction: float = 1.0,
-                 plate_half_m: tuple[float, float] = (0.06, 0.06), plate_offset_m: tuple[float, float] = (0.0, 0.0),
-                 pitch_deg: float = 0.0, roll_deg: float = 0.0) -> None:
-        """``pitch_deg``/``roll_deg``: the finger turned about its y (positive: the tip end lower) and
-        its x (positive: the +y edge lower) before it is lowered, as a pad meets a face at an angle."""
+                 plate_half_m: tuple[float, float] = (0.06, 0.06), plate_offset_m: tuple[float, float] = (0.0, 0.0)
+                 ) -> None:
         self.kind = kind
         self.tip = tip = fingertip_type(kind).sim_model()
         cfg = tip.config(sim.fingertips)
         # Palmar side (+z of the finger frame) down; on its side: the +y edge down.
-        down = np.array([0.7071068, 0.7071068, 0.0, 0.0] if side else [0.0, 1.0, 0.0, 0.0])
-        tilt, pitch, roll = np.zeros(4), np.zeros(4), np.zeros(4)
-        mujoco.mju_axisAngle2Quat(pitch, np.array([0.0, 1.0, 0.0]), np.deg2rad(pitch_deg))
-        mujoco.mju_axisAngle2Quat(roll, np.array([1.0, 0.0, 0.0]), np.deg2rad(roll_deg))
-        mujoco.mju_mulQuat(tilt, pitch, roll)
-        turned = np.zeros(4)
-        mujoco.mju_mulQuat(turned, down, tilt)
-        quat = " ".join(f"{v:.7g}" for v in turned)
+        quat = "0.7071068 0.7071068 0 0" if side else "0 1 0 0"
         # Centre the skin over the origin of the surface.
         centre_x = tip.skin_centre_x(cfg)
         surface = ('<body name="surface" pos="0 0 0"><joint name="surface" type="slide" axis="1 0 0" '
@@ -70,9 +61,8 @@ class FingertipBench:
         sj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "surface")
         self._surface, self._surface_dof = int(m.jnt_qposadr[sj]), int(m.jnt_dofadr[sj])
         self.skin_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "index_skin")
-        self.skin_geoms = [m.geom(n).id for n in tip.skin_geom_names("index", cfg)]
         self.skin_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "index_tip")
-        self._skin = SkinReader(m, [self.skin_geoms], [self.skin_body])
+        self._skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         rng = np.random.default_rng(seed)
         self.sensor: Any = tip.model(cfg, rng)
         self.frame_s = tip.frame_s
@@ -87,17 +77,15 @@ class FingertipBench:
     def _lowest_point(self) -> float:
         """Offset (m) from the probe origin down to the skin's lowest point, at probe height 0."""
         d, m = self.data, self.model
-        lowest = np.inf
-        for g in self.skin_geoms:
-            # The skin's extent along world z: each geom's bounding box, rotated.
-            rot = d.geom_xmat[g].reshape(3, 3)
-            half = m.geom_size[g]
-            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-                extent = float(np.abs(rot[2, :]) @ half)
-            else:  # ellipsoid
-                extent = float(np.sqrt(((rot[2, :] * half) ** 2).sum()))
-            lowest = min(lowest, float(d.geom_xpos[g][2] - extent))
-        return float(PROBE_Z_M + d.qpos[self._probe] - lowest)
+        g = self.skin_geom
+        # The skin's extent along world z: the geom's bounding box, rotated.
+        rot = d.geom_xmat[g].reshape(3, 3)
+        half = m.geom_size[g]
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            extent = float(np.abs(rot[2, :]) @ half)
+        else:  # ellipsoid
+            extent = float(np.sqrt(((rot[2, :] * half) ** 2).sum()))
+        return float(PROBE_Z_M + d.qpos[self._probe] - (d.geom_xpos[g][2] - extent))
 
     def set_height(self, gap_m: float) -> None:
         """Put the skin's lowest point ``gap_m`` above the (unloaded) surface, at rest."""

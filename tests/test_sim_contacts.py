@@ -28,15 +28,15 @@ def test_the_skin_reader_matches_mujocos_own_contact_forces_and_frames(squeezed)
     assert all(c.force_n.size > 0 for c in got)
     wrench = np.zeros(6)
     for k, finger in enumerate(FINGERS):
-        skin, body = set(w.h.skin_geoms[k]), int(w.h.skin_bodies[k])
+        skin, body = int(w.h.skin_geoms[k]), int(w.h.skin_bodies[k])
         rot, origin = d.xmat[body].reshape(3, 3), d.xpos[body]
         want = []
         for i in range(d.ncon):
             c = d.contact[i]
-            if not skin & {int(g) for g in c.geom} or c.efc_address < 0:
+            if skin not in c.geom or c.efc_address < 0:
                 continue
             mujoco.mj_contactForce(m, d, i, wrench)
-            sign = 1.0 if int(c.geom[0]) in skin else -1.0
+            sign = 1.0 if c.geom[0] == skin else -1.0
             want.append((max(wrench[0], 0.0), rot.T @ (c.pos - origin), rot.T @ (sign * c.frame[:3])))
         assert len(want) == got[k].force_n.size, finger
         for (force, pos, normal), f, p, n in zip(want, got[k].force_n, got[k].pos, got[k].normal, strict=True):
@@ -58,14 +58,13 @@ def test_the_skin_pairs_get_the_configured_cone_noslip_friction_and_torsion(sque
     mu = doc.materials.friction[tip.skin][doc.objects["can"].material].mu
     torsion = mu * tip.patch_radius_mm / 1000.0
     pairs = {(int(a), int(b)) for a, b in zip(m.pair_geom1, m.pair_geom2, strict=True)}
-    for k, skins in enumerate(w.h.skin_geoms):
-        for skin, obj in ((s, o) for s in skins for o in w.h.object_geoms):
+    for k, skin in enumerate(w.h.skin_geoms):
+        for obj in w.h.object_geoms:
             assert (int(skin), obj) in pairs
-        rows = np.flatnonzero(np.isin(m.pair_geom1, skins))
+        rows = np.flatnonzero(m.pair_geom1 == skin)
         assert np.all(m.pair_dim[rows] == 4), FINGERS[k]
         assert np.allclose(m.pair_friction[rows, :3], [mu, mu, torsion])
     # And the live contacts between the skins and the can carry those values (not geom priority's).
     d = w.data
-    skins = {g for gs in w.h.skin_geoms for g in gs}
-    live = [d.contact[i] for i in range(d.ncon) if int(d.contact[i].geom[0]) in skins]
+    live = [d.contact[i] for i in range(d.ncon) if int(d.contact[i].geom[0]) in set(w.h.skin_geoms.tolist())]
     assert live and all(c.dim == 4 and np.allclose(c.friction[:3], [mu, mu, torsion]) for c in live)

@@ -116,12 +116,10 @@ def test_pac_bursts_while_the_surface_slides_under_the_skin(doc: SimSpec) -> Non
     assert np.max(np.abs(sliding - 2048)) > 60  # enough to count as an activated PAC channel
 
 
-def _wts_model(doc: SimSpec, *, cover: bool = True):  # noqa: ANN202
-    """The WTS-FT's signal model; ``cover=False``: the rigid pad's, without cover elements."""
+def _wts_model(doc: SimSpec):  # noqa: ANN202
     from drivers.sim.wts import WtsModel
 
-    cfg = doc.fingertips.wts_ft if cover else doc.fingertips.wts_ft.model_copy(update={"cover_grid": [0, 0]})
-    return WtsModel(cfg, np.random.default_rng(0))
+    return WtsModel(doc.fingertips.wts_ft, np.random.default_rng(0))
 
 
 def _contacts(pos_mm: list[tuple[float, float, float]], normal: tuple[float, float, float], force_n: float):  # noqa: ANN202
@@ -136,9 +134,8 @@ def test_wts_feels_a_soft_wall_its_edge_sinks_into_where_the_wall_overlaps_the_f
     """The empty plastic cup (issue 12): the pad's long edge sinks into the tapered wall, 15° off the
     face, and MuJoCo puts the two contacts of that line beyond the face's outline and below it
     (y 10.1 mm, z 7.7 mm: the face is 16 mm wide at z 10 mm). The wall's plane still covers the
-    face's outer strip, and the cells there feel it (the study's ψ = 3 cells over 30 %). The rigid
-    pad's rule: with the cover, each element under the wall brings its own contacts."""
-    model = _wts_model(doc, cover=False)
+    face's outer strip, and the cells there feel it (the study's ψ = 3 cells over 30 %)."""
+    model = _wts_model(doc)
     tilt = np.deg2rad(15.0)
     wall = _contacts([(0.0, 10.1, 7.7), (11.0, 10.1, 7.7)], (0.0, np.sin(tilt), np.cos(tilt)), 2.0)
     cells = model.frame(wall).reshape(WTS_ROWS, WTS_COLS).astype(float)

@@ -99,8 +99,6 @@ class SpongeScene:
         physics, tips = sim.physics, sim.fingertips
         # The world's own fingertip body (geometry, skin spring); a hook would need its private builder.
         tip_xml = sim_world._fingertip_xml(FINGER, kind, tips)
-        tip = fingertip_type(kind).sim_model()
-        skin_names = tip.skin_geom_names(FINGER, tip.config(tips))  # the pad and any cover elements
         thick, pitch, radius = SPONGE_THICKNESS_MM / 1e3, PIN_PITCH_MM / 1e3, PIN_RADIUS_MM / 1e3
         self.pin_stiffness = modulus_kpa * 1e3 * pitch * pitch / thick  # N/m
         damping = PIN_DAMPING_RATIO * 2.0 * np.sqrt(self.pin_stiffness * PIN_MASS_KG)
@@ -118,8 +116,8 @@ class SpongeScene:
                     f'stiffness="{self.pin_stiffness:.6g}" damping="{damping:.6g}"/>'
                     f'<geom name="{name}" type="sphere" size="{radius}" mass="{PIN_MASS_KG}" contype="0" '
                     'conaffinity="0" rgba=".95 .85 .2 1"/></body>')
-                pairs.extend(f'<pair geom1="{skin}" geom2="{name}" condim="1" solref="{solref}" '
-                             f'solimp="{solimp}"/>' for skin in skin_names)
+                pairs.append(f'<pair geom1="{FINGER}_skin" geom2="{name}" condim="1" solref="{solref}" '
+                             f'solimp="{solimp}"/>')
         xml = (
             '<mujoco model="sponge_test"><compiler angle="radian" autolimits="true"/>'
             f'<option timestep="{physics.timestep_s}" integrator="{physics.integrator}" '
@@ -134,7 +132,6 @@ class SpongeScene:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.skin_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{FINGER}_skin")
-        self.skin_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in skin_names]
         self.skin_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{FINGER}_tip")
         joints = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"pin_{i}_{j}")
                   for i in range(nx) for j in range(ny)]
@@ -143,7 +140,7 @@ class SpongeScene:
         mujoco.mj_forward(m, self.data)
         # Centre the sponge over the skin's top (its palmar side is the tip body's +z).
         top = self.data.geom_xpos[self.skin_geom].copy()
-        top[2] = max(self.data.geom_xpos[g][2] + m.geom_size[g][2] for g in self.skin_geoms)
+        top[2] += m.geom_size[self.skin_geom][2]
         rot = _tilt_matrix(*tilt_rad)
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, rot.reshape(9))
@@ -170,7 +167,7 @@ class SpongeScene:
         from drivers.sim.skin import SkinReader
 
         m, d = self.model, self.data
-        skin = SkinReader(m, [self.skin_geoms], [self.skin_body])
+        skin = SkinReader(m, [self.skin_geom], [self.skin_body])
         dt = m.opt.timestep
         travel_m = (START_GAP_MM + SPONGE_THICKNESS_MM + 10.0) / 1e3
         steps = int(travel_m / (speed_mm_s / 1e3) / dt) + 1

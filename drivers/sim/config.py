@@ -185,39 +185,15 @@ class SimWts(Strict):
     cell_spread_mm: SpreadMm
     face_angle_deg: Annotated[float, Field(gt=0, lt=90, description="degrees off the face normal, in (0, 90)")]
     cell_noise_counts: NoiseCounts
-    cover_thickness_mm: Annotated[float, Field(gt=0, le=5, description=(
-        "the compliant cover over the cells (mm); positive, at most 5 (thicker would blur the 3.4 mm cells), "
-        "and thinner than the pad"))]
-    cover_modulus_mpa: Annotated[float, Field(ge=0.05, le=20, description=(
-        "the cover's Young's modulus (MPa), 0.05..20: soft silicone (Shore 00) to hard rubber (Shore A 90)"))]
-    cover_travel_fraction: Annotated[float, Field(gt=0, le=0.8, description=(
-        "how much of the cover's thickness an element compresses before the pad stops it; (0, 0.8] "
-        "(elastomers stiffen sharply past 50-60 % strain)"))]
-    cover_grid: Annotated[list[Annotated[int, Field(ge=0, le=16)]], Field(
-        min_length=2, max_length=2, description=(
-            "[along, across] the pad: cover elements, each 0..16; [0, 0] = no cover elements "
-            "(the rigid pad on its slide alone)"))]
 
     def range_problems(self) -> list[tuple[str, str]]:
         """(field, message) for values that must agree with each other."""
-        length, width, thick = self.size_mm
+        length, width, _ = self.size_mm
         pitch = self.cell_pitch_mm
-        out = []
         if WTS_ROWS * pitch > length or WTS_COLS * pitch > width:
-            out.append(("cell_pitch_mm", f"{WTS_ROWS} x {WTS_COLS} cells at {pitch} mm need {WTS_ROWS * pitch:g} "
-                        f"x {WTS_COLS * pitch:g} mm, more than the {length:g} x {width:g} mm pad"))
-        if self.cover_thickness_mm >= thick:
-            out.append(("cover_thickness_mm", f"{self.cover_thickness_mm:g} mm is not thinner than the "
-                        f"{thick:g} mm pad"))
-        along, across = self.cover_grid
-        if (along == 0) != (across == 0):
-            out.append(("cover_grid", f"{self.cover_grid}: both 0 (no cover elements) or both positive"))
-        return out
-
-    @property
-    def has_cover(self) -> bool:
-        """Whether the pad's face is covered by elastic elements (``cover_grid`` not [0, 0])."""
-        return self.cover_grid[0] > 0
+            return [("cell_pitch_mm", f"{WTS_ROWS} x {WTS_COLS} cells at {pitch} mm need {WTS_ROWS * pitch:g} x "
+                     f"{WTS_COLS * pitch:g} mm, more than the {length:g} x {width:g} mm pad")]
+        return []
 
 
 class SimFingertips(Strict):

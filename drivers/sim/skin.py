@@ -36,15 +36,11 @@ class SkinReader:
     """Reads the skins' contacts from one model's data; the geom → skin lookup and the
     cone type are built once (they are constant for a model), not at every frame."""
 
-    def __init__(self, model: mujoco.MjModel, skin_geoms: Sequence[int | Sequence[int]],
-                 skin_bodies: Sequence[int]) -> None:
-        """``skin_geoms[k]``: skin k's geom, or all its geoms (a WTS-FT's pad and its cover's elements);
-        ``skin_bodies[k]``: the body whose frame skin k's contacts are given in."""
+    def __init__(self, model: mujoco.MjModel, skin_geoms: Sequence[int], skin_bodies: Sequence[int]) -> None:
         self._model = model
         self._n = len(skin_geoms)
         self._lut = np.full(model.ngeom, -1, dtype=np.int64)
-        for k, geoms in enumerate(skin_geoms):
-            self._lut[np.atleast_1d(np.asarray(geoms, dtype=int))] = k
+        self._lut[np.asarray(skin_geoms, dtype=int)] = np.arange(self._n)
         self._bodies = [int(b) for b in skin_bodies]
         self._elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         self._empty = [EMPTY] * self._n

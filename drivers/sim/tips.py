@@ -3,17 +3,15 @@
 Each has ``frame_s`` (the frame period) and ``with_slip`` (the model needs the contacts' slip
 speeds, a pass over the friction rows); ``config`` picks its settings from ``sim.fingertips``,
 ``model`` builds one finger's sensor model, ``frame`` gives one frame from one skin's contacts,
-``skin_geom`` the skin's MJCF (its geom, and any bodies it carries) in the skin body's frame,
-``skin_geom_names`` the names of every geom that belongs to the skin (the first is the skin's own
-``<finger>_skin``) and ``skin_centre_x`` where along the finger (m, from the tip body) the skin's
-centre is.
+``skin_geom`` the skin's MJCF geom in the skin body's frame and ``skin_centre_x`` where along the
+finger (m, from the tip body) the skin's centre is.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from drivers.sim import biotac, cover, wts
+from drivers.sim import biotac, wts
 from drivers.sim.config import SimBiotac, SimFingertips, SimWts
 from drivers.sim.skin import SkinContacts
 from drivers.sim.world import _SKIN, _attrs, _vec
@@ -36,9 +34,6 @@ class BiotacTip:
         return (f'<geom name="{finger}_skin" type="ellipsoid" size="{_vec(biotac.SKIN_SEMI_AXES)}" '
                 f'pos="{_vec(biotac.SKIN_CENTRE)}" rgba=".9 .75 .6 1" {_attrs(_SKIN)} condim="4"/>')
 
-    def skin_geom_names(self, finger: str, cfg: SimBiotac) -> list[str]:
-        return [f"{finger}_skin"]
-
     def skin_centre_x(self, cfg: SimBiotac) -> float:
         return float(biotac.SKIN_CENTRE[0])
 
@@ -57,17 +52,10 @@ class WtsTip:
         return model.frame(contacts)
 
     def skin_geom(self, finger: str, cfg: SimWts) -> str:
-        """The pad (a box whose top is the sensing face) and, with a cover, the cover's elements on
-        it: the pad box is then the rigid core, its top ``cover_thickness_mm`` below the face."""
         length, width, thick = (x / 1000.0 for x in cfg.size_mm)
-        core = thick - (cfg.cover_thickness_mm / 1000.0 if cfg.has_cover else 0.0)
-        pad = (f'<geom name="{finger}_skin" type="box" size="{length / 2} {width / 2} {core / 2}" '
-               f'pos="{length / 2 - wts.INSET_X_M} 0 {core / 2 - wts.INSET_Z_M}" rgba=".15 .15 .15 1" '
-               f'{_attrs(_SKIN)} condim="4"/>')
-        return pad + cover.elements_xml(finger, cfg, _attrs(_SKIN)) if cfg.has_cover else pad
-
-    def skin_geom_names(self, finger: str, cfg: SimWts) -> list[str]:
-        return [f"{finger}_skin", *cover.element_names(finger, cfg)]
+        return (f'<geom name="{finger}_skin" type="box" size="{length / 2} {width / 2} {thick / 2}" '
+                f'pos="{length / 2 - wts.INSET_X_M} 0 {thick / 2 - wts.INSET_Z_M}" rgba=".15 .15 .15 1" '
+                f'{_attrs(_SKIN)} condim="4"/>')
 
     def skin_centre_x(self, cfg: SimWts) -> float:
         return cfg.size_mm[0] / 2000.0 - wts.INSET_X_M

@@ -102,8 +102,7 @@ class WorldHandles:
     lock_actuators: np.ndarray
     skin_qpos: np.ndarray
     skin_bodies: np.ndarray
-    skin_geoms: list[list[int]]
-    """Per finger, every geom of its skin: the skin's own first, then its cover's elements (WTS-FT)."""
+    skin_geoms: np.ndarray
     finger_geoms: dict[str, list[int]]
     imu_site: int
     grasp_site: int
@@ -301,22 +300,21 @@ def build_world(config: RigSpec,
     skin_cfg = fingertip_type(kind).sim_model().config(tips)
     skin_mu = friction_of(materials, skin_cfg.skin, material)
     torsion = skin_mu * skin_cfg.patch_radius_mm / 1000.0
-    skin_names = {f: fingertip_type(kind).sim_model().skin_geom_names(f, skin_cfg) for f in FINGERS}
     pair_solref = physics.deformable_solref if obj.deformable else solref
     pair_solimp = physics.deformable_solimp if obj.deformable else solimp
     table_mu = friction_of(materials, TABLE_SURFACE, material)
-    for sname in (n for f in FINGERS for n in skin_names[f]):
-        skin = spec.geom(sname)
+    for finger in FINGERS:
+        skin = spec.geom(f"{finger}_skin")
         skin.friction = [table_mu, torsion, 0.0001]
         skin.solref, skin.solimp = solref, solimp
         for oname in object_names:
             pair = spec.add_pair()
-            pair.geomname1, pair.geomname2 = sname, oname
+            pair.geomname1, pair.geomname2 = f"{finger}_skin", oname
             pair.condim = 4
             pair.friction = [skin_mu, skin_mu, torsion, 0.0001, 0.0001]
             pair.solref, pair.solimp = pair_solref, pair_solimp
     model = _compile_with_mass(spec, config.mass_g / 1000.0)
-    return model, _handles(model, object_names, skin_names, _height_m(obj.shape)), spec
+    return model, _handles(model, object_names, _height_m(obj.shape)), spec
 
 
 def _compile_with_mass(spec: mujoco.MjSpec, mass_kg: float) -> mujoco.MjModel:
@@ -333,8 +331,7 @@ def _compile_with_mass(spec: mujoco.MjSpec, mass_kg: float) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _handles(model: mujoco.MjModel, object_names: list[str], skin_names: Mapping[str, list[str]],
-             height: float) -> WorldHandles:
+def _handles(model: mujoco.MjModel, object_names: list[str], height: float) -> WorldHandles:
     def jid(name: str) -> int:
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
@@ -359,8 +356,8 @@ def _handles(model: mujoco.MjModel, object_names: list[str], skin_names: Mapping
                                  for n in HAND_JOINTS]),
         skin_qpos=model.jnt_qposadr[skins].copy(),
         skin_bodies=np.array([bid(f"{f}_tip") for f in FINGERS]),
-        skin_geoms=[[gid(n) for n in skin_names[f]] for f in FINGERS],
-        finger_geoms={f: [gid(f"{f}_proximal_link"), gid(f"{f}_distal_link"), *(gid(n) for n in skin_names[f])]
+        skin_geoms=np.array([gid(f"{f}_skin") for f in FINGERS]),
+        finger_geoms={f: [gid(f"{f}_proximal_link"), gid(f"{f}_distal_link"), gid(f"{f}_skin")]
                       for f in FINGERS},
         imu_site=sid("imu"), grasp_site=sid("grasp_centre"),
         object_body=bid("object"), object_geoms=[gid(n) for n in object_names],

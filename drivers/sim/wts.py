@@ -19,11 +19,6 @@ along the segment between them, and each point load is spread as a
 Gaussian pressure (σ = ``cell_spread_mm``, the rubber cover spreading it).
 A cell reads ``counts_per_kPa · (p − threshold)`` above its threshold, 0
 below, plus seeded noise, clipped to 12 bits.
-
-With a cover (``cover_grid``, ``drivers.sim.cover``) the face is tiled by elastic elements, each
-the column of cover over its own part of the face (a Winkler layer), and the contacts on an element
-are what its column carries: a cell then reads the pressure of the element over it, the element's
-contact forces over its area (no patch, line or Gaussian rule: the elements resolve the pressure).
 """
 
 from __future__ import annotations
@@ -78,27 +73,6 @@ class WtsModel:
         self._cell_x = self._cells[:, 0].copy()
         self._cell_y = self._cells[:, 1].copy()
         self._norm = np.pi * self._sigma2
-        self._cover = cfg.has_cover
-        if self._cover:
-            self._cover_grid = tuple(cfg.cover_grid)
-            self._cover_origin = np.array([-INSET_X_M, -width / 2.0])
-            self._cover_pitch = np.array([length / cfg.cover_grid[0], width / cfg.cover_grid[1]])
-            self._cell_element = self.element_of(self._cells)
-            self._element_area = float(np.prod(self._cover_pitch))
-
-    def element_of(self, pts: np.ndarray) -> np.ndarray:
-        """Which cover element (row-major along, then across) is under each face point (n, 2)."""
-        ij = np.floor((pts - self._cover_origin) / self._cover_pitch).astype(np.int64)
-        along, across = self._cover_grid
-        return np.clip(ij[:, 0], 0, along - 1) * across + np.clip(ij[:, 1], 0, across - 1)
-
-    def cover_pressures(self, pts: np.ndarray, f: np.ndarray, frame_of: np.ndarray, n_frames: int) -> np.ndarray:
-        """(n_frames, 32) cell pressures (Pa) from face loads at ``pts`` (n, 2), forces ``f`` (n,), each
-        in frame ``frame_of`` (n,): each element's forces over its area, read at the cells over it."""
-        n_el = self._cover_grid[0] * self._cover_grid[1]
-        key = frame_of * n_el + self.element_of(pts)
-        per_element = np.bincount(key, weights=f, minlength=n_frames * n_el).reshape(n_frames, n_el)
-        return per_element[:, self._cell_element] / self._element_area
 
     def face_points(self, pos: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Which contacts press the flat face, and where on it (n, 2) each one's load sits.
@@ -139,8 +113,6 @@ class WtsModel:
         return on_face, pts
 
     def _pressures(self, pts: np.ndarray, f: np.ndarray, other: np.ndarray) -> np.ndarray:
-        if self._cover:
-            return self.cover_pressures(pts, f, np.zeros(len(f), dtype=np.int64), 1)[0] / 1000.0
         pressure = np.zeros(len(self._cells))
         loads = self._group_loads(pts, f, other, pressure)  # point loads: positions (k, 2), forces (k,)
         if loads:
@@ -231,9 +203,6 @@ def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.n
     np.cumsum(counts, out=starts[1:])
     s0 = starts[felt]
     n_felt = counts[felt]
-    if head._cover:  # the elements' pressures, for all frames at once
-        pressure[felt] = head.cover_pressures(pts, fm, np.repeat(np.arange(felt.size), n_felt), felt.size)
-        return _counts(models, sizes_k, felt, pressure)
     # The usual cases, for all frames at once: one touching geom with two face contacts (a line,
     # sampled like _group_loads does) or a single contact (a point load).
     two = n_felt == 2
@@ -276,14 +245,6 @@ def frames_from(models: Sequence[WtsModel], contacts: FlatContacts) -> list[np.n
         spread = np.matmul(kernel, f[:, :, None])[:, :, 0]
         spread /= head._norm
         pressure[rows[0] if len(rows) == 1 else np.concatenate(rows)] += spread
-    return _counts(models, sizes_k, felt, pressure)
-
-
-def _counts(models: Sequence[WtsModel], sizes_k: list[int], felt: np.ndarray, pressure: np.ndarray) -> list[np.ndarray]:
-    """Each finger's (n_frames, 32) frames from the cell pressures (Pa) of every frame, the frames
-    with face contacts ``felt``."""
-    head = models[0]
-    k, ncell = pressure.shape
     # Threshold, noise and 12-bit rounding of every frame with face contacts, all fingers at once
     # (they share one pad, see the docstring); each finger's noise comes from its own
     # generator, in row-major order over its frames: frame by frame, cell by cell, as ``frame``

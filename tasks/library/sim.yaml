@@ -77,11 +77,7 @@ sim:
       patch_radius_mm: 3
       cell_pitch_mm: 3.4
       cell_threshold_kpa: 1.5           # below this a cell reads 0
-      cell_counts_per_kpa: 115
+      cell_counts_per_kpa: 215
       cell_spread_mm: 2.5               # pressure spread of one contact point (Gaussian σ)
       face_angle_deg: 35                # contacts whose normal is further off the face normal give nothing
       cell_noise_counts: 6
-      cover_thickness_mm: 2.0           # the silicone cover over the cells (estimated: no drawing published)
-      cover_modulus_mpa: 1.0            # silicone rubber, Shore A ~30 (Gent's relation: 1.1 MPa)
-      cover_travel_fraction: 0.5        # elastomers stiffen sharply past ~50 % compressive strain
-      cover_grid: [8, 4]                # [along, across] elastic elements: one per cell
