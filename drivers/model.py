@@ -5,7 +5,8 @@ limits and poses, the hand's open pose and ramp, object geometry, friction).
 Every model forbids unknown keys (a misspelt key is an error, not a silently
 ignored setting), and every number must be finite (no NaN or infinity, in lists
 too): a NaN compares false with every bound, so it would slip through them and
-fail later, far from its line. Each bound's reason is in its field's
+fail later, far from its line. A number is never true or false either (pydantic alone
+reads ``kp1: true``, or YAML 1.1's ``kp1: yes``, as 1). Each bound's reason is in its field's
 ``description`` (shown in the JSON Schema and appended to the load error).
 Each backend's own section is typed next to it (``drivers.sim.config``,
 ``drivers.hardware.config``); the tree's in ``trees.task_model``.
@@ -14,11 +15,24 @@ Each backend's own section is typed next to it (``drivers.sim.config``,
 from __future__ import annotations
 
 import enum
+import functools
 import math
-from collections.abc import Sequence
-from typing import Annotated, Literal
+import types
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter, ValidationInfo, field_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from drivers.base import (
     ARM_JOINTS,
@@ -40,8 +54,62 @@ Timeout = Annotated[float, Field(gt=0, le=MAX_TIMEOUT_S, description=(
     "seconds before the move is a fault; positive and at most 600 s so a stuck device ends the task"))]
 
 
+def _wants_numbers(annotation: Any) -> bool:  # noqa: ANN401 - any type annotation
+    """Whether a field of this type holds only numbers (int, float, optional, or lists, tuples and
+    mappings of them)."""
+    if annotation in (int, float):
+        return True
+    origin, args = get_origin(annotation), get_args(annotation)
+    if origin is Annotated:
+        return _wants_numbers(args[0])
+    if origin in (Union, types.UnionType):
+        kinds = [a for a in args if a is not type(None)]
+        return bool(kinds) and all(map(_wants_numbers, kinds))
+    if origin in (list, tuple, Sequence):
+        kinds = [a for a in args if a is not Ellipsis]
+        return bool(kinds) and all(map(_wants_numbers, kinds))
+    if origin in (dict, Mapping):
+        return len(args) == 2 and _wants_numbers(args[1])
+    return False
+
+
+def _booleans(value: Any, loc: tuple[str | int, ...]) -> Iterator[tuple[tuple[str | int, ...], bool]]:  # noqa: ANN401
+    """Each true/false in a raw YAML value, with where it is."""
+    if isinstance(value, bool):
+        yield loc, value
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            yield from _booleans(item, (*loc, i))
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            yield from _booleans(item, (*loc, key))
+
+
+_NOT_A_NUMBER = "a number is needed here, not {value} (YAML also reads yes, no, on and off as true and false)"
+
+
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, data: Any) -> Any:  # noqa: ANN401 - the raw YAML mapping
+        # pydantic's lax mode takes true as 1: a `kp1: true` (or `kp1: yes`) would run with a gain of 1.
+        if not isinstance(data, dict):
+            return data
+        numeric = _numeric_fields(cls)
+        errors = [InitErrorDetails(type=PydanticCustomError("number_not_boolean", _NOT_A_NUMBER,
+                                                            {"value": str(flag).lower()}), loc=loc, input=flag)
+                  for key, value in data.items() if key in numeric for loc, flag in _booleans(value, (key,))]
+        if errors:
+            raise ValidationError.from_exception_data(cls.__name__, errors)
+        return data
+
+
+@functools.cache
+def _numeric_fields(model: type[BaseModel]) -> frozenset[str]:
+    """The fields of ``model`` that hold only numbers."""
+    return frozenset(name for name, field in model.model_fields.items() if _wants_numbers(field.annotation))
 
 class ShapeClass(enum.StrEnum):
     SPHERE = "sphere"

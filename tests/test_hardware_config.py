@@ -70,6 +70,8 @@ def test_defaults_are_the_drivers_defaults() -> None:
         ({"biotac": {"cheetah_library": "x", "selects": {"thumb": 1, "index": 1}}}, "own chip select"),
         ({"sawyer": {"rosbridge_host": "h", "rosbridge_port": 70000}}, "rosbridge_port"),
         ({"sawyer": {"rosbridge_host": "h", "stale_after_s": 0}}, "stale_after_s"),
+        ({"sawyer": {"rosbridge_host": "h", "stale_after_s": True}}, "a number is needed here, not true"),
+        ({"ar10": {"port": "p", "calibration_file": "c", "speed": False}}, "a number is needed here, not false"),
         ({"imu": {"topic": "/imu", "stale_after_s": 11}}, "stale_after_s"),
         ({"ar10": {"port": "p", "calibration_file": "c", "connect_timeout_s": 5}},
          "connect_timeout_s is for transport: zenoh"),

@@ -58,6 +58,11 @@ CASES = [
     ("task.shake.amplitude_deg", ".nan", "task.shake.amplitude_deg", "finite number", None),
     ("robot.poses.home", "[0, .nan, 0, 2.18, 0, 0.57, 3.3161]", "robot.poses.home[1]", "finite number", None),
     ("fingertips.biotac_sp.zeta", ".nan", "fingertips.biotac_sp.zeta", "finite number", None),
+    # true/false (and YAML's yes/no/on/off) are not numbers: pydantic alone would read true as 1
+    ("task.gains.kp1", "true", "task.gains.kp1", "a number is needed here, not true", None),
+    ("task.gains.kp2", "[5, 5, 5, yes, 5, 5]", "task.gains.kp2[3]", "a number is needed here, not true", None),
+    ("task.mass_g", "off", "task.mass_g", "a number is needed here, not false", None),
+    ("sim.physics.timestep_s", "on", "sim.physics.timestep_s", "a number is needed here, not true", None),
     ("objects.can.empty_mass_g", ".inf", "objects.can.empty_mass_g", "finite number", None),
     ("materials.friction.silicone.foil_plastic", "{mu: .nan, source: x}",
      "materials.friction.silicone.foil_plastic.mu", "finite number", None),
