@@ -37,7 +37,8 @@ WINDOW_S = 0.4
 """How much of the lift the summary looks at: the latch's pulse is back on its target by then."""
 
 
-def _pulse_rate_always(self: SimWorld, pulse_angle: np.ndarray, pulse_rate: np.ndarray) -> np.ndarray:
+def _pulse_rate_always(self: SimWorld, pulse_angle: list[float], pulse_rate: list[float],
+                       joints: list[float]) -> list[float]:
     """Before the third step: the pulse's rate fed forward as the rod's, stalled or not."""
     return pulse_rate
 

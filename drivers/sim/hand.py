@@ -41,6 +41,8 @@ MAESTRO_UPDATE_S = 0.01
 """Period at which the Maestro moves its pulse toward the target."""
 
 _SPAN = MAESTRO_MAX - MAESTRO_MIN
+_NO_RATES = [0.0] * 6
+"""The pulses' rates at rest (rad/s); shared, never changed."""
 
 
 class SimHand(Hand):
@@ -58,11 +60,16 @@ class SimHand(Hand):
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
-        self._rest_angles: np.ndarray | None = None
+        self._at_rest = False
+        """The pulses sit on their targets with no rate (set_targets clears it on a new target)."""
         self._speed, self._accel = 0, 0
         self.set_speed(speed, acceleration)
         self._joint_angles = self.units_to_angle(self._pulse)
-        self._rod_angles: list[float] = self._joint_angles.tolist()
+        # The servos' set points (the pulses' angles), kept as floats: the rig's lead-screw model and
+        # observe use them at every update, on six numbers (numpy's per-call cost would dominate).
+        self._set_points: list[float] = self._joint_angles.tolist()
+        self._rod_angles: list[float] = list(self._set_points)
+        self._neg_slack = [-x for x in self._rod_slack]
         self._joint_speeds = np.zeros(6)
         self._closed = False
 
@@ -73,8 +80,8 @@ class SimHand(Hand):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
         # Whole Maestro units within the limits (np.clip's definition, without its wrapper's cost).
         clamped = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
-        if self._rest_angles is not None and (clamped != self._targets).any():
-            self._rest_angles = None  # a new target: update_pulse must look again
+        if self._at_rest and (clamped != self._targets).any():
+            self._at_rest = False  # a new target: update_pulse must look again
         self._targets = clamped
 
     def targets(self) -> np.ndarray:
@@ -109,16 +116,16 @@ class SimHand(Hand):
     def angle_to_units(self, angle: np.ndarray) -> np.ndarray:
         return MAESTRO_MAX - np.asarray(angle, dtype=float) / self._ranges * _SPAN
 
-    def update_pulse(self) -> tuple[np.ndarray, np.ndarray]:
+    def update_pulse(self) -> tuple[list[float], list[float]]:
         """One Maestro update (10 ms): move the pulses; return the servo set points
-        (rad) and the rates they move at (rad/s)."""
-        if self._rest_angles is not None:
+        (rad) and the rates they move at (rad/s), six floats each (lists the caller must not change)."""
+        if self._at_rest:
             # Still at rest on the same targets (set_targets clears this when they change).
-            return self._rest_angles.copy(), np.zeros(6)
+            return self._set_points, _NO_RATES
         if not np.count_nonzero(self._rate) and not np.count_nonzero(self._targets != self._pulse):
             # At rest on target (most of a hold): nothing moves; skip the ramp arithmetic from now on.
-            self._rest_angles = self.units_to_angle(self._pulse)
-            return self._rest_angles.copy(), np.zeros(6)
+            self._at_rest = True
+            return self._set_points, _NO_RATES
         err = self._targets - self._pulse
         if self._speed == 0:
             self._pulse = self._targets.copy()
@@ -141,15 +148,18 @@ class SimHand(Hand):
             self._pulse[done] = self._targets[done]
             self._rate[done] = 0.0
         rate_rad_s = -self._rate / MAESTRO_UPDATE_S / _SPAN * self._ranges
-        return self.units_to_angle(self._pulse), rate_rad_s
+        self._set_points = self.units_to_angle(self._pulse).tolist()
+        return self._set_points, rate_rad_s.tolist()
 
     def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
-        self._joint_angles = np.asarray(angles, dtype=float).copy()
-        self._joint_speeds = np.asarray(speeds, dtype=float).copy()
-        set_points = self.units_to_angle(self._pulse).tolist()
-        self._rod_angles = [q + min(max(sp - q, -slack), slack) for q, sp, slack
-                            in zip(self._joint_angles.tolist(), set_points, self._rod_slack, strict=True)]
+        self._joint_angles = np.array(angles, dtype=float)  # copies
+        self._joint_speeds = np.array(speeds, dtype=float)
+        # Each rod: the joint plus clip(set point − joint, ±slack), as min(max(lead, −slack), slack).
+        qs = self._joint_angles.tolist()
+        leads = [sp - q for sp, q in zip(self._set_points, qs, strict=True)]
+        self._rod_angles = [q + (hi if hi < lead else (lo if lo > lead else lead))
+                            for q, lead, lo, hi in zip(qs, leads, self._neg_slack, self._rod_slack, strict=True)]
 
     @property
     def pulse(self) -> np.ndarray:

@@ -88,8 +88,9 @@ class SimWorld:
         hand_cfg = sim.hand
         ranges = np.tile([hand_cfg.proximal_range_rad, hand_cfg.distal_range_rad], 3)
         # How far the servo's set point may lead the joint before the rod stalls: stall / stiffness.
-        self._rod_slack = np.tile(np.asarray(hand_cfg.torque_limit_nm, float)
-                                  / hand_cfg.servo_stiffness_nm_per_rad, 3)
+        # (Python floats: the lead-screw model runs at every Maestro update on six numbers.)
+        self._rod_slack: list[float] = np.tile(np.asarray(hand_cfg.torque_limit_nm, float)
+                                               / hand_cfg.servo_stiffness_nm_per_rad, 3).tolist()
         self.hand = SimHand(ranges, hand_cfg.feedback_slope, hand_cfg.feedback_intercept,
                             hand_cfg.feedback_noise_raw, self._rng[1],
                             np.asarray(robot.hand.open if hand_start is None else hand_start),
@@ -134,7 +135,7 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock = angles.copy()
+        self._lock: list[float] = angles.tolist()
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -170,9 +171,7 @@ class SimWorld:
                 break
             if self._next_pulse <= self._next_frame:
                 self._step_until(event)
-                angle, rate = self.hand.update_pulse()
-                self._update_lock(angle)
-                self.data.ctrl[self._hand_act] = angle + self._kv_over_kp * self._rod_rate(angle, rate)
+                self._maestro_update()
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
@@ -182,7 +181,20 @@ class SimWorld:
         self._emit_frames()
         self._observe_hand()
 
-    def _rod_rate(self, pulse_angle: np.ndarray, pulse_rate: np.ndarray) -> np.ndarray:
+    def _maestro_update(self) -> None:
+        """One Maestro update: the pulses move, the lead screws' brakes ratchet, and each servo is
+        driven to its pulse's angle with its rod's rate fed forward through the damping.
+
+        Per joint on Python floats (six numbers: numpy's per-call cost was most of the work), the
+        same IEEE operations as the element-wise array forms."""
+        angle, rate = self.hand.update_pulse()
+        d = self.data
+        joints = d.qpos[self._hand_qpos].tolist()
+        self._update_lock(angle, joints)
+        k = self._kv_over_kp
+        d.ctrl[self._hand_act] = [a + k * r for a, r in zip(angle, self._rod_rate(angle, rate, joints), strict=True)]
+
+    def _rod_rate(self, pulse_angle: list[float], pulse_rate: list[float], joints: list[float]) -> list[float]:
         """How fast each servo's rod moves (rad/s): with the pulse, except while the pulse runs back
         towards a rod it is ahead of by more than the stall's deflection (the rod stalled there).
 
@@ -193,16 +205,16 @@ class SimWorld:
         the latched reading (the host latency, then the Maestro's acceleration limit) must not pull
         the finger open while it is still ahead of it.
         """
-        lead = pulse_angle - self.data.qpos[self._hand_qpos]
-        returning = (np.abs(lead) > self._rod_slack) & (lead * pulse_rate < 0.0)
-        return np.where(returning, 0.0, pulse_rate)
+        # A rod returns towards its joint when |lead| > slack and lead · rate < 0 (lead = pulse − joint).
+        return [0.0 if (abs(lead := p - q) > slack and lead * r < 0.0) else r
+                for p, r, q, slack in zip(pulse_angle, pulse_rate, joints, self._rod_slack, strict=True)]
 
-    def _update_lock(self, pulse_angle: np.ndarray) -> None:
+    def _update_lock(self, pulse_angle: list[float], joints: list[float]) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
         pulse's angle where it opens by more than 1 mrad below the lock)."""
-        lock = self._lock
-        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
-                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
+        # Per joint: the pulse where p < lock − 1e-3, else max(lock, joint) (np.maximum's choice on a tie).
+        self._lock = [p if p < lock - 1e-3 else (lock if lock >= q else q)
+                      for p, lock, q in zip(pulse_angle, self._lock, joints, strict=True)]
         self.data.ctrl[self._lock_act] = self._lock
 
     def _step_until(self, t: float) -> None:
