@@ -73,7 +73,7 @@ class SimArm(Arm):
         return self._state
 
     def joint_positions(self) -> np.ndarray:
-        return self.state_at(self._time())[0]
+        return self.position_at(self._time())  # state_at's angles, without its velocities
 
     def stop(self) -> None:
         now = self._time()

@@ -64,10 +64,9 @@ class SimHand(Hand):
         """The pulses sit on their targets with no rate (set_targets clears it on a new target)."""
         self._speed, self._accel = 0, 0
         self.set_speed(speed, acceleration)
-        self._joint_angles = self.units_to_angle(self._pulse)
         # The servos' set points (the pulses' angles), kept as floats: the rig's lead-screw model and
         # observe use them at every update, on six numbers (numpy's per-call cost would dominate).
-        self._set_points: list[float] = self._joint_angles.tolist()
+        self._set_points: list[float] = self.units_to_angle(self._pulse).tolist()
         self._rod_angles: list[float] = list(self._set_points)
         self._neg_slack = [-x for x in self._rod_slack]
         self._joint_speeds = np.zeros(6)
@@ -76,11 +75,12 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
-        if t.shape != (6,) or not np.isfinite(t).all():
+        # (np.logical_and.reduce is .all() without the method's Python wrapper: this runs every tick.)
+        if t.shape != (6,) or not np.logical_and.reduce(np.isfinite(t)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
         # Whole Maestro units within the limits (np.clip's definition, without its wrapper's cost).
-        clamped = np.minimum(np.maximum(np.round(t), self._lo), self._hi)
-        if self._at_rest and (clamped != self._targets).any():
+        clamped = np.minimum(np.maximum(t.round(), self._lo), self._hi)
+        if self._at_rest and np.logical_or.reduce(clamped != self._targets):
             self._at_rest = False  # a new target: update_pulse must look again
         self._targets = clamped
 
@@ -94,8 +94,11 @@ class SimHand(Hand):
         # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded and
         # clipped to 0..1023, then in units again with the calibration form.
         noise = self._rng.normal(0.0, self._noise, 6)
-        units = MAESTRO_MAX - np.asarray(self._rod_angles) / self._ranges * _SPAN
-        raw = np.minimum(np.maximum(np.round((units - self._intercept) / self._slope + noise), 0.0), 1023.0)
+        units = MAESTRO_MAX - np.array(self._rod_angles) / self._ranges * _SPAN
+        raw = (units - self._intercept) / self._slope + noise
+        raw.round(out=raw)  # np.round's own method, in place
+        np.maximum(raw, 0.0, out=raw)
+        np.minimum(raw, 1023.0, out=raw)
         return self._intercept + self._slope * raw
 
     def set_speed(self, speed: int, acceleration: int) -> None:
@@ -153,10 +156,9 @@ class SimHand(Hand):
 
     def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
-        self._joint_angles = np.array(angles, dtype=float)  # copies
-        self._joint_speeds = np.array(speeds, dtype=float)
+        qs = np.asarray(angles, dtype=float).tolist()
+        self._joint_speeds = np.array(speeds, dtype=float)  # copies
         # Each rod: the joint plus clip(set point − joint, ±slack), as min(max(lead, −slack), slack).
-        qs = self._joint_angles.tolist()
         leads = [sp - q for sp, q in zip(self._set_points, qs, strict=True)]
         self._rod_angles = [q + (hi if hi < lead else (lo if lo > lead else lead))
                             for q, lead, lo, hi in zip(qs, leads, self._neg_slack, self._rod_slack, strict=True)]

@@ -311,10 +311,10 @@ class SimImu(Imu):
         self._rng = rng
 
     def read(self) -> ImuSample:
-        d = self._world.data
-        axis = d.site_xmat[self._world.h.imu_site].reshape(3, 3)[:, 0]
-        yaw = float(np.arctan2(axis[1], axis[0]))
-        pitch = float(np.arctan2(axis[2], np.hypot(axis[0], axis[1])))
+        # The finger axis is the rotation's first column: elements 0, 3, 6 of the row-major 3 × 3.
+        x, y, z = self._world.data.site_xmat[self._world.h.imu_site].tolist()[::3]
+        yaw = float(np.arctan2(y, x))
+        pitch = float(np.arctan2(z, np.hypot(x, y)))
         n = self._rng.normal(0.0, self._noise, 2)
         return ImuSample(self._world.time_s, yaw + float(n[0]), pitch + float(n[1]))
 
