@@ -65,3 +65,22 @@ def test_targets_never_leave_the_limits(start, actuals, contacts, kp, lo, hi) ->
     for actual, contact in zip(actuals, contacts, strict=False):
         cmd = control_step(cmd, actual, np.array(contact), kp, s_min, s_max)
         assert np.all(cmd.targets >= s_min) and np.all(cmd.targets <= s_max)
+
+
+def test_a_steady_hold_keeps_every_latched_joint_whatever_the_feedback() -> None:
+    """All three fingers in contact and every joint latched (the grasp guard's usual tick): the
+    targets are the holds, which the feedback's noise does not move, and no finger is at its limit."""
+    start = np.array([6000.0, 6010, 5990, 6020, 4340, 4345])
+    cmd = control_step(initial_command(start), start + 5, np.zeros(3, bool), KP, S_MIN, S_MAX)
+    assert cmd.min_detector.tolist() == [False, False, True]  # the ring stepped below s_min
+    contact = np.ones(3, bool)
+    latched = control_step(cmd, start + 11, contact, KP, S_MIN, S_MAX)
+    assert latched.hold.tolist() == (start + 11).tolist() and latched.min_detector.tolist() == [False] * 3
+    for noise in (-37.0, 0.0, 52.0):
+        held = control_step(latched, start + noise, contact, KP, S_MIN, S_MAX)
+        assert held.targets.tolist() == held.hold.tolist() == latched.hold.tolist()
+        assert held.min_detector.tolist() == [False] * 3
+        assert held.targets is not latched.hold  # a new array: changing one command leaves the other
+        latched = held
+    assert control_step(latched, start, np.array([True, False, True]), KP, S_MIN, S_MAX).targets[2:4].tolist() == (
+        (start[2:4] + 11 - KP[2:4]).tolist())  # the index lost contact: it closes again from its hold

@@ -64,6 +64,13 @@ def control_step(
 ) -> GraspCommand:
     """One step of the per-joint rule for all six joints (see module docstring)."""
     touching = np.asarray(contact, dtype=bool)
+    if np.logical_and.reduce(touching) and not np.logical_or.reduce(np.isnan(previous.hold)):
+        # A steady hold (most of a trial's ticks, under the grasp guard): every finger in contact and
+        # every joint latched, so each keeps its hold and no finger is at its limit, what the rule
+        # below gives (a choice between operands, no arithmetic) for a fraction of its numpy calls.
+        # (np.logical_*.reduce are .all() / .any() without the methods' Python wrappers.)
+        return GraspCommand(targets=previous.hold.copy(), hold=previous.hold.copy(),
+                            min_detector=np.zeros(3, dtype=bool))
     in_contact = touching[_FINGER]
     # Not holding yet: latch the actual position, clipped to the limits (a NaN stays NaN).
     latch = np.minimum(np.maximum(np.asarray(actual, dtype=np.float64), s_min), s_max)
