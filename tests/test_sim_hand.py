@@ -84,6 +84,26 @@ def test_feedback_reads_on_the_potentiometer_grid() -> None:
     assert np.allclose(raw, np.round(raw), atol=1e-6)
 
 
+def test_a_rod_past_either_end_of_the_potentiometer_reads_its_end_count() -> None:
+    """The 10-bit reading clips to counts 0 and 1023 (drivers/sim/hand.py, Feedback); inside, each
+    reading is the calibration form of the nearest whole count."""
+    from drivers.sim.hand import SimHand
+
+    slope, intercept = -6.3, 8250.0
+    hand = SimHand(np.full(6, 1.6), slope, intercept, 0.0, np.random.default_rng(0), np.full(6, 6000.0), 0, 0)
+    # Joint angles (rad): far closed (past count 1023), far open (below count 0), and four inside.
+    angles = np.array([3.0, -0.3, 0.0, 0.4, 0.8123, 1.2])
+    hand.observe(angles, np.zeros(6))
+    reading = hand.positions()
+    assert reading[0] == pytest.approx(intercept + slope * 1023) and reading[1] == pytest.approx(intercept)
+    units = hand.angle_to_units(angles)[2:]
+    counts = (reading[2:] - intercept) / slope
+    assert np.allclose(counts, np.round(counts), atol=1e-9)
+    assert np.all(np.abs(reading[2:] - units) <= abs(slope) / 2 + 1e-9)  # the nearest count
+    hand.observe(np.full(6, np.nan), np.zeros(6))  # a diverged joint has no reading
+    assert np.isnan(hand.positions()).all()
+
+
 def test_fingers_stall_at_the_force_limit_against_the_object_and_keep_their_squeeze() -> None:
     rig, w, _ = open_at_pick_up("can_850g", {"task.mass_g": 45})
     limits = w.cfg.hand.torque_limit_nm

@@ -53,6 +53,7 @@ class SimHand(Hand):
                  speed: int, acceleration: int, rod_slack_rad: Sequence[float] = (0.0,) * 6) -> None:
         self._rod_slack: list[float] = [float(x) for x in rod_slack_rad]
         self._ranges = np.asarray(ranges_rad, dtype=float)
+        self._ranges_list: list[float] = self._ranges.tolist()
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
@@ -67,7 +68,9 @@ class SimHand(Hand):
         # The servos' set points (the pulses' angles), kept as floats: the rig's lead-screw model and
         # observe use them at every update, on six numbers (numpy's per-call cost would dominate).
         self._set_points: list[float] = self.units_to_angle(self._pulse).tolist()
-        self._rod_angles: list[float] = list(self._set_points)
+        # The joints' angles at the last observe and the set points then (the rods follow from them
+        # when positions() asks: most ticks nobody does).
+        self._observed: tuple[list[float], list[float]] = (list(self._set_points), self._set_points)
         self._neg_slack = [-x for x in self._rod_slack]
         self._joint_speeds = np.zeros(6)
         self._closed = False
@@ -91,15 +94,20 @@ class SimHand(Hand):
         self._lo, self._hi = hand_limits(s_min, s_max)
 
     def positions(self) -> np.ndarray:
-        # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded and
-        # clipped to 0..1023, then in units again with the calibration form.
-        noise = self._rng.normal(0.0, self._noise, 6)
-        units = MAESTRO_MAX - np.array(self._rod_angles) / self._ranges * _SPAN
-        raw = (units - self._intercept) / self._slope + noise
-        raw.round(out=raw)  # np.round's own method, in place
-        np.maximum(raw, 0.0, out=raw)
-        np.minimum(raw, 1023.0, out=raw)
-        return self._intercept + self._slope * raw
+        # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded (half to
+        # even) and clipped to 0..1023, then in units again with the calibration form. Per joint on
+        # Python floats (six numbers: numpy's per-call cost was most of the work); clipping to the
+        # whole counts 0 and 1023 before rounding gives the same count as after.
+        noise = self._rng.normal(0.0, self._noise, 6).tolist()
+        intercept, slope = self._intercept, self._slope
+        out = []
+        for rod, span_rad, n in zip(self._rod_angles(), self._ranges_list, noise, strict=True):
+            raw = (MAESTRO_MAX - rod / span_rad * _SPAN - intercept) / slope + n
+            if raw != raw:  # NaN (a diverged joint): no reading, as numpy would give
+                out.append(raw)
+                continue
+            out.append(intercept + slope * round(0.0 if raw < 0.0 else (1023.0 if raw > 1023.0 else raw)))
+        return np.array(out)
 
     def set_speed(self, speed: int, acceleration: int) -> None:
         if not (0 <= int(speed) <= 16383 and 0 <= int(acceleration) <= 255):
@@ -156,12 +164,21 @@ class SimHand(Hand):
 
     def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
-        qs = np.asarray(angles, dtype=float).tolist()
+        self._observed = (np.asarray(angles, dtype=float).tolist(), self._set_points)
         self._joint_speeds = np.array(speeds, dtype=float)  # copies
-        # Each rod: the joint plus clip(set point − joint, ±slack), as min(max(lead, −slack), slack).
-        leads = [sp - q for sp, q in zip(self._set_points, qs, strict=True)]
-        self._rod_angles = [q + (hi if hi < lead else (lo if lo > lead else lead))
-                            for q, lead, lo, hi in zip(qs, leads, self._neg_slack, self._rod_slack, strict=True)]
+
+    def _rod_angles(self) -> list[float]:
+        """Each rod at the last observe: the joint plus clip(set point − joint, ±slack), as
+        min(max(lead, −slack), slack)."""
+        joints, set_points = self._observed
+        leads = [sp - q for sp, q in zip(set_points, joints, strict=True)]
+        return [q + (hi if hi < lead else (lo if lo > lead else lead))
+                for q, lead, lo, hi in zip(joints, leads, self._neg_slack, self._rod_slack, strict=True)]
+
+    @property
+    def at_rest(self) -> bool:
+        """Whether the pulses sit on their targets: update_pulse returns the same set points, rates 0."""
+        return self._at_rest
 
     @property
     def pulse(self) -> np.ndarray:

@@ -136,6 +136,8 @@ class SimWorld:
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
         self._lock: list[float] = angles.tolist()
+        self._servos_at_rest = False
+        """The servos' controls were written with the pulses at rest (update_pulse's same set points)."""
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -191,8 +193,13 @@ class SimWorld:
         d = self.data
         joints = d.qpos[self._hand_qpos].tolist()
         self._update_lock(angle, joints)
+        at_rest = self.hand.at_rest
+        if at_rest and self._servos_at_rest:
+            return  # the pulses stood still since the last update: the servos' controls are written
         k = self._kv_over_kp
         d.ctrl[self._hand_act] = [a + k * r for a, r in zip(angle, self._rod_rate(angle, rate, joints), strict=True)]
+        # At rest the rates are 0.0, so the control is the set point itself (a + k · 0.0 = a).
+        self._servos_at_rest = at_rest
 
     def _rod_rate(self, pulse_angle: list[float], pulse_rate: list[float], joints: list[float]) -> list[float]:
         """How fast each servo's rod moves (rad/s): with the pulse, except while the pulse runs back
