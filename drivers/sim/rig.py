@@ -220,9 +220,11 @@ class SimWorld:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
         pulse's angle where it opens by more than 1 mrad below the lock)."""
         # Per joint: the pulse where p < lock − 1e-3, else max(lock, joint) (np.maximum's choice on a tie).
-        self._lock = [p if p < lock - 1e-3 else (lock if lock >= q else q)
-                      for p, lock, q in zip(pulse_angle, self._lock, joints, strict=True)]
-        self.data.ctrl[self._lock_act] = self._lock
+        lock = [p if p < held - 1e-3 else (held if held >= q else q)
+                for p, held, q in zip(pulse_angle, self._lock, joints, strict=True)]
+        if lock != self._lock:  # (a hold mostly leaves it: the controls are written already)
+            self._lock = lock
+            self.data.ctrl[self._lock_act] = lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
@@ -320,8 +322,11 @@ class SimImu(Imu):
     def read(self) -> ImuSample:
         # The finger axis is the rotation's first column: elements 0, 3, 6 of the row-major 3 × 3.
         x, y, z = self._world.data.site_xmat[self._world.h.imu_site].tolist()[::3]
-        yaw = float(np.arctan2(y, x))
-        pitch = float(np.arctan2(z, np.hypot(x, y)))
+        # math.atan2 is the C library's atan2, which numpy's float64 arctan2 calls too (except on
+        # AVX-512 machines, where numpy has its own, within an ulp), without numpy's per-call cost.
+        # np.hypot stays: math.hypot is Python's own algorithm and can differ in the last bit.
+        yaw = math.atan2(y, x)
+        pitch = math.atan2(z, float(np.hypot(x, y)))
         n = self._rng.normal(0.0, self._noise, 2)
         return ImuSample(self._world.time_s, yaw + float(n[0]), pitch + float(n[1]))
 

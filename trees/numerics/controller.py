@@ -50,8 +50,9 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        holding = ~np.isnan(self.hold).reshape(3, 2)
-        return bool((holding.all(axis=1) | self.min_detector).all())
+        # (np.logical_and.reduce is .all() without the method's Python wrapper: this runs every tick.)
+        holding = np.logical_and.reduce(~np.isnan(self.hold).reshape(3, 2), axis=1)
+        return bool(np.logical_and.reduce(holding | self.min_detector))
 
 
 def control_step(
@@ -79,7 +80,7 @@ def control_step(
     targets = np.where(in_contact, hold, np.minimum(closing, s_max))
     # A finger is at its limit when each of its joints stepped below s_min out of contact; one
     # that has touched again is no longer at its limit.
-    at_limit = (hit & ~in_contact).reshape(3, 2).all(axis=1)
+    at_limit = np.logical_and.reduce((hit & ~in_contact).reshape(3, 2), axis=1)
     return GraspCommand(targets=targets, hold=hold, min_detector=~touching & (previous.min_detector | at_limit))
 
 
