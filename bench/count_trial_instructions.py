@@ -102,6 +102,8 @@ def main() -> int:
     parser.add_argument("--task", default="tasks/can_850g.yaml", help="relative to each checkout")
     parser.add_argument("--fingertip", default=None)
     parser.add_argument("--end-after", default="lift", help="end the run after this phase")
+    parser.add_argument("--keep", type=Path, default=None,
+                        help="keep callgrind's output files in this directory (for callgrind_annotate)")
     parser.add_argument("--child", choices=("setup", "run"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -112,10 +114,13 @@ def main() -> int:
         if not (checkout / args.task).exists():
             parser.error(f"--checkout {checkout}: no task file {args.task} there")
     per_tick: list[float] = []
+    if args.keep is not None:
+        args.keep.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="count_trial_") as tmp:
+        work = args.keep if args.keep is not None else Path(tmp)
         for checkout in checkouts:
-            setup, _ = _count_one(checkout, "setup", args, Path(tmp))
-            run, outcome = _count_one(checkout, "run", args, Path(tmp))
+            setup, _ = _count_one(checkout, "setup", args, work)
+            run, outcome = _count_one(checkout, "run", args, work)
             if run.ticks == 0:
                 raise RuntimeError(f"{checkout}: the run printed no tick count")
             total, physics = run.total - setup.total, run.mj_step - setup.mj_step
