@@ -21,8 +21,9 @@ import numpy as np
 
 from drivers.base import FINGER_OF_JOINT
 
-_FINGER = np.asarray(FINGER_OF_JOINT)
-"""The finger of each of the six joints."""
+_JOINTS = tuple(enumerate(FINGER_OF_JOINT))
+"""(joint, its finger) for the six joints."""
+_NAN = float("nan")
 
 
 def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,9 +51,12 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        # (np.logical_and.reduce is .all() without the method's Python wrapper: this runs every tick.)
-        holding = np.logical_and.reduce(~np.isnan(self.hold).reshape(3, 2), axis=1)
-        return bool(np.logical_and.reduce(holding | self.min_detector))
+        hold, at_limit = self.hold.tolist(), self.min_detector.tolist()
+        holding = [True, True, True]
+        for i, k in _JOINTS:
+            if hold[i] != hold[i]:  # NaN: this joint holds nothing
+                holding[k] = False
+        return all(h or m for h, m in zip(holding, at_limit, strict=True))
 
 
 def control_step(
@@ -63,25 +67,43 @@ def control_step(
     s_min: np.ndarray,
     s_max: np.ndarray,
 ) -> GraspCommand:
-    """One step of the per-joint rule for all six joints (see module docstring)."""
-    touching = np.asarray(contact, dtype=bool)
-    if np.logical_and.reduce(touching) and not np.logical_or.reduce(np.isnan(previous.hold)):
-        # A steady hold (most of a trial's ticks, under the grasp guard): every finger in contact and
-        # every joint latched, so each keeps its hold and no finger is at its limit, what the rule
-        # below gives (a choice between operands, no arithmetic) for a fraction of its numpy calls.
-        # (np.logical_*.reduce are .all() / .any() without the methods' Python wrappers.)
-        return GraspCommand(targets=previous.hold.copy(), hold=previous.hold.copy(),
-                            min_detector=np.zeros(3, dtype=bool))
-    in_contact = touching[_FINGER]
-    # Not holding yet: latch the actual position, clipped to the limits (a NaN stays NaN).
-    latch = np.minimum(np.maximum(np.asarray(actual, dtype=np.float64), s_min), s_max)
-    hold = np.where(in_contact, np.where(np.isnan(previous.hold), latch, previous.hold), np.nan)
-    closing, hit = min_detector_step(previous.targets, kp, s_min)
-    targets = np.where(in_contact, hold, np.minimum(closing, s_max))
+    """One step of the per-joint rule for all six joints (see module docstring).
+
+    Per joint on Python floats: it runs at every tick of a grasp on six numbers, where numpy's
+    per-call cost was most of the work. Element by element it is the array rule
+    ``hold = where(contact, where(isnan(hold), clip(actual, s_min, s_max), hold), nan)``,
+    ``targets = where(contact, hold, min(where(targets − Kp < s_min, s_min, targets − Kp), s_max))``
+    (a NaN actual stays NaN, as in np.clip)."""
+    c = np.asarray(contact, dtype=bool).tolist()
+    a = np.asarray(actual, dtype=np.float64).tolist()
+    kp_, lo_, hi_ = (np.asarray(v, dtype=np.float64).tolist() for v in (kp, s_min, s_max))
+    prev_targets, prev_hold = previous.targets.tolist(), previous.hold.tolist()
+    targets, hold = [0.0] * 6, [_NAN] * 6
+    free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
+    for i, k in _JOINTS:
+        lo, hi = lo_[i], hi_[i]
+        if c[k]:
+            h = prev_hold[i]
+            if h != h:  # not holding yet: latch the actual position, clipped to the limits
+                h = a[i]
+                if h < lo:
+                    h = lo
+                if hi < h:
+                    h = hi
+            hold[i] = targets[i] = h
+            free_hit[k] = False
+            continue
+        stepped = prev_targets[i] - kp_[i]
+        hit = stepped < lo
+        closing = lo if hit else stepped
+        targets[i] = hi if hi < closing else closing
+        if not hit:
+            free_hit[k] = False
     # A finger is at its limit when each of its joints stepped below s_min out of contact; one
     # that has touched again is no longer at its limit.
-    at_limit = np.logical_and.reduce((hit & ~in_contact).reshape(3, 2), axis=1)
-    return GraspCommand(targets=targets, hold=hold, min_detector=~touching & (previous.min_detector | at_limit))
+    prev_md = previous.min_detector.tolist()
+    min_detector = [not c[k] and (prev_md[k] or free_hit[k]) for k in range(3)]
+    return GraspCommand(targets=np.array(targets), hold=np.array(hold), min_detector=np.array(min_detector))
 
 
 def initial_command(targets: np.ndarray) -> GraspCommand:
