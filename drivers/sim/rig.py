@@ -219,8 +219,9 @@ class SimWorld:
     def _update_lock(self, pulse_angle: list[float], joints: list[float]) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
         pulse's angle where it opens by more than 1 mrad below the lock)."""
-        # Per joint: the pulse where p < lock − 1e-3, else max(lock, joint) (np.maximum's choice on a tie).
-        lock = [p if p < held - 1e-3 else (held if held >= q else q)
+        # Per joint: the pulse where p < lock − 1e-3, else np.maximum(lock, joint) as numpy gives it:
+        # the joint unless the lock is larger (so max(0.0, −0.0) is −0.0), a NaN on either side kept.
+        lock = [p if p < held - 1e-3 else (held if held > q or held != held else q)
                 for p, held, q in zip(pulse_angle, self._lock, joints, strict=True)]
         if lock != self._lock:  # (a hold mostly leaves it: the controls are written already)
             self._lock = lock
