@@ -30,7 +30,6 @@ quantisation as the real hand's.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -58,7 +57,7 @@ class SimHand(Hand):
         self._slope, self._intercept = float(feedback_slope), float(feedback_intercept)
         self._noise = float(feedback_noise_raw)
         self._rng = rng
-        self._lo_list, self._hi_list = [float(MAESTRO_MIN)] * 6, [float(MAESTRO_MAX)] * 6
+        self._lo, self._hi = np.full(6, float(MAESTRO_MIN)), np.full(6, float(MAESTRO_MAX))
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
@@ -79,23 +78,20 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
-        values = t.tolist() if t.shape == (6,) else None
-        if values is None or not all(map(math.isfinite, values)):
+        # (np.logical_and.reduce is .all() without the method's Python wrapper: this runs every tick.)
+        if t.shape != (6,) or not np.logical_and.reduce(np.isfinite(t)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
-        # Whole Maestro units (round half to even, as np.round) within the limits, np.clip's
-        # minimum(maximum(t, lo), hi); per joint on Python floats (six numbers, every grasp tick).
-        clamped = [high if high < r else (low if low > r else r) for r, low, high
-                   in zip(map(float, map(round, values)), self._lo_list, self._hi_list, strict=True)]
-        if self._at_rest and clamped != self._targets.tolist():
+        # Whole Maestro units within the limits (np.clip's definition, without its wrapper's cost).
+        clamped = np.minimum(np.maximum(t.round(), self._lo), self._hi)
+        if self._at_rest and np.logical_or.reduce(clamped != self._targets):
             self._at_rest = False  # a new target: update_pulse must look again
-        self._targets = np.array(clamped)
+        self._targets = clamped
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
 
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
-        lo, hi = hand_limits(s_min, s_max)
-        self._lo_list, self._hi_list = lo.tolist(), hi.tolist()
+        self._lo, self._hi = hand_limits(s_min, s_max)
 
     def positions(self) -> np.ndarray:
         # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded (half to
