@@ -15,6 +15,7 @@ The grasp is complete when every finger is in contact or at its limit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from drivers.base import FINGER_OF_JOINT
 _JOINTS = tuple(enumerate(FINGER_OF_JOINT))
 """(joint, its finger) for the six joints."""
 _NAN = float("nan")
+assert FINGER_OF_JOINT == (0, 0, 1, 1, 2, 2), "GraspCommand.complete reads finger k's joints at 2k, 2k + 1"
 
 
 def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,12 +53,10 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        hold, at_limit = self.hold.tolist(), self.min_detector.tolist()
-        holding = [True, True, True]
-        for i, k in _JOINTS:
-            if hold[i] != hold[i]:  # NaN: this joint holds nothing
-                holding[k] = False
-        return all(h or m for h, m in zip(holding, at_limit, strict=True))
+        h, at_limit = self.hold.tolist(), self.min_detector.tolist()
+        # Finger k's joints are 2k and 2k + 1 (FINGER_OF_JOINT); h != h is a NaN: that joint holds nothing.
+        return ((h[0] == h[0] and h[1] == h[1]) or at_limit[0]) and (
+            (h[2] == h[2] and h[3] == h[3]) or at_limit[1]) and ((h[4] == h[4] and h[5] == h[5]) or at_limit[2])
 
 
 def control_step(
@@ -75,9 +75,16 @@ def control_step(
     ``targets = where(contact, hold, min(where(targets − Kp < s_min, s_min, targets − Kp), s_max))``
     (a NaN actual stays NaN, as in np.clip)."""
     c = np.asarray(contact, dtype=bool).tolist()
+    prev_hold = previous.hold.tolist()
+    if c[0] and c[1] and c[2] and not any(map(math.isnan, prev_hold)):
+        # A steady hold (most of a trial's ticks, under the grasp guard): every finger in contact and
+        # every joint latched, so each keeps its hold and no finger is at its limit, what the loop
+        # below gives (a choice between operands, no arithmetic) for a third of its instructions.
+        return GraspCommand(targets=previous.hold.copy(), hold=previous.hold.copy(),
+                            min_detector=np.zeros(3, dtype=bool))
     a = np.asarray(actual, dtype=np.float64).tolist()
     kp_, lo_, hi_ = (np.asarray(v, dtype=np.float64).tolist() for v in (kp, s_min, s_max))
-    prev_targets, prev_hold = previous.targets.tolist(), previous.hold.tolist()
+    prev_targets = previous.targets.tolist()
     targets, hold = [0.0] * 6, [_NAN] * 6
     free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
     for i, k in _JOINTS:
