@@ -71,7 +71,6 @@ class SimHand(Hand):
         # The joints' angles at the last observe and the set points then (the rods follow from them
         # when positions() asks: most ticks nobody does).
         self._observed: tuple[list[float], list[float]] = (list(self._set_points), self._set_points)
-        self._neg_slack = [-x for x in self._rod_slack]
         self._joint_speeds = np.zeros(6)
         self._closed = False
 
@@ -98,10 +97,17 @@ class SimHand(Hand):
         # even) and clipped to 0..1023, then in units again with the calibration form. Per joint on
         # Python floats (six numbers: numpy's per-call cost was most of the work); clipping to the
         # whole counts 0 and 1023 before rounding gives the same count as after.
+        # Each rod (Feedback, module docstring): the joint at the last observe plus
+        # clip(set point − joint, ±slack), as min(max(lead, −slack), slack). One loop over the six
+        # (all lists of six): each pass of a comprehension costs about a numpy call.
         noise = self._rng.normal(0.0, self._noise, 6).tolist()
         intercept, slope = self._intercept, self._slope
+        joints, set_points = self._observed
         out = []
-        for rod, span_rad, n in zip(self._rod_angles(), self._ranges_list, noise, strict=True):
+        rows = zip(joints, set_points, self._rod_slack, self._ranges_list, noise, strict=True)
+        for q, sp, slack, span_rad, n in rows:
+            lead = sp - q
+            rod = q + (slack if slack < lead else (-slack if -slack > lead else lead))
             raw = (MAESTRO_MAX - rod / span_rad * _SPAN - intercept) / slope + n
             if raw != raw:  # NaN (a diverged joint): no reading, as numpy would give
                 out.append(raw)
@@ -164,16 +170,8 @@ class SimHand(Hand):
 
     def observe(self, angles: np.ndarray, speeds: np.ndarray) -> None:
         """The joints' simulated angles (rad) and speeds (rad/s), for feedback."""
-        self._observed = (np.asarray(angles, dtype=float).tolist(), self._set_points)
-        self._joint_speeds = np.array(speeds, dtype=float)  # copies
-
-    def _rod_angles(self) -> list[float]:
-        """Each rod at the last observe: the joint plus clip(set point − joint, ±slack), as
-        min(max(lead, −slack), slack)."""
-        joints, set_points = self._observed
-        leads = [sp - q for sp, q in zip(set_points, joints, strict=True)]
-        return [q + (hi if hi < lead else (lo if lo > lead else lead))
-                for q, lead, lo, hi in zip(joints, leads, self._neg_slack, self._rod_slack, strict=True)]
+        self._observed = (angles.tolist(), self._set_points)  # (floats: a copy)
+        self._joint_speeds = speeds.copy()
 
     @property
     def at_rest(self) -> bool:
