@@ -232,7 +232,8 @@ def _run(
                 if truth is not None:
                     max_slip = truth.slip_mm if max_slip is None else max(max_slip, truth.slip_mm)
                     dropped = dropped or truth.dropped
-            watchers.call("on_tick", rig.clock.now(), state)
+            if watchers.active:  # (none on an unobserved run: not even the call)
+                watchers.call("on_tick", rig.clock.now(), state)
             if options.end_after_phase is not None:
                 if state.phase == options.end_after_phase:
                     in_end_phase = True

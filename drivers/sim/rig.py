@@ -328,8 +328,8 @@ class SimImu(Imu):
         # np.hypot stays: math.hypot is Python's own algorithm and can differ in the last bit.
         yaw = math.atan2(y, x)
         pitch = math.atan2(z, float(np.hypot(x, y)))
-        n = self._rng.normal(0.0, self._noise, 2)
-        return ImuSample(self._world.time_s, yaw + float(n[0]), pitch + float(n[1]))
+        n_yaw, n_pitch = self._rng.normal(0.0, self._noise, 2).tolist()
+        return ImuSample(self._world.time_s, yaw + n_yaw, pitch + n_pitch)
 
 
 class SimTracker(ObjectTracker):

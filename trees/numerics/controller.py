@@ -83,7 +83,7 @@ def control_step(
         return GraspCommand(targets=previous.hold.copy(), hold=previous.hold.copy(),
                             min_detector=np.zeros(3, dtype=bool))
     a = np.asarray(actual, dtype=np.float64).tolist()
-    kp_, lo_, hi_ = (np.asarray(v, dtype=np.float64).tolist() for v in (kp, s_min, s_max))
+    kp_, lo_, hi_ = kp.tolist(), s_min.tolist(), s_max.tolist()  # float arrays (GraspLimits, the leaf's Kp)
     prev_targets = previous.targets.tolist()
     targets, hold = [0.0] * 6, [_NAN] * 6
     free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
