@@ -74,6 +74,9 @@ class SimWorld:
         self.cfg = sim
         self.model, self.h, self.spec = build_world(config, self._placement(sim.world, self._rng[0]))
         self.data = mujoco.MjData(self.model)
+        # The state arrays as views, fetched once: each ``data.qpos`` builds a new numpy wrapper
+        # (about 1 k instructions), and the stepping reads and writes them several times a tick.
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
         self._log = SkinLog(self._skins)
         self.dt = float(self.model.opt.timestep)
@@ -148,17 +151,16 @@ class SimWorld:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
         arm = self.arm
         q0 = arm.position_at(t)
-        self.data.qpos[self._arm_qpos] = q0
+        self._qpos[self._arm_qpos] = q0
         if arm.holding():
             # A held pose: position_at(t + span) is the same pose, so (q1 − q0) / span is exactly +0.0.
-            self.data.qvel[self._arm_dof] = 0.0
+            self._qvel[self._arm_dof] = 0.0
             return
         q1 = arm.position_at(t + span)
-        self.data.qvel[self._arm_dof] = (q1 - q0) / span
+        self._qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
-        d = self.data
-        self.hand.observe(d.qpos[self._hand_qpos], d.qvel[self._hand_dof])  # observe copies them
+        self.hand.observe(self._qpos[self._hand_qpos], self._qvel[self._hand_dof])  # observe copies them
 
     def advance(self, dt_s: float) -> None:
         """Run physics for ``dt_s`` of simulated time, producing every frame that falls due."""
@@ -190,14 +192,14 @@ class SimWorld:
         Per joint on Python floats (six numbers: numpy's per-call cost was most of the work), the
         same IEEE operations as the element-wise array forms."""
         angle, rate = self.hand.update_pulse()
-        d = self.data
-        joints = d.qpos[self._hand_qpos].tolist()
+        joints = self._qpos[self._hand_qpos].tolist()
         self._update_lock(angle, joints)
         at_rest = self.hand.at_rest
         if at_rest and self._servos_at_rest:
             return  # the pulses stood still since the last update: the servos' controls are written
         k = self._kv_over_kp
-        d.ctrl[self._hand_act] = [a + k * r for a, r in zip(angle, self._rod_rate(angle, rate, joints), strict=True)]
+        rod_rate = self._rod_rate(angle, rate, joints)
+        self._ctrl[self._hand_act] = [a + k * r for a, r in zip(angle, rod_rate, strict=True)]
         # At rest the rates are 0.0, so the control is the set point itself (a + k · 0.0 = a).
         self._servos_at_rest = at_rest
 
@@ -225,13 +227,14 @@ class SimWorld:
                 for p, held, q in zip(pulse_angle, self._lock, joints, strict=True)]
         if lock != self._lock:  # (a hold mostly leaves it: the controls are written already)
             self._lock = lock
-            self.data.ctrl[self._lock_act] = lock
+            self._ctrl[self._lock_act] = lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
-        n = math.floor((t - self.data.time) / self.dt + 0.5)
+        now = self.data.time
+        n = math.floor((t - now) / self.dt + 0.5)
         if n > 0:
-            self._write_arm(self.data.time, n * self.dt)
+            self._write_arm(now, n * self.dt)
             mujoco.mj_step(self.model, self.data, nstep=n)
         self.time_s = max(self.time_s, t)
 
