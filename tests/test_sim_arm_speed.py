@@ -23,16 +23,20 @@ def _arm() -> tuple[SimArm, list[float]]:
 def _same_at(arm: SimArm, times: np.ndarray) -> int:
     for t in times.tolist():
         assert_close(arm.position_at(t), arm.state_at(t)[0])
+        if arm.holding():
+            assert_close(arm.held_pose(), arm.position_at(t))
     return len(times)
 
 
 def test_position_at_equals_state_at_in_every_motion_state() -> None:
     arm, now = _arm()
+    assert arm.holding()  # idle: _same_at checks held_pose too
     checked = _same_at(arm, np.linspace(-1.0, 2.0, 31))  # idle
     arm.move_to(np.linspace(0.4, -0.3, 7), 0.5)  # a min-jerk move, before, during and after it
     checked += _same_at(arm, np.linspace(-0.5, 3.0, 351))
     now[0] = 1.0
     arm.stop()  # stopped part way: done, holding where it was
+    assert arm.holding()
     checked += _same_at(arm, np.linspace(0.5, 2.0, 31))
     rows = np.linspace(-0.2, 0.2, 7) + 0.05 * np.sin(np.linspace(0, 6, 120))[:, None]
     arm.follow(JointTrajectory(rows, 0.01))  # a trajectory, between its samples and past its end

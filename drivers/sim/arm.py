@@ -108,6 +108,11 @@ class SimArm(Arm):
         then ``position_at`` returns the same joint angles for every ``t``."""
         return self._traj is None and (self._state is not MotionState.MOVING or self._duration <= 0.0)
 
+    def held_pose(self) -> np.ndarray:
+        """The pose of an arm that is ``holding()``: ``position_at``'s value at every ``t``, not a copy
+        (the world writes it into the chain at every physics event; it must not be changed)."""
+        return self._to if self._state is not MotionState.IDLE else self._q
+
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned joint angles (rad) and velocities (rad/s) at time ``t``."""
         if self._traj is not None:

@@ -150,12 +150,13 @@ class SimWorld:
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
         arm = self.arm
-        q0 = arm.position_at(t)
-        self._qpos[self._arm_qpos] = q0
         if arm.holding():
             # A held pose: position_at(t + span) is the same pose, so (q1 − q0) / span is exactly +0.0.
+            self._qpos[self._arm_qpos] = arm.held_pose()
             self._qvel[self._arm_dof] = 0.0
             return
+        q0 = arm.position_at(t)
+        self._qpos[self._arm_qpos] = q0
         q1 = arm.position_at(t + span)
         self._qvel[self._arm_dof] = (q1 - q0) / span
 
@@ -170,7 +171,8 @@ class SimWorld:
             raise DriverError(f"sim: cannot advance by {dt_s} s")
         end = self.time_s + dt_s
         while True:
-            event = min(self._next_frame, self._next_pulse)
+            # min(frame, pulse) as the builtin picks (the first unless the second is smaller), without the call.
+            event = self._next_pulse if self._next_pulse < self._next_frame else self._next_frame
             if event > end + 1e-12:
                 break
             if self._next_pulse <= self._next_frame:
@@ -236,7 +238,8 @@ class SimWorld:
         if n > 0:
             self._write_arm(now, n * self.dt)
             mujoco.mj_step(self.model, self.data, nstep=n)
-        self.time_s = max(self.time_s, t)
+        if t > self.time_s:  # max(time_s, t), without the builtin's call
+            self.time_s = t
 
     def _read_skins(self) -> None:
         """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
