@@ -16,6 +16,7 @@ record). Counts do not depend on the machine's load, unlike times. With two or
 more checkouts the last line gives each one's rest per tick against the first's.
 
 OpenBLAS runs with one thread: its idle worker threads spin and would be counted.
+``--end-after ''`` counts the whole task (about six times as long: ten minutes or more).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def _child(mode: str, task: str, fingertip: str | None, end_after: str) -> None:
     rig = open_rig(rig_spec(loaded))
     try:
         if mode == "run":
-            result = run_task(loaded, rig=rig, options=RunOptions(end_after_phase=end_after))
+            result = run_task(loaded, rig=rig, options=RunOptions(end_after_phase=end_after or None))
             slip = result.max_slip_mm if result.max_slip_mm is not None else float("nan")
             print(f"ticks={result.ticks} outcome={result.outcome.value} slip={slip:.4f}")
     finally:
@@ -86,7 +87,8 @@ def _count_one(checkout: Path, mode: str, args: argparse.Namespace, work: Path) 
            "--child", mode, "--task", args.task, "--end-after", args.end_after]
     if args.fingertip:
         cmd += ["--fingertip", args.fingertip]
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    # A fixed hash seed: set and dict orders, and so a few hundred thousand instructions, vary with it.
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONHASHSEED="0")
     proc = subprocess.run(cmd, cwd=checkout, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{checkout} ({mode}): valgrind exited {proc.returncode}:\n{proc.stderr[-2000:]}")
@@ -101,7 +103,7 @@ def main() -> int:
                         help="a checkout to measure (repeatable; default: this one)")
     parser.add_argument("--task", default="tasks/can_850g.yaml", help="relative to each checkout")
     parser.add_argument("--fingertip", default=None)
-    parser.add_argument("--end-after", default="lift", help="end the run after this phase")
+    parser.add_argument("--end-after", default="lift", help="end the run after this phase ('': the whole task)")
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep callgrind's output files in this directory (for callgrind_annotate)")
     parser.add_argument("--child", choices=("setup", "run"), help=argparse.SUPPRESS)
