@@ -75,6 +75,9 @@ def test_targets_are_clamped_and_bad_commands_refused() -> None:
     rig.hand.set_limits(np.full(6, 5000.0), np.full(6, 7000.0))
     rig.hand.set_targets(np.array([4300, 7900, 6000, 6000, 6000, 6000], float))
     assert rig.hand.targets()[0] == 5000 and rig.hand.targets()[1] == 7000
+    rig.hand.set_limits(np.full(6, 5500.0), np.full(6, 6500.0))  # the same command again, new limits
+    rig.hand.set_targets(np.array([4300, 7900, 6000, 6000, 6000, 6000], float))
+    assert rig.hand.targets()[0] == 5500 and rig.hand.targets()[1] == 6500
 
 
 def test_feedback_reads_on_the_potentiometer_grid() -> None:

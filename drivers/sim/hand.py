@@ -61,6 +61,8 @@ class SimHand(Hand):
         self._targets = np.clip(np.asarray(start, dtype=float), MAESTRO_MIN, MAESTRO_MAX)
         self._pulse = self._targets.copy()
         self._rate = np.zeros(6)
+        self._last_command: list[float] | None = None
+        """The values of the last accepted set_targets (a refused one is not kept; NaN never equals)."""
         self._at_rest = False
         """The pulses sit on their targets with no rate (set_targets clears it on a new target)."""
         self._speed, self._accel = 0, 0
@@ -77,6 +79,9 @@ class SimHand(Hand):
     # --- Hand interface -------------------------------------------------
     def set_targets(self, targets: np.ndarray) -> None:
         t = np.asarray(targets, dtype=float)
+        values = t.tolist()
+        if values == self._last_command:
+            return  # the same six values as last time, the same limits: the same targets (a hold)
         # (np.logical_and.reduce is .all() without the method's Python wrapper: this runs every tick.)
         if t.shape != (6,) or not np.logical_and.reduce(np.isfinite(t)):
             raise DriverError(f"sim hand: targets must be 6 finite Maestro values, got {t!r}")
@@ -85,12 +90,14 @@ class SimHand(Hand):
         if self._at_rest and np.logical_or.reduce(clamped != self._targets):
             self._at_rest = False  # a new target: update_pulse must look again
         self._targets = clamped
+        self._last_command = values
 
     def targets(self) -> np.ndarray:
         return self._targets.copy()
 
     def set_limits(self, s_min: np.ndarray, s_max: np.ndarray) -> None:
         self._lo, self._hi = hand_limits(s_min, s_max)
+        self._last_command = None  # new limits: the next command is clamped to them
 
     def positions(self) -> np.ndarray:
         # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded (half to
