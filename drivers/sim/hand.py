@@ -100,13 +100,12 @@ class SimHand(Hand):
         self._last_command = None  # new limits: the next command is clamped to them
 
     def positions(self) -> np.ndarray:
-        # Each rod's angle in units, back to a 10-bit potentiometer count plus noise, rounded (half to
-        # even) and clipped to 0..1023, then in units again with the calibration form. Per joint on
-        # Python floats (six numbers: numpy's per-call cost was most of the work); clipping to the
-        # whole counts 0 and 1023 before rounding gives the same count as after.
-        # Each rod (Feedback, module docstring): the joint at the last observe plus
-        # clip(set point − joint, ±slack), as min(max(lead, −slack), slack). One loop over the six
-        # (all lists of six): each pass of a comprehension costs about a numpy call.
+        # Each rod (Feedback, module docstring): the joint at the last observe plus clip(set point −
+        # joint, ±slack), as min(max(lead, −slack), slack); its angle in units, back to a 10-bit
+        # potentiometer count plus noise, rounded (half to even, as np.round) and clipped to 0..1023
+        # (clipping to the whole counts first gives the same count), then in units again with the
+        # calibration form. One loop over the six joints on Python floats: fewer instructions than
+        # numpy's dozen calls on six numbers (docs/speed.md, "Back to 435aadf's count").
         noise = self._rng.normal(0.0, self._noise, 6).tolist()
         intercept, slope = self._intercept, self._slope
         joints, set_points = self._observed

@@ -28,17 +28,6 @@ _NAN = float("nan")
 assert FINGER_OF_JOINT == (0, 0, 1, 1, 2, 2), "GraspCommand.complete reads finger k's joints at 2k, 2k + 1"
 
 
-def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One closing step as the original code took it.
-
-    If ``actual − Kp ≥ min_position`` then ``actual − Kp``, else
-    ``min_position`` with the min-detector set. Returns (new, detector).
-    """
-    stepped = actual - kp
-    hit = stepped < min_position
-    return np.where(hit, min_position, stepped), hit
-
-
 @dataclass(frozen=True, slots=True)
 class GraspCommand:
     """Controller state after one step (all Maestro units)."""
@@ -69,8 +58,9 @@ def control_step(
 ) -> GraspCommand:
     """One step of the per-joint rule for all six joints (see module docstring).
 
-    Per joint on Python floats: it runs at every tick of a grasp on six numbers, where numpy's
-    per-call cost was most of the work. Element by element it is the array rule
+    Per joint on Python floats: it runs at every tick of a grasp on six numbers (about half the
+    numpy form's time; about its instructions, fewer on a steady hold). Element by element it is
+    the array rule
     ``hold = where(contact, where(isnan(hold), clip(actual, s_min, s_max), hold), nan)``,
     ``targets = where(contact, hold, min(where(targets − Kp < s_min, s_min, targets − Kp), s_max))``
     (a NaN actual stays NaN, as in np.clip)."""
