@@ -73,7 +73,7 @@ class SimArm(Arm):
         return self._state
 
     def joint_positions(self) -> np.ndarray:
-        return self.state_at(self._time())[0]
+        return self.position_at(self._time())  # state_at's angles, without its velocities
 
     def stop(self) -> None:
         now = self._time()
@@ -107,6 +107,11 @@ class SimArm(Arm):
         """Whether the arm holds one pose whatever the time (no trajectory, no move under way):
         then ``position_at`` returns the same joint angles for every ``t``."""
         return self._traj is None and (self._state is not MotionState.MOVING or self._duration <= 0.0)
+
+    def held_pose(self) -> np.ndarray:
+        """The pose of an arm that is ``holding()``: ``position_at``'s value at every ``t``, not a copy
+        (the world writes it into the chain at every physics event; it must not be changed)."""
+        return self._to if self._state is not MotionState.IDLE else self._q
 
     def state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned joint angles (rad) and velocities (rad/s) at time ``t``."""

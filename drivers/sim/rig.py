@@ -74,6 +74,9 @@ class SimWorld:
         self.cfg = sim
         self.model, self.h, self.spec = build_world(config, self._placement(sim.world, self._rng[0]))
         self.data = mujoco.MjData(self.model)
+        # The state arrays as views, fetched once: each ``data.qpos`` builds a new numpy wrapper
+        # (about 1 k instructions), and the stepping reads and writes them several times a tick.
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._skins = SkinReader(self.model, self.h.skin_geoms, self.h.skin_bodies)
         self._log = SkinLog(self._skins)
         self.dt = float(self.model.opt.timestep)
@@ -88,8 +91,9 @@ class SimWorld:
         hand_cfg = sim.hand
         ranges = np.tile([hand_cfg.proximal_range_rad, hand_cfg.distal_range_rad], 3)
         # How far the servo's set point may lead the joint before the rod stalls: stall / stiffness.
-        self._rod_slack = np.tile(np.asarray(hand_cfg.torque_limit_nm, float)
-                                  / hand_cfg.servo_stiffness_nm_per_rad, 3)
+        # (Python floats: the lead-screw model runs at every Maestro update on six numbers.)
+        self._rod_slack: list[float] = np.tile(np.asarray(hand_cfg.torque_limit_nm, float)
+                                               / hand_cfg.servo_stiffness_nm_per_rad, 3).tolist()
         self.hand = SimHand(ranges, hand_cfg.feedback_slope, hand_cfg.feedback_intercept,
                             hand_cfg.feedback_noise_raw, self._rng[1],
                             np.asarray(robot.hand.open if hand_start is None else hand_start),
@@ -134,7 +138,9 @@ class SimWorld:
         angles = self.hand.units_to_angle(self.hand.pulse)
         d.qpos[h.hand_qpos] = angles
         d.ctrl[h.hand_actuators] = angles
-        self._lock = angles.copy()
+        self._lock: list[float] = angles.tolist()
+        self._servos_at_rest = False
+        """The servos' controls were written with the pulses at rest (update_pulse's same set points)."""
         d.ctrl[h.lock_actuators] = angles
         d.time = -SETTLE_S
         mujoco.mj_forward(self.model, d)
@@ -144,18 +150,18 @@ class SimWorld:
     def _write_arm(self, t: float, span: float) -> None:
         """Put the arm where its plan has it at ``t``, moving so it reaches the plan at ``t + span``."""
         arm = self.arm
-        q0 = arm.position_at(t)
-        self.data.qpos[self._arm_qpos] = q0
         if arm.holding():
             # A held pose: position_at(t + span) is the same pose, so (q1 − q0) / span is exactly +0.0.
-            self.data.qvel[self._arm_dof] = 0.0
+            self._qpos[self._arm_qpos] = arm.held_pose()
+            self._qvel[self._arm_dof] = 0.0
             return
+        q0 = arm.position_at(t)
+        self._qpos[self._arm_qpos] = q0
         q1 = arm.position_at(t + span)
-        self.data.qvel[self._arm_dof] = (q1 - q0) / span
+        self._qvel[self._arm_dof] = (q1 - q0) / span
 
     def _observe_hand(self) -> None:
-        d = self.data
-        self.hand.observe(d.qpos[self._hand_qpos], d.qvel[self._hand_dof])  # observe copies them
+        self.hand.observe(self._qpos[self._hand_qpos], self._qvel[self._hand_dof])  # observe copies them
 
     def advance(self, dt_s: float) -> None:
         """Run physics for ``dt_s`` of simulated time, producing every frame that falls due."""
@@ -165,14 +171,13 @@ class SimWorld:
             raise DriverError(f"sim: cannot advance by {dt_s} s")
         end = self.time_s + dt_s
         while True:
-            event = min(self._next_frame, self._next_pulse)
+            # min(frame, pulse) as the builtin picks (the first unless the second is smaller), without the call.
+            event = self._next_pulse if self._next_pulse < self._next_frame else self._next_frame
             if event > end + 1e-12:
                 break
             if self._next_pulse <= self._next_frame:
                 self._step_until(event)
-                angle, rate = self.hand.update_pulse()
-                self._update_lock(angle)
-                self.data.ctrl[self._hand_act] = angle + self._kv_over_kp * self._rod_rate(angle, rate)
+                self._maestro_update()
                 self._next_pulse += MAESTRO_UPDATE_S
                 continue
             self._step_until(event)
@@ -182,7 +187,25 @@ class SimWorld:
         self._emit_frames()
         self._observe_hand()
 
-    def _rod_rate(self, pulse_angle: np.ndarray, pulse_rate: np.ndarray) -> np.ndarray:
+    def _maestro_update(self) -> None:
+        """One Maestro update: the pulses move, the lead screws' brakes ratchet, and each servo is
+        driven to its pulse's angle with its rod's rate fed forward through the damping.
+
+        Per joint on Python floats (six numbers: numpy's per-call cost was most of the work), the
+        same IEEE operations as the element-wise array forms."""
+        angle, rate = self.hand.update_pulse()
+        joints = self._qpos[self._hand_qpos].tolist()
+        self._update_lock(angle, joints)
+        at_rest = self.hand.at_rest
+        if at_rest and self._servos_at_rest:
+            return  # the pulses stood still since the last update: the servos' controls are written
+        k = self._kv_over_kp
+        rod_rate = self._rod_rate(angle, rate, joints)
+        self._ctrl[self._hand_act] = [a + k * r for a, r in zip(angle, rod_rate, strict=True)]
+        # At rest the rates are 0.0, so the control is the set point itself (a + k · 0.0 = a).
+        self._servos_at_rest = at_rest
+
+    def _rod_rate(self, pulse_angle: list[float], pulse_rate: list[float], joints: list[float]) -> list[float]:
         """How fast each servo's rod moves (rad/s): with the pulse, except while the pulse runs back
         towards a rod it is ahead of by more than the stall's deflection (the rod stalled there).
 
@@ -193,25 +216,30 @@ class SimWorld:
         the latched reading (the host latency, then the Maestro's acceleration limit) must not pull
         the finger open while it is still ahead of it.
         """
-        lead = pulse_angle - self.data.qpos[self._hand_qpos]
-        returning = (np.abs(lead) > self._rod_slack) & (lead * pulse_rate < 0.0)
-        return np.where(returning, 0.0, pulse_rate)
+        # A rod returns towards its joint when |lead| > slack and lead · rate < 0 (lead = pulse − joint).
+        return [0.0 if (abs(lead := p - q) > slack and lead * r < 0.0) else r
+                for p, r, q, slack in zip(pulse_angle, pulse_rate, joints, self._rod_slack, strict=True)]
 
-    def _update_lock(self, pulse_angle: np.ndarray) -> None:
+    def _update_lock(self, pulse_angle: list[float], joints: list[float]) -> None:
         """Ratchet the lead screws' brakes: follow a closing joint, release when told to open (the
         pulse's angle where it opens by more than 1 mrad below the lock)."""
-        lock = self._lock
-        self._lock = np.where(pulse_angle < lock - 1e-3, pulse_angle,
-                              np.maximum(lock, self.data.qpos[self._hand_qpos]))
-        self.data.ctrl[self._lock_act] = self._lock
+        # Per joint: the pulse where p < lock − 1e-3, else np.maximum(lock, joint) as numpy gives it:
+        # the joint unless the lock is larger (so max(0.0, −0.0) is −0.0), a NaN on either side kept.
+        lock = [p if p < held - 1e-3 else (held if held > q or held != held else q)
+                for p, held, q in zip(pulse_angle, self._lock, joints, strict=True)]
+        if lock != self._lock:  # (a hold mostly leaves it: the controls are written already)
+            self._lock = lock
+            self._ctrl[self._lock_act] = lock
 
     def _step_until(self, t: float) -> None:
         """Step whole physics steps until the step time reaches ``t`` (to within half a step)."""
-        n = math.floor((t - self.data.time) / self.dt + 0.5)
+        now = self.data.time
+        n = math.floor((t - now) / self.dt + 0.5)
         if n > 0:
-            self._write_arm(self.data.time, n * self.dt)
+            self._write_arm(now, n * self.dt)
             mujoco.mj_step(self.model, self.data, nstep=n)
-        self.time_s = max(self.time_s, t)
+        if t > self.time_s:  # max(time_s, t), without the builtin's call
+            self.time_s = t
 
     def _read_skins(self) -> None:
         """Keep the skins' contacts at this frame time (WTS-FT: the frames are computed at the end of
@@ -299,12 +327,15 @@ class SimImu(Imu):
         self._rng = rng
 
     def read(self) -> ImuSample:
-        d = self._world.data
-        axis = d.site_xmat[self._world.h.imu_site].reshape(3, 3)[:, 0]
-        yaw = float(np.arctan2(axis[1], axis[0]))
-        pitch = float(np.arctan2(axis[2], np.hypot(axis[0], axis[1])))
-        n = self._rng.normal(0.0, self._noise, 2)
-        return ImuSample(self._world.time_s, yaw + float(n[0]), pitch + float(n[1]))
+        # The finger axis is the rotation's first column: elements 0, 3, 6 of the row-major 3 × 3.
+        x, y, z = self._world.data.site_xmat[self._world.h.imu_site].tolist()[::3]
+        # math.atan2 is the C library's atan2, which numpy's float64 arctan2 calls too (except on
+        # AVX-512 machines, where numpy has its own, within an ulp), without numpy's per-call cost.
+        # np.hypot stays: math.hypot is Python's own algorithm and can differ in the last bit.
+        yaw = math.atan2(y, x)
+        pitch = math.atan2(z, float(np.hypot(x, y)))
+        n_yaw, n_pitch = self._rng.normal(0.0, self._noise, 2).tolist()
+        return ImuSample(self._world.time_s, yaw + n_yaw, pitch + n_pitch)
 
 
 class SimTracker(ObjectTracker):
