@@ -5,11 +5,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from trees.numerics.controller import control_step, initial_command
+from trees.numerics.controller import control_step, initial_command, min_detector_step
 
 S_MIN = np.full(6, 4300.0)
 S_MAX = np.full(6, 7950.0)
 KP = np.full(6, 50.0)
+
+
+def test_min_detector_step_as_the_original() -> None:
+    new, hit = min_detector_step(np.array([5000.0, 4320.0]), np.array([50.0, 50.0]), np.array([4300.0, 4300.0]))
+    assert new.tolist() == [4950.0, 4300.0] and hit.tolist() == [False, True]
 
 
 def test_no_contact_closes_by_kp() -> None:

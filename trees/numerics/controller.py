@@ -15,17 +15,25 @@ The grasp is complete when every finger is in contact or at its limit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from drivers.base import FINGER_OF_JOINT
 
-_JOINTS = tuple(enumerate(FINGER_OF_JOINT))
-"""(joint, its finger) for the six joints."""
-_NAN = float("nan")
-assert FINGER_OF_JOINT == (0, 0, 1, 1, 2, 2), "GraspCommand.complete reads finger k's joints at 2k, 2k + 1"
+_FINGER = np.asarray(FINGER_OF_JOINT)
+"""The finger of each of the six joints."""
+
+
+def min_detector_step(actual: np.ndarray, kp: np.ndarray, min_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One closing step as the original code took it.
+
+    If ``actual − Kp ≥ min_position`` then ``actual − Kp``, else
+    ``min_position`` with the min-detector set. Returns (new, detector).
+    """
+    stepped = actual - kp
+    hit = stepped < min_position
+    return np.where(hit, min_position, stepped), hit
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,10 +50,8 @@ class GraspCommand:
     @property
     def complete(self) -> bool:
         """Every finger holds the object or has closed to its limit."""
-        h, at_limit = self.hold.tolist(), self.min_detector.tolist()
-        # Finger k's joints are 2k and 2k + 1 (FINGER_OF_JOINT); h != h is a NaN: that joint holds nothing.
-        return ((h[0] == h[0] and h[1] == h[1]) or at_limit[0]) and (
-            (h[2] == h[2] and h[3] == h[3]) or at_limit[1]) and ((h[4] == h[4] and h[5] == h[5]) or at_limit[2])
+        holding = ~np.isnan(self.hold).reshape(3, 2)
+        return bool((holding.all(axis=1) | self.min_detector).all())
 
 
 def control_step(
@@ -56,51 +62,25 @@ def control_step(
     s_min: np.ndarray,
     s_max: np.ndarray,
 ) -> GraspCommand:
-    """One step of the per-joint rule for all six joints (see module docstring).
-
-    Per joint on Python floats: it runs at every tick of a grasp on six numbers (about half the
-    numpy form's time; about its instructions, fewer on a steady hold). Element by element it is
-    the array rule
-    ``hold = where(contact, where(isnan(hold), clip(actual, s_min, s_max), hold), nan)``,
-    ``targets = where(contact, hold, min(where(targets − Kp < s_min, s_min, targets − Kp), s_max))``
-    (a NaN actual stays NaN, as in np.clip)."""
-    c = np.asarray(contact, dtype=bool).tolist()
-    prev_hold = previous.hold.tolist()
-    if c[0] and c[1] and c[2] and not any(map(math.isnan, prev_hold)):
+    """One step of the per-joint rule for all six joints (see module docstring)."""
+    touching = np.asarray(contact, dtype=bool)
+    if np.logical_and.reduce(touching) and not np.logical_or.reduce(np.isnan(previous.hold)):
         # A steady hold (most of a trial's ticks, under the grasp guard): every finger in contact and
-        # every joint latched, so each keeps its hold and no finger is at its limit, what the loop
-        # below gives (a choice between operands, no arithmetic) for a third of its instructions.
+        # every joint latched, so each keeps its hold and no finger is at its limit, what the rule
+        # below gives (a choice between operands, no arithmetic) for a fraction of its numpy calls.
+        # (np.logical_*.reduce are .all() / .any() without the methods' Python wrappers.)
         return GraspCommand(targets=previous.hold.copy(), hold=previous.hold.copy(),
                             min_detector=np.zeros(3, dtype=bool))
-    a = np.asarray(actual, dtype=np.float64).tolist()
-    kp_, lo_, hi_ = kp.tolist(), s_min.tolist(), s_max.tolist()  # float arrays (GraspLimits, the leaf's Kp)
-    prev_targets = previous.targets.tolist()
-    targets, hold = [0.0] * 6, [_NAN] * 6
-    free_hit = [True, True, True]  # per finger: every joint of it stepped below s_min out of contact
-    for i, k in _JOINTS:
-        lo, hi = lo_[i], hi_[i]
-        if c[k]:
-            h = prev_hold[i]
-            if h != h:  # not holding yet: latch the actual position, clipped to the limits
-                h = a[i]
-                if h < lo:
-                    h = lo
-                if hi < h:
-                    h = hi
-            hold[i] = targets[i] = h
-            free_hit[k] = False
-            continue
-        stepped = prev_targets[i] - kp_[i]
-        hit = stepped < lo
-        closing = lo if hit else stepped
-        targets[i] = hi if hi < closing else closing
-        if not hit:
-            free_hit[k] = False
+    in_contact = touching[_FINGER]
+    # Not holding yet: latch the actual position, clipped to the limits (a NaN stays NaN).
+    latch = np.minimum(np.maximum(np.asarray(actual, dtype=np.float64), s_min), s_max)
+    hold = np.where(in_contact, np.where(np.isnan(previous.hold), latch, previous.hold), np.nan)
+    closing, hit = min_detector_step(previous.targets, kp, s_min)
+    targets = np.where(in_contact, hold, np.minimum(closing, s_max))
     # A finger is at its limit when each of its joints stepped below s_min out of contact; one
     # that has touched again is no longer at its limit.
-    prev_md = previous.min_detector.tolist()
-    min_detector = [not c[k] and (prev_md[k] or free_hit[k]) for k in range(3)]
-    return GraspCommand(targets=np.array(targets), hold=np.array(hold), min_detector=np.array(min_detector))
+    at_limit = (hit & ~in_contact).reshape(3, 2).all(axis=1)
+    return GraspCommand(targets=targets, hold=hold, min_detector=~touching & (previous.min_detector | at_limit))
 
 
 def initial_command(targets: np.ndarray) -> GraspCommand:
