@@ -292,6 +292,8 @@ class RosbridgeEmulator:
                     "effort": [0.0] * 8,
                 }
                 self._publish(clients, JOINT_STATES_TOPIC, js)
+            if self.imu_frozen:
+                continue
             x, y, z, w = (self._imu_orientation(t) if self._imu_from_arm is None
                           else self._imu_from_arm.orientation(positions))
             imu = {
@@ -303,8 +305,7 @@ class RosbridgeEmulator:
                 "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.81},
                 "linear_acceleration_covariance": [0.0] * 9,
             }
-            if not self.imu_frozen:
-                self._publish(clients, self.imu_topic, imu)
+            self._publish(clients, self.imu_topic, imu)
 
     def _move(self, start: float, end: float) -> None:
         """Move the arm over the step from ``start`` to ``end`` (emulator time; the lock held).
