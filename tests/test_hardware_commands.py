@@ -51,6 +51,21 @@ def test_emulate_rejects_an_unknown_pattern(capsys: pytest.CaptureFixture[str]) 
     assert "unknown pattern 'squeeze'" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("device", ["wts", "maestro", "all"])
+def test_emulate_names_a_link_it_cannot_write_and_keeps_no_pty_open(
+        device: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    open_before = len(os.listdir("/proc/self/fd")) if os.path.isdir("/proc/self/fd") else None
+    assert main(["emulate", device, "--dir", str(blocker / "emu"), "--no-sawyer", "--duration-s", "0"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot write {blocker}" in err and "--dir" in err, err
+    if open_before is not None:
+        assert len(os.listdir("/proc/self/fd")) == open_before  # the ptys opened before the failure are closed
+
+
 def test_emulate_all_names_a_rosbridge_port_in_use_and_leaves_nothing_behind(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("websockets")

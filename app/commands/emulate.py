@@ -92,6 +92,11 @@ def run(args: argparse.Namespace) -> int:
             ended.wait(args.duration_s)
     except KeyboardInterrupt:  # Ctrl-C while the emulators were still starting
         pass
+    except BrokenPipeError:
+        raise  # stdout's reader left: the CLI's own handling, not a path's fault
+    except OSError as exc:  # a device link or the calibration file could not be written
+        where = exc.filename if exc.filename is not None else (args.link or args.dir)
+        raise InputError(f"cannot write {where} (--dir / --link): {exc.strerror or exc}") from None
     finally:
         for stop in stops:
             stop()

@@ -37,10 +37,15 @@ class PtyDevice:
         self.device_path = os.ttyname(self._slave)
         self._link = Path(link) if link is not None else None
         if self._link is not None:
-            self._link.parent.mkdir(parents=True, exist_ok=True)
-            with contextlib.suppress(FileNotFoundError):
-                self._link.unlink()
-            self._link.symlink_to(self.device_path)
+            try:
+                self._link.parent.mkdir(parents=True, exist_ok=True)
+                with contextlib.suppress(FileNotFoundError):
+                    self._link.unlink()
+                self._link.symlink_to(self.device_path)
+            except OSError:  # the caller names the path; the pty must not outlive the failed start
+                os.close(self._master)
+                os.close(self._slave)
+                raise
         self._wake_r, self._wake_w = os.pipe()
         self._out = bytearray()
         self._lock = threading.RLock()
