@@ -69,6 +69,17 @@ def test_gif(run_dir: Path, tmp_path: Path) -> None:
         assert gif.size == (48, 32) and gif.n_frames == video.frames > 5
 
 
+def test_relative_paths_are_the_callers_not_the_packages(run_dir: Path, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """`graspapp render runs/x --out x.gif` from a user's own folder (the renderer's child process
+    runs in the package's root)."""
+    from app.cli import main
+
+    monkeypatch.chdir(run_dir.parent)
+    assert main(["render", run_dir.name, "--out", "relative.gif", "--fps", "1", "--size", "32x24"]) == 0
+    assert (run_dir.parent / "relative.gif").stat().st_size > 0
+
+
 def test_a_run_without_a_scene_is_refused_clearly(tmp_path: Path) -> None:
     from drivers.stub import StubWorld, open_stub_rig
 

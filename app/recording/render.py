@@ -217,7 +217,9 @@ def render_run(run: str | Path, out: Path, *, fps: float = 20.0, size: tuple[int
     check_options(out, fps)
     gl = choose_gl()
     env = {**os.environ, "MUJOCO_GL": gl, "PYOPENGL_PLATFORM": gl}
-    cmd = [sys.executable, "-m", "app.recording.render", str(run), str(out), f"{fps:g}", f"{size[0]}x{size[1]}"]
+    # Absolute paths: the child runs in the package's root (so that ``-m`` finds it), not in the caller's folder.
+    cmd = [sys.executable, "-m", "app.recording.render", str(Path(run).resolve()), str(Path(out).resolve()),
+           f"{fps:g}", f"{size[0]}x{size[1]}"]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False,
                           cwd=Path(__file__).resolve().parents[2])
     if done.returncode != 0:
