@@ -44,6 +44,16 @@ def check_output_dir(path: Path, option: str) -> Path:
     return path
 
 
+def make_output_dir(path: Path, option: str) -> Path:
+    """The folder ``path``, made now (with its parents); InputError naming ``option`` if it cannot be."""
+    check_output_dir(path, option)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(option, path, exc) from None
+    return path
+
+
 def write_output(path: Path, option: str, data: str | bytes) -> None:
     """Write ``data`` to the file ``path`` (its folder made); InputError naming ``option`` on failure."""
     if path.is_dir():

@@ -45,9 +45,22 @@ MAX_FILES = 64
 """Files read for one task (the task and every include, counting repeats). A shipped task
 reads 8; the limit stops an include list that names one big file hundreds of times."""
 
-SHIPPED_PROTOCOLS = Path(__file__).resolve().parents[1] / "tasks" / "library" / "protocols.yaml"
+SHIPPED_ROOT = Path(__file__).resolve().parents[1]
+"""The folder holding graspapp's own ``tasks/`` (the repository's root)."""
+
+SHIPPED_PROTOCOLS = SHIPPED_ROOT / "tasks" / "library" / "protocols.yaml"
 """The protocols a task runs when it includes none and names no steps (the study's is the default),
 so task files written before steps existed run as they did."""
+
+
+
+def shipped_file(relative: str | Path) -> Path:
+    """A default file such as ``tasks/tea_cup.yaml``: in the current folder if it is there (a lab's
+    own copy, or graspapp's when run from its root), else graspapp's own, so that the commands'
+    defaults work from any folder."""
+    path = Path(relative)
+    return path if path.exists() else SHIPPED_ROOT / path
+
 
 COMMAND_LINE = Path("<command line>")
 """The "file" a value given on the command line is reported in."""

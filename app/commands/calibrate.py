@@ -9,9 +9,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from app.cli_io import EXIT_FAULT, EXIT_INTERRUPTED, InputError, check_output_dir
+from app.cli_io import EXIT_FAULT, EXIT_INTERRUPTED, InputError, check_output_dir, make_output_dir
 from app.experiments.calibration import SAMPLERS
 from app.experiments.executor import add_executor_options, executor_of
+from app.task_loader import shipped_file
 from drivers.base import AR10_JOINT_IDS, HAND_JOINTS
 from drivers.hardware import config as hardware_config
 from drivers.hardware.ar10_calibration import (
@@ -64,10 +65,10 @@ def _register_sim(which: argparse._SubParsersAction) -> None:
         "in --workers processes. The study is kept in --study-dir: --resume continues it; Ctrl-C stops "
         "cleanly and the study can be resumed. Writes a report (fitted values, residuals, held-fraction "
         "curves, time) to --out. Never fits per-object factors.")
-    sim.add_argument("--params", type=Path, default=Path("tasks/calibration/parameters.yaml"),
-                     help="parameters file (default tasks/calibration/parameters.yaml)")
-    sim.add_argument("--targets", type=Path, default=Path("tasks/calibration/study_targets.yaml"),
-                     help="targets file (default tasks/calibration/study_targets.yaml: the study's rows)")
+    sim.add_argument("--params", type=Path, help="parameters file (default tasks/calibration/parameters.yaml, "
+                     "this folder's or graspapp's own)")
+    sim.add_argument("--targets", type=Path, help="targets file (default tasks/calibration/study_targets.yaml: "
+                     "the study's rows, this folder's or graspapp's own)")
     sim.add_argument("--trials", type=int, default=20,
                      help="parameter sets the study should hold completed at the end (default 20; "
                           "a resumed study counts the ones it has)")
@@ -94,7 +95,10 @@ def run_sim(args: argparse.Namespace) -> int:
         raise InputError("--resume needs --study-dir (the folder of the study to continue)")
     out = check_output_dir(args.out or report.default_out_dir("calibrate"), "--out")
     study_dir = check_output_dir(args.study_dir or out / "study", "--study-dir")
+    args.params = args.params or shipped_file("tasks/calibration/parameters.yaml")
+    args.targets = args.targets or shipped_file("tasks/calibration/study_targets.yaml")
     spec = load_calibration(args.params, args.targets, args.seed)
+    make_output_dir(out, "--out")  # before the trials: hours of them must not end on a folder it cannot write
     config = StudyConfig(study_dir, args.trials, args.workers, args.sampler, args.seed, args.resume,
                          executor_of(args))
     study = open_study(spec, config)

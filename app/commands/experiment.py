@@ -13,9 +13,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from app.cli_io import EXIT_INTERRUPTED, InputError
+from app.cli_io import EXIT_INTERRUPTED, InputError, make_output_dir
 from app.experiments import report
 from app.experiments.executor import add_executor_options, executor_of
+from app.task_loader import shipped_file
 from drivers.fingertips.registry import fingertip_names, study_fingertips
 
 
@@ -71,8 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "touch", help="sponge deformation at which a fingertip first detects contact",
         description="Push a compliant sponge against one fingertip until the contact detector (the tree's own) "
         "registers contact; report the sponge's deformation at first detection (mm), mean and spread.")
-    touch.add_argument("--task", default="tasks/tea_cup.yaml",
-                       help="task file whose fingertip profiles are used (default tasks/tea_cup.yaml)")
+    touch.add_argument("--task", help="task file whose fingertip profiles are used (default tasks/tea_cup.yaml, "
+                       "this folder's or graspapp's own)")
     touch.add_argument("--reps", type=int, default=10, help="pushes per fingertip (default 10)")
     touch.add_argument("--speed-mm-s", type=float, nargs="+", default=[20.0],
                        help="push speed(s), mm/s (default 20: a push by hand)")
@@ -85,9 +86,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "slip", help="slip distance against pull force, water bottle",
         description="Grasp the water bottle, then pull it out of the grasp with a rising force applied to the "
         "object; record slip distance against force and fit a 2nd-degree polynomial per fingertip.")
-    slip.add_argument("--task", default="tasks/water_bottle.yaml", help=(
-        "task file (default tasks/water_bottle.yaml); a task with no steps of its own runs the slip_pull "
-        "protocol, one with its own steps must hold the object with a wait right after its lift"))
+    slip.add_argument("--task", help=(
+        "task file (default tasks/water_bottle.yaml, this folder's or graspapp's own); a task with no steps "
+        "of its own runs the slip_pull protocol, one with its own steps must hold the object with a wait "
+        "right after its lift"))
     slip.add_argument("--forces", type=float, nargs="+", metavar="N",
                       help="force staircase in N (default 0 0.5 1 ... 10)")
     slip.add_argument("--reps", type=int, default=5, help="pulls per fingertip (default 5)")
@@ -98,7 +100,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _study_task_options(p: argparse.ArgumentParser) -> None:
     """TASK files or --objects: the objects a protocol runs on (``_study_tasks``)."""
-    p.add_argument("tasks", nargs="*", metavar="TASK", help="task files (default: tasks/<object>.yaml)")
+    p.add_argument("tasks", nargs="*", metavar="TASK",
+                   help="task files (default: tasks/<object>.yaml, this folder's or graspapp's own)")
     p.add_argument("--objects", nargs="+", metavar="OBJECT",
                    help="study objects (default: plastic_cup tea_cup can water_bottle cube_box)")
 
@@ -124,11 +127,12 @@ def _finish(out_dir: Path, markdown: str, partial: bool) -> int:
 def _run_and_write(experiment: str, run: Any, config: Any, write: Any, args: argparse.Namespace,
                    **settings: Any) -> int:
     """Run a protocol, write its files into --out and print its summary (exit 2 on a bad configuration)."""
+    # Made before the trials run: a sweep of hours must not end on a folder it cannot write.
+    out_dir = make_output_dir(args.out or report.default_out_dir(experiment), "--out")
     try:
         result = run(config, progress=not args.quiet)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    out_dir = args.out or report.default_out_dir(experiment)
     write(out_dir, result, _settings(args, **settings))
     return _finish(out_dir, (out_dir / "summary.md").read_text(), result.partial)
 
@@ -194,6 +198,7 @@ def touch_cmd(args: argparse.Namespace) -> int:
     executor = executor_of(args)
     if args.workers < 1 or args.reps < 1 or any(v <= 0 for v in args.speed_mm_s):
         raise InputError("--workers and --reps must be at least 1 and --speed-mm-s positive")
+    args.task = str(args.task or shipped_file("tasks/tea_cup.yaml"))
     config = TouchConfig(task=Path(args.task), fingertips=args.fingertips, reps=args.reps, base_seed=args.seed,
                          workers=args.workers, executor=executor, speeds_mm_s=tuple(args.speed_mm_s),
                          modulus_kpa=args.modulus_kpa)
@@ -210,6 +215,7 @@ def slip_cmd(args: argparse.Namespace) -> int:
         raise InputError("--workers and --reps must be at least 1 and --hold-s positive")
     if any(f < 0 for f in forces) or sorted(forces) != list(forces):
         raise InputError("--forces must be non-negative and rising")
+    args.task = str(args.task or shipped_file("tasks/water_bottle.yaml"))
     config = SlipConfig(task=Path(args.task), fingertips=args.fingertips, forces_n=tuple(forces), reps=args.reps,
                         base_seed=args.seed, workers=args.workers, executor=executor, hold_s=args.hold_s)
     return _run_and_write("slip", run_slip, config, write, args, forces=forces)

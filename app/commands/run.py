@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli_io import InputError, finite_float
+from app.cli_io import InputError, finite_float, make_output_dir
 from app.progress import PhaseProgress
 from app.runner import RunObserver, RunOptions, RunResult, run_task
 from app.signals import stop_on_signals
@@ -109,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
         out = getattr(args, "out", None)
         if out and (Path(out) / "run.mcap").exists():
             raise InputError(f"{out} already holds a recording; choose another --out")
+        if out:  # made before the robot moves: a run whose recording cannot even start is lost data
+            make_output_dir(Path(out), "--out")
         live = _start_live(args, loaded.document.task.name, stop) if foxglove else None
         paced = args.realtime or getattr(loaded.document.task.backend, "value", "") != "sim"
         batching = ({"batch_ticks": LIVE_BATCH_TICKS, "pose_batch_ticks": LIVE_BATCH_TICKS}

@@ -23,7 +23,7 @@ from app.experiments.executor import LOCAL, ExecutorSpec
 from app.experiments.progress import TrialProgress
 from app.experiments.search import MassSearch, SearchResult, decided, fails
 from app.experiments.trials import Trial, TrialExecutor, TrialInterrupted, TrialRecord, trial_seed
-from app.task_loader import LoadedTask, load_task
+from app.task_loader import LoadedTask, load_task, shipped_file
 from drivers.fingertips.registry import study_fingertips
 from trees.step_plan import plan_task
 
@@ -36,9 +36,11 @@ TASK_FILE_OF_OBJECT = {"can": "can_850g.yaml"}
 NOT_HELD = frozenset({"dropped", "slipped", "aborted"})
 
 
-def task_file_for(object_name: str, tasks_dir: Path = Path("tasks")) -> Path:
-    """``tasks/<object>.yaml`` (the can's is tasks/can_850g.yaml)."""
-    return tasks_dir / TASK_FILE_OF_OBJECT.get(object_name, f"{object_name}.yaml")
+def task_file_for(object_name: str, tasks_dir: Path | None = None) -> Path:
+    """``tasks/<object>.yaml`` (the can's is tasks/can_850g.yaml), in ``tasks_dir`` if given, else
+    the current folder's ``tasks/`` or graspapp's own (``shipped_file``)."""
+    name = TASK_FILE_OF_OBJECT.get(object_name, f"{object_name}.yaml")
+    return tasks_dir / name if tasks_dir is not None else shipped_file(Path("tasks") / name)
 
 
 @dataclass(frozen=True)
