@@ -24,7 +24,7 @@ from pydantic import Field, model_validator
 
 from app.experiments.perturbation import task_file_for
 from app.experiments.trials import trial_seed
-from app.task_loader import LoadedTask, load_task, mark_for, pydantic_problems
+from app.task_loader import LoadedTask, load_task, mark_for, pydantic_problems, shipped_file
 from app.yaml_marks import KeyPath, MarkedData, Problem, TaskFileError, dotted, load_marked
 from drivers.fingertips.registry import FingertipName
 from drivers.model import Strict
@@ -223,7 +223,7 @@ def _target_spec(i: int, target: TouchTarget | GraspTarget, targets_file: Path, 
     if target.task is not None:
         task_path = targets_file.parent / target.task
     elif isinstance(target, TouchTarget):
-        task_path = Path("tasks/tea_cup.yaml")
+        task_path = shipped_file("tasks/tea_cup.yaml")
     else:
         task_path = task_file_for(target.object)
     if isinstance(target, TouchTarget):
