@@ -128,7 +128,7 @@ def run_window(t: dict[str, Table]) -> Window:
 
 def _title(rec: Recording) -> str:
     i = rec.info
-    cut = "  [recording cut short]" if rec.cut_short else ""
+    cut = ("  [recording cut short]" if rec.cut_short else "") + ("  [recording damaged]" if rec.damaged else "")
     return f"{i.get('task', '?')}: {i.get('object', '')} {i.get('mass_g', '')} g, {i.get('fingertip', '')}, " \
            f"seed {i.get('seed', '')}, {i.get('backend', '')}{cut}"
 

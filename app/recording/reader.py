@@ -11,28 +11,23 @@ from __future__ import annotations
 
 import json
 import math
-import struct
-import zlib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from app.cli_io import InputError
 from app.recording.messages import SCHEMAS, TOPICS
 from app.recording.recorder import MCAP_NAME, RESULT_NAME, TASK_NAME
+from drivers.replay.salvage import CUT_ERRORS, records, summary_of
 
 REPAIR_METADATA = "graspapp_repair"
 """Name of the metadata record ``graspapp runs --repair`` adds to a file it closed (see ``repair.py``)."""
 
-# What a torn record at the end of a killed writer's file raises while it is read.
-_CUT_ERRORS = (McapError, EOFError, struct.error, zlib.error, zstandard.ZstdError, ValueError, IndexError)
 
 
 class RecordingError(InputError):
@@ -50,6 +45,9 @@ class Recording:
     """topic -> [(log_time_ns, decoded message)]"""
     complete: bool = False
     problem: str | None = None
+    """Why the read ended before the file's end (a file cut short), or None."""
+    damaged: list[str] = field(default_factory=list)
+    """What was skipped as damaged (chunks whose bytes do not check), each with where and why."""
 
     @property
     def info(self) -> dict[str, str]:
@@ -141,10 +139,16 @@ def read_recording(path: str | Path, topics: Iterable[str] | None = None,
     except OSError as exc:
         raise RecordingError(f"{path}: cannot read: {exc.strerror}") from None
     with f:
-        reader = StreamReader(f, validate_crcs=True)
-        records = reader.records
+        summary = summary_of(f)
+        if summary is not None:
+            # The summary's copies first: if the chunk that declares the channels is damaged, the
+            # messages in the chunks after it still decode. A file cut short has no summary.
+            schemas.update(summary.schemas)
+            for channel in summary.channels.values():
+                check_schema(path, channel, schemas.get(channel.schema_id))
+                channels[channel.id] = channel
         try:
-            for record in records:
+            for record in records(f, summary, rec.damaged):
                 if isinstance(record, Message):
                     channel = channels.get(record.channel_id)
                     if channel is None or (wanted is not None and channel.topic not in wanted):
@@ -171,7 +175,7 @@ def read_recording(path: str | Path, topics: Iterable[str] | None = None,
                     rec.attachments[record.name] = record.data
                 elif isinstance(record, Footer):
                     rec.complete = True
-        except _CUT_ERRORS as exc:
+        except CUT_ERRORS as exc:
             # A killed writer leaves a partial chunk (or record) at the end.
             rec.problem = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
             nothing = not rec.messages and not rec.metadata and not schemas
@@ -248,17 +252,30 @@ def no_messages(rec: Recording) -> str:
     size = rec.path.stat().st_size if rec.path.is_file() else 0
     if size == 0:
         return f"{rec.path}: empty file (0 bytes), no messages"
+    if rec.damaged:
+        return f"{rec.path}: no message could be read ({damage_note(rec)})"
     if rec.problem:
         return f"{rec.path}: cut short after {size} bytes, before its first message ({rec.problem})"
     return f"{rec.path}: holds no graspapp messages"
 
 
 def cut_note(rec: Recording) -> str:
-    """'' for a finished recording, else a note saying where it was cut short."""
+    """'' for a finished, undamaged recording, else a note saying where it was cut short or damaged."""
+    damage = f" ({damage_note(rec)})" if rec.damaged else ""
     if not rec.complete:
-        return f" (recording cut short: {rec.problem}; `graspapp runs --repair` closes the file for other tools)"
+        return (f" (recording cut short: {rec.problem}; `graspapp runs --repair` closes the file for other "
+                f"tools){damage}")
     repair = rec.metadata.get(REPAIR_METADATA)
-    return f" (recording cut short, repaired: {repair.get('problem', '')})" if repair is not None else ""
+    return (f" (recording cut short, repaired: {repair.get('problem', '')})" if repair is not None else "") + damage
+
+
+def damage_note(rec: Recording) -> str:
+    """What of ``rec`` was damaged and skipped ('' when nothing was)."""
+    if not rec.damaged:
+        return ""
+    n = len(rec.damaged)
+    more = f"; and {n - 1} more" if n > 1 else ""
+    return f"recording damaged: {n} part{'s' if n > 1 else ''} skipped, their messages lost ({rec.damaged[0]}{more})"
 
 
 def yaw_pitch(q: Any) -> tuple[float, float]:
@@ -299,7 +316,7 @@ def probe(path: str | Path) -> tuple[dict[str, str], str | None]:
         if path.stat().st_size == 0:
             return info, None
         with open(path, "rb") as f:
-            for i, record in enumerate(StreamReader(f).records):
+            for i, record in enumerate(records(f, None, [])):
                 if isinstance(record, Metadata) and record.name == "graspapp":
                     info = dict(record.metadata)
                 elif isinstance(record, Schema):
@@ -312,7 +329,7 @@ def probe(path: str | Path) -> tuple[dict[str, str], str | None]:
         return info, str(exc)
     except OSError as exc:
         return info, f"{path}: cannot read: {exc.strerror or exc}"
-    except _CUT_ERRORS as exc:
+    except CUT_ERRORS as exc:
         if not info and not schemas and "magic" in type(exc).__name__.lower():
             return info, f"{path}: not an MCAP file"
     return info, None

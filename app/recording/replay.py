@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from app.recording.reader import RecordingError, no_messages, open_run, read_recording
+from app.recording.reader import RecordingError, damage_note, no_messages, open_run, read_recording
 from app.task_loader import load_task
 from drivers.base import FINGER_OF_JOINT, FINGERS
 from drivers.fingertips.registry import fingertip_type
@@ -59,6 +59,8 @@ class ReplayReport:
     replayed_object_lost_s: float | None = None
     replayed_contact: dict[int, np.ndarray] = field(default_factory=dict)
     problem: str | None = None
+    damage: str | None = None
+    """What of the recording was damaged and skipped (``damage_note``), or None."""
 
     @property
     def identical(self) -> bool:
@@ -74,7 +76,8 @@ class ReplayReport:
                 "target_differences": spans(self.target_spans),
                 "recorded_grasp_complete_s": self.recorded_grasp_complete_s,
                 "replayed_grasp_complete_s": self.replayed_grasp_complete_s,
-                "replayed_object_lost_s": self.replayed_object_lost_s, "problem": self.problem}
+                "replayed_object_lost_s": self.replayed_object_lost_s, "problem": self.problem,
+                "damage": self.damage}
 
 
 def replay_run(run: str | Path, *, zeta: float | None = None, psi: int | None = None,
@@ -111,7 +114,7 @@ def replay_run(run: str | Path, *, zeta: float | None = None, psi: int | None = 
         return {"zeta": p.zeta, "psi": p.psi, "filter_p": p.filter.p if p.filter else None}
 
     report = ReplayReport(settings(doc), settings(recorded.document), 0, 0,
-                          problem=rec.problem or session.problem)
+                          problem=rec.problem or session.problem, damage=damage_note(rec) or None)
     # -- contact detection, tick by tick --------------------------------------------------------
     contacts = rec.topic("/graspapp/contact")
     times: dict[int, float] = {}
@@ -262,6 +265,8 @@ def format_report(r: ReplayReport, limit: int = 20) -> str:
              f"ticks     {r.detection_ticks} with contact detection, {r.command_ticks} with a controller step"]
     if r.problem:
         lines.append(f"note      recording cut short: {r.problem}")
+    if r.damage:
+        lines.append(f"note      {r.damage}")
     if r.identical:
         lines.append("result    contacts and controller targets are identical to the recording")
     for title, spans in (("contacts", r.contact_spans), ("targets", r.target_spans)):

@@ -11,21 +11,18 @@ cut short by a killed run.
 from __future__ import annotations
 
 import bisect
-import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from drivers.base import FINGERS, Fingertip, FingertipFrame
 from drivers.errors import DriverError
 from drivers.fingertips.registry import find_fingertip, fingertip_names
 from drivers.replay.format import finger_of_topic
+from drivers.replay.salvage import CUT_ERRORS, records, summary_of
 
 
 @dataclass
@@ -61,11 +58,14 @@ class ReplayFingertip(Fingertip):
 class ReplaySession:
     """The recorded frames of one run: a fingertip per finger and a cursor."""
 
-    def __init__(self, tracks: dict[str, _Track], kind: str, problem: str | None) -> None:
+    def __init__(self, tracks: dict[str, _Track], kind: str, problem: str | None,
+                 damaged: list[str] | None = None) -> None:
         self.kind = kind
         self.tick = -1
         self.problem = problem
         """Why reading stopped early (a file cut short), or None."""
+        self.damaged = damaged or []
+        """The damaged parts of the file that were skipped (their frames lost), each with where and why."""
         self.fingertips: dict[str, ReplayFingertip] = {
             f: ReplayFingertip(self, f, kind, tracks.get(f, _Track())) for f in FINGERS
         }
@@ -99,9 +99,14 @@ def open_replay(path: str | Path) -> ReplaySession:
     factory = DecoderFactory()
     kinds: set[str] = set()
     problem = None
+    damaged: list[str] = []
     with open(path, "rb") as f:
+        summary = summary_of(f)
+        if summary is not None:  # its copies: the chunk that declares the channels may be damaged
+            schemas.update(summary.schemas)
+            channels.update(summary.channels)
         try:
-            for record in StreamReader(f, validate_crcs=True).records:
+            for record in records(f, summary, damaged):
                 if isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
@@ -122,7 +127,7 @@ def open_replay(path: str | Path) -> ReplaySession:
                     track.frames.append(FingertipFrame(
                         finger, msg.sensor_type, np.asarray(msg.values, dtype=np.uint16),
                         float(msg.device_time_s), float(msg.receive_time_s)))
-        except (McapError, EOFError, struct.error, zlib.error, ValueError, IndexError) as exc:
+        except CUT_ERRORS as exc:
             problem = f"{type(exc).__name__}: {exc}"
             if not channels:
                 raise DriverError(f"replay: {path}: not a readable MCAP recording ({problem})") from None
@@ -138,4 +143,4 @@ def open_replay(path: str | Path) -> ReplaySession:
     if find_fingertip(kind) is None:
         raise DriverError(f"replay: {path}: frames of an unknown fingertip type {kind!r}; known: "
                           f"{', '.join(fingertip_names())}")
-    return ReplaySession(tracks, kind, problem)
+    return ReplaySession(tracks, kind, problem, damaged)
