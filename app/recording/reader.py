@@ -29,7 +29,6 @@ REPAIR_METADATA = "graspapp_repair"
 """Name of the metadata record ``graspapp runs --repair`` adds to a file it closed (see ``repair.py``)."""
 
 
-
 class RecordingError(InputError):
     """A run folder or its recording cannot be read; the message names the file."""
 
