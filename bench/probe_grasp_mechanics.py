@@ -200,8 +200,8 @@ def _latched(state: Any) -> np.ndarray:
 
 def _source_of(geom: str) -> str:
     for f in FINGERS:
-        if geom == f"{f}_skin":
-            return geom
+        if geom == f"{f}_skin" or geom.startswith(f"{f}_cover_"):  # the pad, or a cover element (715bad8's probe)
+            return f"{f}_skin"
         if geom.startswith(f"{f}_") and geom.endswith("_link"):
             return f"{f}_links"
     return geom if geom in ("palm", "table") else ""
@@ -221,17 +221,22 @@ class RunRecord:
 
 
 def run_case(case: Case, seed: int, shake_s: float) -> RunRecord:
+    return run_probe(case, seed, shake_s, Probe)[0]
+
+
+def run_probe(case: Case, seed: int, shake_s: float, probe_type: type[Probe]) -> tuple[RunRecord, Probe]:
+    """The case's run with an observer of ``probe_type`` (a Probe, or one that reads more)."""
     overrides: dict[str, Any] = {"task.fingertip": case.fingertip, "task.seed": seed}
     if case.mass_g is not None:
         overrides["task.mass_g"] = case.mass_g
     loaded = load_task(REPO / "tasks" / f"{case.task}.yaml", overrides)
     rig, world = open_world(rig_spec(loaded))
     stop = StopRequest()
-    probe = Probe(world, stop, shake_s)
+    probe = probe_type(world, stop, shake_s)
     result = run_task(loaded, rig=rig, observers=[probe], stop=stop, options=RunOptions(max_time_s=60.0))
     rig.close()
     mu = float(world.model.pair_friction[0, 0]) if world.model.npair else float("nan")
-    return RunRecord(case, seed, loaded.document.task.mass_g / 1000.0, result, probe.ticks, mu)
+    return RunRecord(case, seed, loaded.document.task.mass_g / 1000.0, result, probe.ticks, mu), probe
 
 
 # --- what the numbers say ----------------------------------------------------------------
