@@ -112,7 +112,7 @@ class Balance:
     rot: np.ndarray  # object's rotation matrix
     omega: np.ndarray  # object's angular velocity (world, rad/s)
     joint_q: np.ndarray  # (6,) hand joints
-    joint_torque: np.ndarray  # (3, 6) N·m on each hand joint (+ closes): contacts, servo, lead-screw brake
+    joint_torque: np.ndarray  # (3, 6) N·m on each hand joint (+ closes): the object's contacts, servo, brake
     grasp_pos: np.ndarray  # grasp site (m)
 
 
@@ -150,6 +150,7 @@ class BalanceProbe(Probe):
         box = self.box
         assert box is not None
         contacts, force, moment = [], np.zeros(3), np.zeros(3)
+        hand_torque = np.zeros(len(w.h.hand_dof))
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom[0]), int(c.geom[1])
@@ -170,8 +171,10 @@ class BalanceProbe(Probe):
             inward = rot @ -normals[k]  # a push onto face k points along its inward normal
             fn_dir = fn_vec / (np.linalg.norm(fn_vec) or 1.0)
             off = math.degrees(math.acos(float(np.clip(fn_dir @ inward, -1.0, 1.0))))
-            rel = (self._point_velocity(int(m.geom_bodyid[other]), c.pos)
-                   - self._point_velocity(body, c.pos))
+            v_other = self._point_velocity(int(m.geom_bodyid[other]), c.pos)  # (leaves its Jacobian in _jacp)
+            if 0 <= src < 6:  # a finger's skin or link: the object pushes it back with -f at the contact
+                hand_torque -= self._jacp[:, w.h.hand_dof].T @ f
+            rel = v_other - self._point_velocity(body, c.pos)
             slide = rel - (rel @ frame[0]) * frame[0]
             fn = float(self._wrench[0])
             ft = float(np.hypot(self._wrench[1], self._wrench[2]))
@@ -181,10 +184,9 @@ class BalanceProbe(Probe):
                 float(ft_vec[2]), off, ft / (c.friction[0] * fn) if fn > 1e-6 else 0.0,
                 float(np.linalg.norm(slide)) * 1e3))
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, self._vel, 0)
-        # The contacts' torque on each joint is the constraint force there (the hand's joints have no
-        # other constraint while they are inside their ranges).
-        torque = np.array([d.qfrc_constraint[w.h.hand_dof], d.actuator_force[w.h.hand_actuators],
-                           d.actuator_force[w.h.lock_actuators]])
+        # The object's contacts' torque on each hand joint (J^T f at each contact point; a joint at its
+        # stop carries part of it in its limit, which this leaves out), the servos' and the brakes'.
+        torque = np.array([hand_torque, d.actuator_force[w.h.hand_actuators], d.actuator_force[w.h.lock_actuators]])
         return Balance(now_s, phase, contacts, force, moment, rot.copy(), self._vel[:3].copy(),
                        d.qpos[w.h.hand_qpos].copy(), torque, d.site_xpos[w.h.grasp_site].copy())
 
