@@ -364,6 +364,16 @@ def describe(r: RunRecord) -> list[str]:
 
 
 # --- figures ---------------------------------------------------------------------------------
+def save_figure(fig: Any, path: Path) -> None:
+    """Lay out, write (90 dpi, making the folder) and close a probe's matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def figures(records: list[RunRecord], where: Path) -> list[Path]:
     import matplotlib
 

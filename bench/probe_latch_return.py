@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from probe_grasp_mechanics import Case, RunRecord, hold_tick, run_case, verdict  # noqa: E402
+from probe_grasp_mechanics import Case, RunRecord, hold_tick, run_case, save_figure, verdict  # noqa: E402
 
 from drivers.fingertips.wts_ft import WTS_FT  # noqa: E402
 from drivers.sim.rig import SimWorld  # noqa: E402
@@ -101,10 +101,7 @@ def figure(runs: dict[tuple[str, int], RunRecord], path: Path, mass_g: float) ->
     axes[2, 0].set_ylim(0, 60)
     axes[0, 1].legend(fontsize=7)
     fig.suptitle(f"WTS-FT, can {mass_g:g} g: the latch's returning pulse at the start of the lift", fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -45,6 +45,7 @@ from bench.probe_grasp_mechanics import (  # noqa: E402
     drop_tick,
     hold_tick,
     run_probe,
+    save_figure,
     verdict,
 )
 from drivers.base import FINGERS  # noqa: E402
@@ -425,10 +426,7 @@ def figure(runs: list[tuple[RunRecord, list[Balance]]], path: Path) -> None:
         ax.legend(fontsize=6, loc="center left")
     fig.suptitle("The WTS-FT's empty cube box: the closing's tug of war and the lift (grey line: the lift starts)",
                  fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -57,9 +57,9 @@ def _outcomes(task: str, fingertip: str, mass_g: float | None, seeds: range) -> 
 
 
 _WTS_BOX = pytest.mark.xfail(strict=True, reason=(
-    "issue 12: the WTS-FT's flat, rigid pads meet the cube box's tapered faces at their rim, so too few "
-    "cells pass zeta; the thumb, first to touch, pushes the box across the table onto the index's link; "
-    "docs/calibration.md, sixth step"))
+    "issue 12: the index's and ring's WTS-FT pads meet the cube box's tapered faces at a corner and light "
+    "one cell (psi 3), so they close on at stall, back-drive the thumb open and push the box across the "
+    "table; seed 1 holds only on the thumb's joint stop; docs/calibration.md, ninth step"))
 
 
 @pytest.mark.parametrize(("name", "fingertip"), [
