@@ -97,7 +97,12 @@ class ServedHand:
             publisher_token(zid, 0, entity, host, STATE_TOPIC, JOINT_STATE_TYPE))
 
     def _on_command(self, sample: Any) -> None:
-        targets = np.asarray(self._decode(bytes(sample.payload.to_bytes())).position, dtype=float)
+        try:
+            targets = np.asarray(self._decode(bytes(sample.payload.to_bytes())).position, dtype=float)
+        except Exception as exc:  # noqa: BLE001 - anyone on the network can put there: named and dropped
+            log.error("hand: a command on %s does not decode as %s (%s: %s); dropped", sample.key_expr,
+                      JOINT_STATE_TYPE, type(exc).__name__, exc)
+            return
         with self.lock:
             try:
                 self.driver.set_targets(targets)
