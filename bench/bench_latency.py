@@ -34,6 +34,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,9 @@ OBJECT_AT = 6000.0
 OPEN, PRE_SHAPE = 7950.0, 6600.0
 ZETA, PSI, FULL_SCALE = 0.30, 3, 4095.0
 PROXIMAL_CHANNEL = {f: AR10_JOINT_IDS[2 * k] + 10 for k, f in enumerate(FINGERS)}
+SERVE = ("-c", "import sys; from app.cli import main; sys.exit(main())")
+"""How the bench starts ``graspapp serve`` (arguments to the interpreter, before ``serve CONFIG``)."""
+Observer = Callable[[bool, dict[str, float], list[tuple[float, int, int]]], None]
 
 
 class Recorder:
@@ -95,9 +99,13 @@ class Recorder:
 
         return recorded
 
-    def latencies(self) -> list[float]:
+    def events(self) -> tuple[dict[str, float], list[tuple[float, int, int]]]:
+        """Copies of the crossing times and the targets received since the last ``reset``."""
         with self.lock:
-            return latencies(self.crossed, self.targets)
+            return dict(self.crossed), list(self.targets)
+
+    def latencies(self) -> list[float]:
+        return latencies(*self.events())
 
     def install(self, hand_emu: EmulatedHand) -> None:
         """Time the emulators' crossing frames and received targets (bench instrumentation)."""
@@ -107,12 +115,19 @@ class Recorder:
 
 
 def latencies(crossed: dict[str, float], targets: list[tuple[float, int, int]]) -> list[float]:
-    """Per finger: the first command after the crossing from which its proximal target stays put.
+    """Per finger: from the crossing to the first command after it from which its proximal target stays put."""
+    held = hold_times(crossed, targets)
+    return [held[finger] - t_cross for finger, t_cross in crossed.items() if finger in held]
+
+
+def hold_times(crossed: dict[str, float], targets: list[tuple[float, int, int]]) -> dict[str, float]:
+    """Per finger: when the Maestro received the first command after the crossing from which its
+    proximal target stays put.
 
     The controller latches the hold, so every later command repeats it. Times are ``time.monotonic``
     (CLOCK_MONOTONIC: the same clock in every process of the machine).
     """
-    out = []
+    out = {}
     for finger, t_cross in crossed.items():
         channel = PROXIMAL_CHANNEL[finger]
         after = [(t, v) for t, ch, v in targets if ch == channel and t >= t_cross]
@@ -122,7 +137,7 @@ def latencies(crossed: dict[str, float], targets: list[tuple[float, int, int]]) 
         start = len(after) - 1
         while start > 0 and after[start - 1][1] == held:
             start -= 1
-        out.append(after[start][0] - t_cross)
+        out[finger] = after[start][0]
     return out
 
 
@@ -144,9 +159,12 @@ class RemoteRecorder:
     def reset(self) -> None:
         self._ask("reset")
 
-    def latencies(self) -> list[float]:
+    def events(self) -> tuple[dict[str, float], list[tuple[float, int, int]]]:
         got = json.loads(self._ask("report"))
-        return latencies(got["crossed"], [tuple(t) for t in got["targets"]])
+        return got["crossed"], [tuple(t) for t in got["targets"]]
+
+    def latencies(self) -> list[float]:
+        return latencies(*self.events())
 
 
 @contextlib.contextmanager
@@ -200,17 +218,16 @@ def _free_port() -> int:
 
 
 @contextlib.contextmanager
-def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN201
-    """The WTS-FT emulators served over Zenoh on loopback by ``graspapp serve`` in another process,
-    as on a rig (the emulators stay here, where the crossings are timed), and the workstation's
-    drivers for them."""
+def served_fingertips(tmp: str, clock: WallClock, frame_hz: float, serve_with: Sequence[str] = SERVE):  # noqa: ANN201
+    """The WTS-FT emulators served over Zenoh on loopback by ``graspapp serve`` in another process
+    (``python *serve_with serve CONFIG ...``), as on a rig, and the workstation's drivers for them."""
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     config = Path(tmp) / "served.yaml"
     config.write_text(json.dumps({"hardware": {"wts_ft": {
         "ports": {f: str(Path(tmp) / f"wts_{f}") for f in FINGERS}, "rate_hz": frame_hz,
         "transport": "zenoh", "endpoints": [endpoint]}}}))
-    server = subprocess.Popen([sys.executable, "-c", "import sys; from app.cli import main; sys.exit(main())",
-                               "serve", str(config), "--host-name", "bench"], stdout=subprocess.PIPE, text=True,
+    server = subprocess.Popen([sys.executable, *serve_with, "serve", str(config), "--host-name", "bench"],
+                              stdout=subprocess.PIPE, text=True,
                               cwd=Path(__file__).resolve().parent.parent)
     try:
         assert server.stdout is not None
@@ -229,28 +246,30 @@ def served_fingertips(tmp: str, clock: WallClock, frame_hz: float):  # noqa: ANN
 
 
 def measure(tick_hz: float, trials: int, *, zenoh: bool = False, frame_hz: float = WTS_RATE_HZ,
-            kp_per_s: float = 1000.0, apart: bool = False) -> dict[bool, list[float]]:
+            kp_per_s: float = 1000.0, apart: bool = False, serve_with: Sequence[str] = SERVE,
+            observe: Observer | None = None) -> dict[bool, list[float]]:
     """Latencies (s) of ``trials`` grasps with the contact wake (True) and as many without (False),
-    alternated on the same emulators and drivers so that the machine's noise falls on both."""
+    alternated on the same emulators and drivers so that the machine's noise falls on both.
+    ``observe(wake, crossed, targets)`` gets each trial's emulator events (``bench/trace_latency.py``)."""
     with tempfile.TemporaryDirectory() as tmp, emulators(tmp, apart) as recorder, \
             contextlib.ExitStack() as stack:
         clock = WallClock()
         if zenoh:
-            tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz))
+            tips = stack.enter_context(served_fingertips(tmp, clock, frame_hz, serve_with))
         else:
             tips = {f: WtsFingertip(f, str(Path(tmp) / f"wts_{f}"), clock, rate_hz=frame_hz) for f in FINGERS}
             stack.callback(lambda: [tip.close() for tip in tips.values()])
         hand = Ar10Hand(str(Path(tmp) / "maestro"), read_calibration(Path(tmp) / "ar10_calibration.txt"),
                         speed=0, acceleration=0)
         stack.callback(hand.close)
-        return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand)
+        return _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, observe)
 
 
 def _detector() -> ContactDetector:
     return ContactDetector(WTS_FT.name, zeta=ZETA, psi=PSI, channels=["cells"], full_scale_counts=FULL_SCALE)
 
 
-def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> dict[bool, list[float]]:  # noqa: ANN001
+def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand, observe) -> dict[bool, list[float]]:  # noqa: ANN001
     pacer = TickPacer(clock, 1.0 / tick_hz)
     limits = GraspLimits(np.full(6, PRE_SHAPE), np.full(6, 4300.0), np.full(6, OPEN))
     out: dict[bool, list[float]] = {False: [], True: []}
@@ -280,7 +299,10 @@ def _trials(tick_hz, trials, kp_per_s, recorder, clock, tips, hand) -> dict[bool
             for tip in tips.values():
                 tip.listen(None)
         time.sleep(0.02)
-        out[wake] += recorder.latencies()
+        crossed, targets = recorder.events()
+        if observe is not None:
+            observe(wake, crossed, targets)
+        out[wake] += latencies(crossed, targets)
     return out
 
 
