@@ -13,14 +13,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from drivers.base import FINGERS, Fingertip, FingertipFrame, QueuedFingertip
 from drivers.clock import Clock
 from drivers.hardware.config import ZENOH_CONNECT_TIMEOUT_S
 from drivers.replay.format import FINGERTIP_FRAME_TYPE, fingertip_topic
 from drivers.zenoh.session import RemoteDevice, ZenohLink
-from drivers.zenoh.wire import decoder
+from drivers.zenoh.wire import decode_fingertip_frame
 
 MAX_QUEUED = 4096
 """Frames kept between polls (seconds of a 400 Hz stream); older ones are dropped, counted."""
@@ -32,7 +30,6 @@ class ZenohFingertip(RemoteDevice, QueuedFingertip):
                  connect_timeout_s: float = ZENOH_CONNECT_TIMEOUT_S) -> None:
         self.finger, self.kind = finger, kind
         self._clock = clock
-        self._decode = decoder(FINGERTIP_FRAME_TYPE)
         QueuedFingertip.__init__(self, MAX_QUEUED)
         self._problem: str | None = None
         self._open(link, f"fingertip {finger}", fingertip_topic(finger), FINGERTIP_FRAME_TYPE, connect_timeout_s,
@@ -41,9 +38,8 @@ class ZenohFingertip(RemoteDevice, QueuedFingertip):
     def _on_sample(self, sample: Any) -> None:
         now = self._clock.now()
         try:
-            msg = self._decode(bytes(sample.payload.to_bytes()))
-            frame = FingertipFrame(self.finger, msg.sensor_type, np.asarray(msg.values, dtype=np.uint16),
-                                   float(msg.device_time_s), now)
+            kind, values, device_time_s = decode_fingertip_frame(sample.payload.to_bytes())
+            frame = FingertipFrame(self.finger, kind, values, device_time_s, now)
         except Exception as exc:  # noqa: BLE001 - a bad sample is a device fault, reported by fault()
             self._problem = f"a sample on {sample.key_expr} does not decode as {FINGERTIP_FRAME_TYPE}: {exc}"
             return

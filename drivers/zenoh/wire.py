@@ -8,8 +8,11 @@ writer uses (its bytes equal the recorder's encoder's, which the same test check
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
 from typing import Any
+
+import numpy as np
 
 from drivers.replay.format import FINGERTIP_FRAME_MSG, FINGERTIP_FRAME_TYPE, IMAGE_MSG, IMU_MSG
 
@@ -78,3 +81,58 @@ def encoder(ros_type: str) -> Callable[[dict[str, Any]], bytes]:
 def stamp(time_ns: int) -> dict[str, int]:
     """A ``builtin_interfaces/Time`` from ns since the Unix epoch."""
     return {"sec": time_ns // 1_000_000_000, "nanosec": time_ns % 1_000_000_000}
+
+
+CDR_LE = b"\x00\x01\x00\x00"
+"""The encapsulation header of little-endian plain CDR, the only one the encoders write."""
+_U32 = struct.Struct("<I")
+_F64 = struct.Struct("<d")
+
+
+def decode_fingertip_frame(payload: bytes) -> tuple[str, np.ndarray, float]:
+    """A ``FingertipFrame``'s sensor_type, values (uint16) and device_time_s from its CDR bytes.
+
+    Read at that one type's fixed layout, as the workstation's Zenoh fingertips do for every frame:
+    the generic ``decoder`` takes about five times as long, on the frame's way to the contact watch.
+    ValueError names what is wrong with a payload that is not such a message (tests/test_zenoh_wire.py
+    checks it against ``decoder`` on the encoders' bytes)."""
+    if payload[:4] != CDR_LE:
+        raise ValueError(f"not little-endian CDR (header {bytes(payload[:4]).hex()})")
+    body = memoryview(payload)[4:]
+    try:
+        pos = 8  # header.stamp: int32 sec, uint32 nanosec
+        for _ in ("header.frame_id", "finger"):
+            pos = _after_string(body, pos)
+        sensor_type, pos = _string(body, pos)
+        pos = _aligned(pos, 4) + 4  # tick
+        pos = _aligned(pos, 4)
+        (count,) = _U32.unpack_from(body, pos)
+        pos += 4
+        if pos + 2 * count > len(body):
+            raise ValueError(f"values: {count} announced, {(len(body) - pos) // 2} present")
+        values = np.frombuffer(body, dtype="<u2", count=count, offset=pos).astype(np.uint16)
+        pos = _aligned(pos + 2 * count, 8)
+        (device_time_s,) = _F64.unpack_from(body, pos)
+        _F64.unpack_from(body, pos + 8)  # receive_time_s (the workstation's own time is used): present
+    except struct.error as exc:
+        raise ValueError(f"truncated at {len(payload)} bytes ({exc})") from exc
+    return sensor_type, values, device_time_s
+
+
+def _aligned(pos: int, size: int) -> int:
+    return pos + (-pos) % size
+
+
+def _after_string(body: memoryview, pos: int) -> int:
+    pos = _aligned(pos, 4)
+    (size,) = _U32.unpack_from(body, pos)  # the length counts the terminating NUL
+    end = pos + 4 + size
+    if size == 0 or end > len(body):
+        raise ValueError(f"a string at byte {pos + 4} of {size} bytes does not fit in {len(body)}")
+    return end
+
+
+def _string(body: memoryview, pos: int) -> tuple[str, int]:
+    end = _after_string(body, pos)
+    start = _aligned(pos, 4) + 4
+    return bytes(body[start:end - 1]).decode(), end

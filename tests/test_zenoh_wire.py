@@ -1,0 +1,91 @@
+"""The workstation's side of a served fingertip's frames: the fixed-layout FingertipFrame decoder, and
+the subscriber callback run on Zenoh's own thread (no hand-off to another Python thread)."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from app.recording import messages as m
+from app.recording.cdr import compile_encoder
+from drivers.replay.format import FINGERTIP_FRAME_TYPE
+from drivers.zenoh.session import on_network_thread, peer_config, zenoh_module
+from drivers.zenoh.wire import decode_fingertip_frame, decoder
+from tests.loopback import free_port
+
+ENCODE = compile_encoder(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME])
+
+
+def frame_bytes(finger: str, kind: str, values: np.ndarray, device_time_s: float) -> bytes:
+    """A FingertipFrame as the served fingertips' publisher encodes it (the recordings' encoder)."""
+    return bytes(ENCODE({"header": {"stamp": {"sec": 1_766_000_000, "nanosec": 123}, "frame_id": finger},
+                         "finger": finger, "sensor_type": kind, "tick": 7, "values": values,
+                         "device_time_s": device_time_s, "receive_time_s": 2.5}))
+
+
+# Strings of every length modulo 4 and value counts of both parities move every later field's alignment.
+@pytest.mark.parametrize("finger", ["a", "ab", "abc", "ring", "thumb", "index"])
+@pytest.mark.parametrize(("kind", "count"), [("wts_ft", 32), ("biotac_sp", 54), ("x", 0), ("xyz", 1), ("abcd", 3)])
+def test_the_fixed_layout_reads_what_the_generic_decoder_reads(finger: str, kind: str, count: int) -> None:
+    values = (np.arange(count, dtype=np.uint16) * 127 + 5) % 4096
+    payload = frame_bytes(finger, kind, values, 1234.5678)
+    generic = decoder(FINGERTIP_FRAME_TYPE)(payload)
+    got_kind, got_values, got_time = decode_fingertip_frame(payload)
+    assert got_kind == generic.sensor_type == kind
+    assert got_values.dtype == np.uint16
+    assert np.array_equal(got_values, np.asarray(generic.values, dtype=np.uint16))
+    assert np.array_equal(got_values, values)
+    assert math.isclose(got_time, generic.device_time_s, rel_tol=1e-12)
+    assert math.isclose(got_time, 1234.5678, rel_tol=1e-12)
+
+
+def test_the_values_do_not_share_the_payloads_memory() -> None:
+    payload = bytearray(frame_bytes("thumb", "wts_ft", np.full(32, 9, dtype=np.uint16), 1.0))
+    _, values, _ = decode_fingertip_frame(payload)
+    payload[:] = bytes(len(payload))  # a sample's buffer reused: the queued frame must not change
+    assert np.array_equal(values, np.full(32, 9))
+
+
+def test_a_payload_that_is_not_a_whole_frame_is_a_value_error_saying_why() -> None:
+    payload = frame_bytes("thumb", "wts_ft", np.arange(32, dtype=np.uint16), 1.0)
+    for end in range(len(payload)):
+        with pytest.raises(ValueError, match="CDR|truncated|does not fit|announced"):
+            decode_fingertip_frame(payload[:end])
+    with pytest.raises(ValueError, match="little-endian CDR"):
+        decode_fingertip_frame(b"\x01\x00\x00\x00" + payload[4:])
+
+
+def test_a_network_thread_callback_runs_on_zenohs_thread_not_a_python_one() -> None:
+    """The default callback is handed to a Python thread of zenoh-python's (one more switch per
+    sample); ``on_network_thread`` runs on the thread that received it (not one Python started)."""
+    zenoh = zenoh_module()
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    threads: dict[str, threading.Thread] = {}
+    both = threading.Event()
+
+    def seen(how: str):  # noqa: ANN202
+        def callback(_sample: object) -> None:
+            threads.setdefault(how, threading.current_thread())
+            if len(threads) == 2:
+                both.set()
+        return callback
+
+    with zenoh.open(peer_config(listen=[endpoint])) as server, zenoh.open(peer_config(connect=[endpoint])) as client:
+        subscribers = [client.declare_subscriber("test/wire", seen("default")),
+                       client.declare_subscriber("test/wire", on_network_thread(seen("network")))]
+        publisher = server.declare_publisher("test/wire")
+        try:
+            for _ in range(200):  # until both subscribers have one (the link takes a moment to come up)
+                publisher.put(b"x")
+                if both.wait(0.05):
+                    break
+        finally:
+            for entity in (publisher, *subscribers):
+                entity.undeclare()
+    assert both.is_set(), f"samples reached only {sorted(threads)}"
+    assert isinstance(threads["network"], threading._DummyThread)  # noqa: SLF001 - a thread Python did not start
+    assert not isinstance(threads["default"], threading._DummyThread)  # noqa: SLF001
+    assert threads["network"] is not threads["default"]
