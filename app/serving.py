@@ -32,7 +32,6 @@ from typing import Any, TypeVar
 import numpy as np
 
 from app.recording import messages as m
-from app.recording.cdr import compile_encoder
 from app.serving_sensors import ServedCamera, ServedImu
 from drivers.base import Fingertip, FingertipFrame, Hand
 from drivers.clock import Clock, WallClock
@@ -44,7 +43,7 @@ from drivers.replay.format import fingertip_topic
 from drivers.zenoh.hand import COMMAND_TOPIC, STATE_TOPIC, joint_state
 from drivers.zenoh.keys import node_token, pack_attachment, publisher_token, topic_key
 from drivers.zenoh.session import peer_config, undeclare, zenoh_module
-from drivers.zenoh.wire import JOINT_STATE_TYPE, decoder, encoder, stamp
+from drivers.zenoh.wire import JOINT_STATE_TYPE, decoder, encode_fingertip_frame, encoder
 
 log = logging.getLogger(__name__)
 
@@ -185,7 +184,6 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
     """Open the served devices and publish until ``stop`` is set; everything is closed on return."""
     zenoh = zenoh_module()
     clock = clock or WallClock()
-    encode = compile_encoder(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME])
     served = Served()
     with contextlib.ExitStack() as stack:
         for kind, section in served_sections(spec):
@@ -241,7 +239,7 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
         gid = os.urandom(16)
         origin_ns = time.time_ns() - round(clock.now() * 1e9)
         for tip in served.fingertips:
-            tip.publish = _publisher(tip, encode, gid, origin_ns)
+            tip.publish = _publisher(tip, gid, origin_ns)
             if tip.driver.hears_frames:  # published by its reader as it queues them, not a poll later
                 tip.driver.listen(tip.publish)
                 stack.callback(tip.driver.listen, None)
@@ -257,17 +255,15 @@ def serve(spec: HardwareSpec, host: str, stop: threading.Event,
     return served
 
 
-def _publisher(tip: ServedFingertip, encode: Callable[[dict[str, Any]], bytes], gid: bytes,
-               origin_ns: int) -> Callable[[FingertipFrame], None]:
+def _publisher(tip: ServedFingertip, gid: bytes, origin_ns: int) -> Callable[[FingertipFrame], None]:
     """Publishes one frame of ``tip`` (from its reader's thread, or the loop's for a driver that
-    does not hear its frames): the recordings' message, rmw_zenoh's attachment."""
+    does not hear its frames): the recordings' message (encoded at its fixed layout, the same
+    bytes as the recordings' encoder in a third of the time), rmw_zenoh's attachment."""
 
     def publish(frame: FingertipFrame) -> None:
         stamp_ns = origin_ns + round(frame.receive_time_s * 1e9)
-        payload = encode({
-            "header": {"stamp": stamp(stamp_ns), "frame_id": tip.finger},
-            "finger": tip.finger, "sensor_type": frame.kind, "tick": 0, "values": frame.values,
-            "device_time_s": float(frame.device_time_s), "receive_time_s": float(frame.receive_time_s)})
+        payload = encode_fingertip_frame(stamp_ns, tip.finger, frame.kind, frame.values,
+                                         float(frame.device_time_s), float(frame.receive_time_s))
         with tip.lock:
             if tip.token is None or tip.publish_failed is not None:  # no longer served, or stopping
                 return

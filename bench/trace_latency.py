@@ -116,25 +116,20 @@ def install_serve(out_dir: str, switch_interval: float | None) -> None:
         sys.setswitchinterval(switch_interval)
     st = Stamps()
     _patch_reader(st)
-    compile_encoder, pack_attachment, publisher = serving.compile_encoder, serving.pack_attachment, serving._publisher  # noqa: SLF001
+    encode, pack_attachment, publisher = serving.encode_fingertip_frame, serving.pack_attachment, serving._publisher  # noqa: SLF001
 
-    def timed_encoder(*a: Any) -> Callable:
-        encode = compile_encoder(*a)
-
-        def encoded(msg: Any) -> Any:
-            out = encode(msg)
-            st.mark("encoded")
-            return out
-
-        return encoded
+    def timed_encoder(*a: Any) -> bytes:
+        out = encode(*a)
+        st.mark("encoded")
+        return out
 
     def marked_attachment(*a: Any) -> bytes:
         out = pack_attachment(*a)
         st.mark("put")
         return out
 
-    def traced_publisher(tip: Any, encode: Callable, gid: bytes, origin_ns: int) -> Callable:
-        publish = publisher(tip, encode, gid, origin_ns)
+    def traced_publisher(tip: Any, gid: bytes, origin_ns: int) -> Callable:
+        publish = publisher(tip, gid, origin_ns)
 
         def traced(frame: Any) -> None:
             st.mark("publish")
@@ -143,7 +138,7 @@ def install_serve(out_dir: str, switch_interval: float | None) -> None:
 
         return traced
 
-    serving.compile_encoder, serving.pack_attachment, serving._publisher = (  # noqa: SLF001
+    serving.encode_fingertip_frame, serving.pack_attachment, serving._publisher = (  # noqa: SLF001
         timed_encoder,
         marked_attachment,
         traced_publisher,

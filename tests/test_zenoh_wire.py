@@ -1,5 +1,6 @@
-"""The workstation's side of a served fingertip's frames: the fixed-layout FingertipFrame decoder, and
-the subscriber callback run on Zenoh's own thread (no hand-off to another Python thread)."""
+"""A served fingertip's frames on the wire: the fixed-layout FingertipFrame encoder (``graspapp serve``)
+and decoder (the workstation), and the subscriber callback run on Zenoh's own thread (no hand-off to
+another Python thread)."""
 
 from __future__ import annotations
 
@@ -13,16 +14,18 @@ from app.recording import messages as m
 from app.recording.cdr import compile_encoder
 from drivers.replay.format import FINGERTIP_FRAME_TYPE
 from drivers.zenoh.session import on_network_thread, peer_config, zenoh_module
-from drivers.zenoh.wire import decode_fingertip_frame, decoder
+from drivers.zenoh.wire import decode_fingertip_frame, decoder, encode_fingertip_frame
 from tests.loopback import free_port
 
 ENCODE = compile_encoder(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME])
 
 
-def frame_bytes(finger: str, kind: str, values: np.ndarray, device_time_s: float) -> bytes:
-    """A FingertipFrame as the served fingertips' publisher encodes it (the recordings' encoder)."""
-    return bytes(ENCODE({"header": {"stamp": {"sec": 1_766_000_000, "nanosec": 123}, "frame_id": finger},
-                         "finger": finger, "sensor_type": kind, "tick": 7, "values": values,
+def frame_bytes(finger: str, kind: str, values: np.ndarray, device_time_s: float, tick: int = 7,
+                stamp_ns: int = 1_766_000_000_000_000_123) -> bytes:
+    """A FingertipFrame as the recordings' encoder writes it."""
+    return bytes(ENCODE({"header": {"stamp": {"sec": stamp_ns // 10**9, "nanosec": stamp_ns % 10**9},
+                                    "frame_id": finger},
+                         "finger": finger, "sensor_type": kind, "tick": tick, "values": values,
                          "device_time_s": device_time_s, "receive_time_s": 2.5}))
 
 
@@ -40,6 +43,24 @@ def test_the_fixed_layout_reads_what_the_generic_decoder_reads(finger: str, kind
     assert np.array_equal(got_values, values)
     assert math.isclose(got_time, generic.device_time_s, rel_tol=1e-12)
     assert math.isclose(got_time, 1234.5678, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("finger", ["a", "ab", "abc", "ring", "thumb", "index"])
+@pytest.mark.parametrize(("kind", "count"), [("wts_ft", 32), ("biotac_sp", 54), ("x", 0), ("xyz", 1), ("abcd", 3)])
+def test_the_fixed_layout_writes_the_recordings_bytes(finger: str, kind: str, count: int) -> None:
+    values = (np.arange(count, dtype=np.uint16) * 131 + 1) % 4096
+    stamp_ns = 1_766_123_456_987_654_321
+    assert encode_fingertip_frame(stamp_ns, finger, kind, values, 12.75, 2.5) == frame_bytes(
+        finger, kind, values, 12.75, tick=0, stamp_ns=stamp_ns)
+    # Integer counts of another dtype are written as uint16, the same bytes.
+    assert encode_fingertip_frame(stamp_ns, finger, kind, values.astype(np.int64), 12.75, 2.5) == frame_bytes(
+        finger, kind, values, 12.75, tick=0, stamp_ns=stamp_ns)
+
+
+@pytest.mark.parametrize("values", [np.array([1, -1]), np.array([0, 65536]), np.array([0.5, 1.0])])
+def test_values_that_are_not_uint16_counts_are_a_value_error(values: np.ndarray) -> None:
+    with pytest.raises(ValueError, match="uint16 counts"):
+        encode_fingertip_frame(1, "thumb", "wts_ft", values, 0.0, 0.0)
 
 
 def test_the_values_do_not_share_the_payloads_memory() -> None:

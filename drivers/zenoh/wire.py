@@ -87,6 +87,41 @@ CDR_LE = b"\x00\x01\x00\x00"
 """The encapsulation header of little-endian plain CDR, the only one the encoders write."""
 _U32 = struct.Struct("<I")
 _F64 = struct.Struct("<d")
+_TIME = struct.Struct("<iI")
+
+
+def encode_fingertip_frame(stamp_ns: int, finger: str, kind: str, values: np.ndarray, device_time_s: float,
+                           receive_time_s: float) -> bytes:
+    """A ``FingertipFrame`` (frame_id the finger, tick 0: as ``graspapp serve`` publishes it) as CDR bytes.
+
+    Written at that one type's fixed layout, as ``graspapp serve`` does for every frame on its way to
+    the workstation: the generic encoders take about three times as long. Its bytes are the
+    recordings' encoder's (tests/test_zenoh_wire.py). ValueError if a value is not a uint16."""
+    counts = np.asarray(values)
+    if counts.dtype != np.uint16:
+        if counts.size and (not np.issubdtype(counts.dtype, np.integer) or counts.min() < 0 or counts.max() > 0xFFFF):
+            raise ValueError(f"FingertipFrame.values must be uint16 counts, got {counts.dtype} {counts.tolist()}")
+        counts = counts.astype(np.uint16)
+    out = bytearray(CDR_LE)
+    out += _TIME.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    for text in (finger, finger, kind):  # header.frame_id, finger, sensor_type
+        _pad(out, 4)
+        data = text.encode()
+        out += _U32.pack(len(data) + 1)
+        out += data
+        out.append(0)
+    _pad(out, 4)
+    out += _U32.pack(0)  # tick: the server's frames are consumed by no tick yet
+    out += _U32.pack(counts.size)
+    out += counts.astype("<u2", copy=False).tobytes()
+    _pad(out, 8)
+    out += _F64.pack(device_time_s) + _F64.pack(receive_time_s)
+    return bytes(out)
+
+
+def _pad(out: bytearray, size: int) -> None:
+    """Zero bytes up to the next multiple of ``size`` after the encapsulation header."""
+    out += bytes((4 - len(out)) % size)
 
 
 def decode_fingertip_frame(payload: bytes) -> tuple[str, np.ndarray, float]:
