@@ -108,12 +108,29 @@ def _patch_reader(st: Stamps) -> None:
     wp.decode_frame = decode_frame
 
 
-def install_serve(out_dir: str, switch_interval: float | None) -> None:
+def _patch_zenoh_config(options: list[list[str]]) -> None:
+    """Every peer session opened with ``options`` (JSON5 key, value) inserted too (to try Zenoh's settings)."""
+    import app.serving as serving
+    import drivers.zenoh.session as session
+
+    peer_config = session.peer_config
+
+    def with_options(**kw: Any) -> Any:
+        conf = peer_config(**kw)
+        for key, value in options:
+            conf.insert_json5(key, value)
+        return conf
+
+    session.peer_config = serving.peer_config = with_options
+
+
+def install_serve(out_dir: str, switch_interval: float | None, options: list[list[str]]) -> None:
     """The serve process's stamps, written to ``out_dir`` at exit."""
     import app.serving as serving
 
     if switch_interval:
         sys.setswitchinterval(switch_interval)
+    _patch_zenoh_config(options)
     st = Stamps()
     _patch_reader(st)
     encode, pack_attachment, publisher = serving.encode_fingertip_frame, serving.pack_attachment, serving._publisher  # noqa: SLF001
@@ -259,13 +276,25 @@ def table(label: str, got: list[dict[str, int]]) -> None:
     )
 
 
-def trace(trials: int, apart: bool, switch_interval: float | None, tick_hz: float = 100.0) -> None:
+def trace(
+    trials: int, apart: bool, switch_interval: float | None, options: list[list[str]], tick_hz: float = 100.0
+) -> None:
     if switch_interval:
         sys.setswitchinterval(switch_interval)
+    _patch_zenoh_config(options)
     st = Stamps()
     install_workstation(st)
     with tempfile.TemporaryDirectory() as out_dir:
-        serve_with = [__file__, "--serve-traced", out_dir, "--switch-interval", str(switch_interval or 0), "--"]
+        serve_with = [
+            __file__,
+            "--serve-traced",
+            out_dir,
+            "--switch-interval",
+            str(switch_interval or 0),
+            "--zenoh-options",
+            json.dumps(options),
+            "--",
+        ]
         for zenoh in (False, True):
             seen: list[tuple[dict[str, float], dict[str, float]]] = []
 
@@ -288,14 +317,21 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=10, help="grasps with the wake per path (three contacts each)")
     parser.add_argument("--emulators-apart", action="store_true", help="the emulators in a process of their own")
     parser.add_argument("--switch-interval", type=float, default=None, help="sys.setswitchinterval in every process")
+    parser.add_argument(
+        "--zenoh-options",
+        type=json.loads,
+        default=[],
+        help="JSON list of [key, json5 value] added to every Zenoh session, e.g. "
+        '\'[["transport/unicast/lowlatency", "true"]]\'',
+    )
     parser.add_argument("--serve-traced", metavar="DIR", help=argparse.SUPPRESS)  # the serve process, traced
     args, rest = parser.parse_known_args()
     if args.serve_traced:
-        install_serve(args.serve_traced, args.switch_interval)
+        install_serve(args.serve_traced, args.switch_interval, args.zenoh_options)
         from app.cli import main as cli_main
 
         sys.exit(cli_main(rest[1:] if rest[:1] == ["--"] else rest))
-    trace(args.trials, args.emulators_apart, args.switch_interval)
+    trace(args.trials, args.emulators_apart, args.switch_interval, args.zenoh_options)
 
 
 if __name__ == "__main__":
