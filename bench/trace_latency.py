@@ -163,13 +163,17 @@ def install_serve(out_dir: str, switch_interval: float | None, options: list[lis
     atexit.register(lambda: Path(out_dir, f"serve-{os.getpid()}.json").write_text(json.dumps(st.crossings)))
 
 
-def install_workstation(st: Stamps) -> None:
+def install_workstation(st: Stamps, indirect: bool = False) -> None:
     from app.contact_wake import ContactWake
     from drivers.hardware.ar10 import Ar10Hand
     from drivers.hardware.rig import TickPacer
     from drivers.zenoh.fingertip import ZenohFingertip
 
     _patch_reader(st)
+    if indirect:  # zenoh-python's default: each sample handed to a Python thread of its own
+        import drivers.zenoh.session as session
+
+        session.on_network_thread = lambda callback: callback
     on_sample, on_frame, wake = ZenohFingertip._on_sample, ContactWake.on_frame, TickPacer.wake  # noqa: SLF001
 
     def _on_sample(self: ZenohFingertip, sample: Any) -> None:
@@ -277,13 +281,18 @@ def table(label: str, got: list[dict[str, int]]) -> None:
 
 
 def trace(
-    trials: int, apart: bool, switch_interval: float | None, options: list[list[str]], tick_hz: float = 100.0
+    trials: int,
+    apart: bool,
+    switch_interval: float | None,
+    options: list[list[str]],
+    indirect: bool = False,
+    tick_hz: float = 100.0,
 ) -> None:
     if switch_interval:
         sys.setswitchinterval(switch_interval)
     _patch_zenoh_config(options)
     st = Stamps()
-    install_workstation(st)
+    install_workstation(st, indirect)
     with tempfile.TemporaryDirectory() as out_dir:
         serve_with = [
             __file__,
@@ -324,6 +333,12 @@ def main() -> None:
         help="JSON list of [key, json5 value] added to every Zenoh session, e.g. "
         '\'[["transport/unicast/lowlatency", "true"]]\'',
     )
+    parser.add_argument(
+        "--indirect",
+        action="store_true",
+        help="the workstation's subscriber callbacks as zenoh-python's default (on a Python thread "
+        "of its own) instead of on the network thread",
+    )
     parser.add_argument("--serve-traced", metavar="DIR", help=argparse.SUPPRESS)  # the serve process, traced
     args, rest = parser.parse_known_args()
     if args.serve_traced:
@@ -331,7 +346,7 @@ def main() -> None:
         from app.cli import main as cli_main
 
         sys.exit(cli_main(rest[1:] if rest[:1] == ["--"] else rest))
-    trace(args.trials, args.emulators_apart, args.switch_interval, args.zenoh_options)
+    trace(args.trials, args.emulators_apart, args.switch_interval, args.zenoh_options, args.indirect)
 
 
 if __name__ == "__main__":
