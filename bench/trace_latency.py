@@ -163,17 +163,26 @@ def install_serve(out_dir: str, switch_interval: float | None, options: list[lis
     atexit.register(lambda: Path(out_dir, f"serve-{os.getpid()}.json").write_text(json.dumps(st.crossings)))
 
 
-def install_workstation(st: Stamps, indirect: bool = False) -> None:
+def install_workstation(st: Stamps, direct: bool = False) -> None:
     from app.contact_wake import ContactWake
     from drivers.hardware.ar10 import Ar10Hand
     from drivers.hardware.rig import TickPacer
     from drivers.zenoh.fingertip import ZenohFingertip
 
     _patch_reader(st)
-    if indirect:  # zenoh-python's default: each sample handed to a Python thread of its own
-        import drivers.zenoh.session as session
+    if direct:  # subscriber callbacks on the network thread, not handed to a Python thread (the default)
+        import zenoh
 
-        session.on_network_thread = lambda callback: callback
+        from drivers.zenoh.session import RemoteDevice
+
+        open_device = RemoteDevice._open  # noqa: SLF001
+
+        def _open(self: RemoteDevice, *a: Any) -> None:  # the last of ``a`` is on_sample, when given
+            if len(a) == 7 and a[-1] is not None:
+                a = (*a[:-1], zenoh.handlers.Callback(a[-1], indirect=False))
+            open_device(self, *a)
+
+        RemoteDevice._open = _open  # noqa: SLF001
     on_sample, on_frame, wake = ZenohFingertip._on_sample, ContactWake.on_frame, TickPacer.wake  # noqa: SLF001
 
     def _on_sample(self: ZenohFingertip, sample: Any) -> None:
@@ -285,14 +294,14 @@ def trace(
     apart: bool,
     switch_interval: float | None,
     options: list[list[str]],
-    indirect: bool = False,
+    direct: bool = False,
     tick_hz: float = 100.0,
 ) -> None:
     if switch_interval:
         sys.setswitchinterval(switch_interval)
     _patch_zenoh_config(options)
     st = Stamps()
-    install_workstation(st, indirect)
+    install_workstation(st, direct)
     with tempfile.TemporaryDirectory() as out_dir:
         serve_with = [
             __file__,
@@ -334,10 +343,10 @@ def main() -> None:
         '\'[["transport/unicast/lowlatency", "true"]]\'',
     )
     parser.add_argument(
-        "--indirect",
+        "--direct",
         action="store_true",
-        help="the workstation's subscriber callbacks as zenoh-python's default (on a Python thread "
-        "of its own) instead of on the network thread",
+        help="the workstation's subscriber callbacks on Zenoh's network thread "
+        "(zenoh.handlers.Callback(..., indirect=False)), not on zenoh-python's Python thread",
     )
     parser.add_argument("--serve-traced", metavar="DIR", help=argparse.SUPPRESS)  # the serve process, traced
     args, rest = parser.parse_known_args()
@@ -346,7 +355,7 @@ def main() -> None:
         from app.cli import main as cli_main
 
         sys.exit(cli_main(rest[1:] if rest[:1] == ["--"] else rest))
-    trace(args.trials, args.emulators_apart, args.switch_interval, args.zenoh_options, args.indirect)
+    trace(args.trials, args.emulators_apart, args.switch_interval, args.zenoh_options, args.direct)
 
 
 if __name__ == "__main__":

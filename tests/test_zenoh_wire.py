@@ -1,11 +1,9 @@
 """A served fingertip's frames on the wire: the fixed-layout FingertipFrame encoder (``graspapp serve``)
-and decoder (the workstation), and the subscriber callback run on Zenoh's own thread (no hand-off to
-another Python thread)."""
+and decoder (the workstation)."""
 
 from __future__ import annotations
 
 import math
-import threading
 
 import numpy as np
 import pytest
@@ -13,9 +11,7 @@ import pytest
 from app.recording import messages as m
 from app.recording.cdr import compile_encoder
 from drivers.replay.format import FINGERTIP_FRAME_TYPE
-from drivers.zenoh.session import on_network_thread, peer_config, zenoh_module
 from drivers.zenoh.wire import decode_fingertip_frame, decoder, encode_fingertip_frame
-from tests.loopback import free_port
 
 ENCODE = compile_encoder(m.FINGERTIP_FRAME, m.SCHEMAS[m.FINGERTIP_FRAME])
 
@@ -77,36 +73,3 @@ def test_a_payload_that_is_not_a_whole_frame_is_a_value_error_saying_why() -> No
             decode_fingertip_frame(payload[:end])
     with pytest.raises(ValueError, match="little-endian CDR"):
         decode_fingertip_frame(b"\x01\x00\x00\x00" + payload[4:])
-
-
-def test_a_network_thread_callback_runs_on_zenohs_thread_not_a_python_one() -> None:
-    """The default callback is handed to a Python thread of zenoh-python's (one more switch per
-    sample); ``on_network_thread`` runs on the thread that received it (not one Python started)."""
-    zenoh = zenoh_module()
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    threads: dict[str, threading.Thread] = {}
-    both = threading.Event()
-
-    def seen(how: str):  # noqa: ANN202
-        def callback(_sample: object) -> None:
-            threads.setdefault(how, threading.current_thread())
-            if len(threads) == 2:
-                both.set()
-        return callback
-
-    with zenoh.open(peer_config(listen=[endpoint])) as server, zenoh.open(peer_config(connect=[endpoint])) as client:
-        subscribers = [client.declare_subscriber("test/wire", seen("default")),
-                       client.declare_subscriber("test/wire", on_network_thread(seen("network")))]
-        publisher = server.declare_publisher("test/wire")
-        try:
-            for _ in range(200):  # until both subscribers have one (the link takes a moment to come up)
-                publisher.put(b"x")
-                if both.wait(0.05):
-                    break
-        finally:
-            for entity in (publisher, *subscribers):
-                entity.undeclare()
-    assert both.is_set(), f"samples reached only {sorted(threads)}"
-    assert isinstance(threads["network"], threading._DummyThread)  # noqa: SLF001 - a thread Python did not start
-    assert not isinstance(threads["default"], threading._DummyThread)  # noqa: SLF001
-    assert threads["network"] is not threads["default"]

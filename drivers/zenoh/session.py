@@ -36,21 +36,6 @@ def peer_config(*, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> A
     return conf
 
 
-def on_network_thread(callback: Callable[[Any], None]) -> Any:
-    """``callback`` as a subscriber's handler that runs on the Zenoh thread that received the sample.
-
-    zenoh-python's default hands every sample to a Python thread of its own first: one more thread
-    switch, and one more wait for the GIL, on each frame's way to the tree (``bench/trace_latency.py``
-    measures the hops). Only for quick callbacks (a decode and a queue): a slow one would hold up
-    the session's reception. An eclipse-zenoh without the option (it is marked unstable) gets the
-    plain callback."""
-    zenoh = zenoh_module()
-    try:
-        return zenoh.handlers.Callback(callback, indirect=False)
-    except (AttributeError, TypeError):
-        return callback
-
-
 class ZenohLink:
     """One Zenoh session shared by the devices served from the same endpoints; closed with the last."""
 
@@ -144,15 +129,19 @@ class RemoteDevice:
 
     def _open(self, link: ZenohLink, device: str, topic: str, ros_type: str, timeout_s: float, plugged: str,
               on_sample: Callable[[Any], None] | None = None) -> None:
-        """Hold ``link``, subscribe ``on_sample`` to ``topic``'s key (if given; run on the network
-        thread, ``on_network_thread``), and wait for the server's token: a DriverError naming
-        ``device`` when none comes within ``timeout_s``."""
+        """Hold ``link``, subscribe ``on_sample`` to ``topic``'s key (if given), and wait for the
+        server's token: a DriverError naming ``device`` when none comes within ``timeout_s``.
+
+        ``on_sample`` runs as zenoh-python's default has it, on a Python thread of zenoh-python's,
+        not on the network thread that received the sample (``zenoh.handlers.Callback(...,
+        indirect=False)``): on the network thread the tick that the contact watch wakes started
+        later (``bench/trace_latency.py --direct``: 0.08-0.14 ms from the wake against 0.05 ms),
+        for no gain on the way there."""
         self._link = link
         link.hold()
         try:
             if on_sample is not None:
-                self._entities = (link.session.declare_subscriber(topic_key(topic, ros_type),
-                                                                  on_network_thread(on_sample)),)
+                self._entities = (link.session.declare_subscriber(topic_key(topic, ros_type), on_sample),)
             self._presence = ServerPresence(link, topic, ros_type)
             if not self._presence.wait(timeout_s):
                 raise DriverError(
