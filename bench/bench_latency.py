@@ -1,6 +1,7 @@
 """Sensor-to-command latency through the emulators, with and without contact-event ticks.
 
     python bench/bench_latency.py [--trials 30] [--tick-hz 100] [--frame-hz 200] [--zenoh] [--emulators-apart]
+                                  [--switch-interval S]
 
 From the moment the WTS-FT emulator writes the first frame whose pressure
 crosses the contact threshold, to the moment the Maestro emulator receives
@@ -65,6 +66,15 @@ ZETA, PSI, FULL_SCALE = 0.30, 3, 4095.0
 PROXIMAL_CHANNEL = {f: AR10_JOINT_IDS[2 * k] + 10 for k, f in enumerate(FINGERS)}
 SERVE = ("-c", "import sys; from app.cli import main; sys.exit(main())")
 """How the bench starts ``graspapp serve`` (arguments to the interpreter, before ``serve CONFIG``)."""
+
+
+def serve_command(switch_interval_s: float | None) -> tuple[str, ...]:
+    """``SERVE``, with ``sys.setswitchinterval(switch_interval_s)`` first when one is given."""
+    if switch_interval_s is None:
+        return SERVE
+    return ("-c", f"import sys; sys.setswitchinterval({float(switch_interval_s)!r}); from app.cli import main; "
+                  "sys.exit(main())")
+
 Observer = Callable[[bool, dict[str, float], list[tuple[float, int, int]]], None]
 
 
@@ -314,7 +324,8 @@ def percentiles(label: str, samples: list[float]) -> tuple[float, float]:
     return float(p50), float(p99)
 
 
-def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, apart: bool = False, rounds: int = 5) -> None:
+def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, apart: bool = False, rounds: int = 5,
+            serve_with: Sequence[str] = SERVE) -> None:
     """The fixed schedule (baseline) and the contact wake, locally and (``zenoh``) served, in one run:
     ``rounds`` rounds of each path in turn, each alternating the wake off and on trial by trial."""
     paths = [False, True] if zenoh else [False]
@@ -322,7 +333,8 @@ def compare(tick_hz: float, trials: int, frame_hz: float, zenoh: bool, apart: bo
     per_round = max(1, round(trials / rounds))
     for _ in range(rounds):
         for served in paths:
-            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz, apart=apart).items():
+            for wake, got in measure(tick_hz, per_round, zenoh=served, frame_hz=frame_hz, apart=apart,
+                                      serve_with=serve_with).items():
                 samples[wake, served] += got
     results: dict[tuple[bool, bool], tuple[float, float]] = {}
     for (wake, served), got in samples.items():
@@ -356,12 +368,18 @@ def main() -> None:
     parser.add_argument("--emulators-apart", action="store_true",
                         help="run the emulators in a process of their own (real devices are not threads "
                              "of the tree's process)")
+    parser.add_argument("--switch-interval", type=float, default=None, metavar="S",
+                        help="sys.setswitchinterval(S) in this process and in graspapp serve (CPython's "
+                             "default 0.005 s)")
     parser.add_argument("--emulate-in", metavar="DIR", help=argparse.SUPPRESS)  # the child of --emulators-apart
     args = parser.parse_args()
     if args.emulate_in:
         emulate_in(args.emulate_in)
         return
-    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh, args.emulators_apart)
+    if args.switch_interval is not None:
+        sys.setswitchinterval(args.switch_interval)
+    compare(args.tick_hz, args.trials, args.frame_hz, args.zenoh, args.emulators_apart,
+            serve_with=serve_command(args.switch_interval))
 
 
 if __name__ == "__main__":

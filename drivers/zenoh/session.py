@@ -134,9 +134,8 @@ class RemoteDevice:
 
         ``on_sample`` runs as zenoh-python's default has it, on a Python thread of zenoh-python's,
         not on the network thread that received the sample (``zenoh.handlers.Callback(...,
-        indirect=False)``): on the network thread the tick that the contact watch wakes started
-        later (``bench/trace_latency.py --direct``: 0.08-0.14 ms from the wake against 0.05 ms),
-        for no gain on the way there."""
+        indirect=False)``, an unstable option): that bought nothing measurable (docs/distributed.md,
+        Latency, runs K, M, R, T against O, Q, S, U)."""
         self._link = link
         link.hold()
         try:
