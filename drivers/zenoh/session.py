@@ -130,7 +130,12 @@ class RemoteDevice:
     def _open(self, link: ZenohLink, device: str, topic: str, ros_type: str, timeout_s: float, plugged: str,
               on_sample: Callable[[Any], None] | None = None) -> None:
         """Hold ``link``, subscribe ``on_sample`` to ``topic``'s key (if given), and wait for the
-        server's token: a DriverError naming ``device`` when none comes within ``timeout_s``."""
+        server's token: a DriverError naming ``device`` when none comes within ``timeout_s``.
+
+        ``on_sample`` runs as zenoh-python's default has it, on a Python thread of zenoh-python's,
+        not on the network thread that received the sample (``zenoh.handlers.Callback(...,
+        indirect=False)``, an unstable option): that bought nothing measurable (docs/distributed.md,
+        Latency, runs K, M, R, T against O, Q, S, U)."""
         self._link = link
         link.hold()
         try:
