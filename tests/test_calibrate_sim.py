@@ -218,6 +218,18 @@ def test_resume_needs_a_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "study.journal holds no graspapp calibration study" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("journal", [
+    bytes(range(256)) * 8,  # binary bytes: not text at all
+    b'{"op_code": 99, "worker_id": "w"}\n',  # a line of an operation Optuna does not know
+    b'{"op_code": 0}\n',  # a study's creation without its fields
+])
+def test_resume_names_a_damaged_journal(journal: bytes, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "study.journal").write_bytes(journal)
+    assert _calibrate(tmp_path, "out", "--resume") == 2
+    assert "study.journal holds no graspapp calibration study" in capsys.readouterr().err
+
+
 def test_ctrl_c_stops_cleanly_and_the_study_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     params, targets = _write(tmp_path, "p.yaml", ONE_GAIN), _write(tmp_path, "t.yaml", ONE_PUSH)
     log = tmp_path / "stderr.txt"

@@ -84,15 +84,17 @@ def open_study(spec: CalibrationSpec, config: StudyConfig) -> Any:
         raise InputError(f"--study-dir {config.study_dir}: no study to resume (no {STUDY_FILE})")
     try:
         config.study_dir.mkdir(parents=True, exist_ok=True)
+        # The journal is replayed here already: a file that is not Optuna's journal fails in this call.
         storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+        study = optuna.load_study(study_name=STUDY_NAME, storage=storage) if exists else None
     except OSError as exc:
         raise InputError(f"--study-dir {config.study_dir}: {exc.strerror or exc}") from None
-    if exists:
-        try:
-            study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
-        except (KeyError, ValueError) as exc:  # another program's journal, or not a journal at all
-            raise InputError(f"--study-dir {config.study_dir}: {STUDY_FILE} holds no graspapp calibration study "
-                             f"({exc}); give another --study-dir") from None
+    except (KeyError, TypeError, ValueError, AssertionError) as exc:
+        # Another program's journal, a damaged one, or not a journal at all (binary bytes: a
+        # UnicodeDecodeError; an operation Optuna does not know: its replay asserts).
+        raise InputError(f"--study-dir {config.study_dir}: {STUDY_FILE} holds no graspapp calibration study "
+                         f"({type(exc).__name__}: {exc}); give another --study-dir") from None
+    if study is not None:
         previous = study.user_attrs.get("calibration")
         if previous != spec.identity():
             raise InputError(f"--study-dir {config.study_dir}: its study fitted other parameters or targets "
