@@ -119,6 +119,13 @@ def test_bad_lines_name_file_and_line(tmp_path: Path, text: str, line: int, mess
         read_calibration(path)
 
 
+def test_a_binary_file_names_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "cal.txt"
+    path.write_bytes(b"0 8250 -6.3\n1 8250 -6.3\n\xff\xfe junk\n")
+    with pytest.raises(CalibrationError, match=f"{path}:3: not a text file .*0xff"):
+        read_calibration(path)
+
+
 def test_missing_joints_and_missing_file(tmp_path: Path) -> None:
     path = tmp_path / "cal.txt"
     path.write_text("0 8250 -6.3  # thumb proximal only\n")

@@ -167,6 +167,12 @@ def read_calibration(path: str | Path, required: Sequence[int] = AR10_JOINT_IDS)
             f"{path}: cannot read the AR10 calibration ({exc.strerror}); "
             "run `graspapp calibrate ar10 --port PORT --out FILE`"
         ) from exc
+    except UnicodeDecodeError as exc:
+        line = path.read_bytes()[:exc.start].count(b"\n") + 1
+        raise CalibrationError(
+            f"{path}:{line}: not a text file (byte 0x{exc.object[exc.start]:02x} is not UTF-8); an AR10 "
+            "calibration is text: run `graspapp calibrate ar10 --port PORT --out FILE`"
+        ) from None
     joints: dict[int, JointFit] = {}
     for number, line in enumerate(text.splitlines(), start=1):
         content = line.split("#", 1)[0].strip()
