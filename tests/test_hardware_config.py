@@ -79,6 +79,8 @@ def test_defaults_are_the_drivers_defaults() -> None:
          "connect_timeout_s"),
         ({"imu": {"topic": "/imu", "transport": "zenoh", "endpoints": ["tcp/h:7447"], "connect_timeout_s": 301}},
          "connect_timeout_s"),
+        ({"imu": {"topic": "/imu", "transport": "zenoh", "endpoints": ["tcp/h:99999"]}}, "port 99999 is outside"),
+        ({"imu": {"topic": "/imu", "transport": "zenoh", "endpoints": ["tcp/h:0"]}}, "port 0 is outside"),
         ({"camera": {"kind": "kinect"}}, "kind"),
         ({"camera": {"kind": "opencv", "intrinsics": [600, 600, 320]}}, "intrinsics"),
         ({"camera": {"kind": "realsense", "fps": 0}}, "fps"),

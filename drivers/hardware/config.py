@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Self
 
-from pydantic import Field, model_validator
+from pydantic import AfterValidator, Field, model_validator
 
 from drivers.model import Strict
 
@@ -55,7 +55,17 @@ ZENOH_CONNECT_TIMEOUT_S = 10.0
 Transport = Annotated[Literal["local", "zenoh"], Field(description=(
     "local: the device's port is on this computer; zenoh: `graspapp serve` on the computer it is plugged "
     "into serves it at endpoints"))]
-Endpoints = Annotated[list[Annotated[str, Field(pattern=ZENOH_ENDPOINT)]], Field(
+
+
+def _port_in_range(endpoint: str) -> str:
+    """An endpoint whose port can be listened on (the pattern allows any five digits)."""
+    port = int(endpoint.rsplit(":", 1)[1])
+    if not 1 <= port <= 65535:
+        raise ValueError(f"{endpoint}: the port {port} is outside 1..65535")
+    return endpoint
+
+
+Endpoints = Annotated[list[Annotated[str, Field(pattern=ZENOH_ENDPOINT), AfterValidator(_port_in_range)]], Field(
     default_factory=list, description=f"Zenoh locators where the serving computer listens, e.g. "
     f"tcp/192.168.1.20:{ZENOH_PORT} (transport: zenoh only)")]
 
