@@ -46,6 +46,8 @@ def test_the_fixed_layout_reads_what_the_generic_decoder_reads(finger: str, kind
 def test_the_fixed_layout_writes_the_recordings_bytes(finger: str, kind: str, count: int) -> None:
     values = (np.arange(count, dtype=np.uint16) * 131 + 1) % 4096
     stamp_ns = 1_766_123_456_987_654_321
+    # Bytes compared exactly across the two encoders: both only pack the same float64s and integers
+    # (no arithmetic on the floats), so no CPU can round them differently.
     assert encode_fingertip_frame(stamp_ns, finger, kind, values, 12.75, 2.5) == frame_bytes(
         finger, kind, values, 12.75, tick=0, stamp_ns=stamp_ns)
     # Integer counts of another dtype are written as uint16, the same bytes.

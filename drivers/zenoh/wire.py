@@ -121,7 +121,8 @@ def encode_fingertip_frame(stamp_ns: int, finger: str, kind: str, values: np.nda
 
 def _pad(out: bytearray, size: int) -> None:
     """Zero bytes up to the next multiple of ``size`` after the encapsulation header."""
-    out += bytes((4 - len(out)) % size)
+    body = len(out) - len(CDR_LE)
+    out += bytes(_aligned(body, size) - body)
 
 
 def decode_fingertip_frame(payload: bytes) -> tuple[str, np.ndarray, float]:
